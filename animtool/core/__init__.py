@@ -1,0 +1,1 @@
+"""Math and the data model: quaternions, transforms, skeletons, clips, assets. No file formats."""

@@ -1,0 +1,304 @@
+"""Tracks, clips, and sampling them exactly as the glTF 2.0 spec defines.
+
+A ``Track`` is one animated property of one node; a ``Clip`` is a named set of tracks (one glTF
+animation). ``Clip.sample(skeleton, times)`` evaluates a clip to dense local TRS per the spec:
+
+- STEP holds the value of the key at or before ``t``;
+- LINEAR lerps translation, scale and weights and slerps rotations along the shortest path;
+- CUBICSPLINE is the Hermite spline with tangents scaled by the key interval; rotations are
+  normalised afterwards;
+- before the first key and after the last the value is clamped to that key;
+- a channel the clip does not animate takes the node's rest value.
+
+Times are seconds; shapes are frames first, then bones, then components.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from animtool.core import quat
+from animtool.core.skeleton import Skeleton
+
+FloatArray = NDArray[np.float64]
+
+PATHS = ("translation", "rotation", "scale", "weights")
+INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
+PATH_WIDTH = {"translation": 3, "rotation": 4, "scale": 3}
+
+
+def _frozen(a: ArrayLike) -> FloatArray:
+    arr = np.array(a, dtype=np.float64)
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True)
+class OutputFormat:
+    """How a track's output values are stored in glTF: component type and normalisation.
+
+    ``component_type`` is the glTF enum (5126 FLOAT, 5120 BYTE, 5121 UNSIGNED_BYTE, 5122 SHORT,
+    5123 UNSIGNED_SHORT). Writers use it for rebuilt tracks; ``FLOAT`` is the default.
+    """
+
+    component_type: int = 5126
+    normalized: bool = False
+
+
+FLOAT_OUTPUT = OutputFormat()
+
+
+@dataclass(frozen=True)
+class Track:
+    """One animated property of one node.
+
+    Attributes:
+        node: target glTF node index.
+        path: ``translation``, ``rotation``, ``scale`` or ``weights``.
+        times: ``(K,)`` key times in seconds, increasing.
+        values: ``(K, C)`` key values; for CUBICSPLINE ``(K, 3, C)`` holding in-tangent, value,
+            out-tangent. ``C`` is 3 (translation, scale), 4 (rotation, xyzw) or the morph
+            target count (weights).
+        interpolation: ``STEP``, ``LINEAR`` or ``CUBICSPLINE``.
+        output_format: how the values are stored when this track is written.
+    """
+
+    node: int
+    path: str
+    times: FloatArray
+    values: FloatArray
+    interpolation: str = "LINEAR"
+    output_format: OutputFormat = field(default=FLOAT_OUTPUT)
+
+    def __post_init__(self) -> None:
+        if self.path not in PATHS:
+            raise ValueError(f"Expected path in {PATHS}, got {self.path!r}")
+        if self.interpolation not in INTERPOLATIONS:
+            raise ValueError(
+                f"Expected interpolation in {INTERPOLATIONS}, got {self.interpolation!r}"
+            )
+        times = _frozen(self.times).reshape(-1)
+        values = _frozen(self.values)
+        k = len(times)
+        if k == 0:
+            raise ValueError("Expected at least one key, got 0")
+        want_ndim = 3 if self.interpolation == "CUBICSPLINE" else 2
+        if values.ndim != want_ndim or values.shape[0] != k:
+            raise ValueError(
+                f"Expected values of shape ({k}, {'3, ' if want_ndim == 3 else ''}C) for "
+                f"{self.interpolation}, got {values.shape}"
+            )
+        if want_ndim == 3 and values.shape[1] != 3:
+            raise ValueError(
+                f"Expected CUBICSPLINE values of shape ({k}, 3, C), got {values.shape}"
+            )
+        width = PATH_WIDTH.get(self.path)
+        if width is not None and values.shape[-1] != width:
+            raise ValueError(f"Expected {width} components for {self.path}, got {values.shape[-1]}")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "values", values)
+
+    @property
+    def key_count(self) -> int:
+        return len(self.times)
+
+    @property
+    def width(self) -> int:
+        """Components per value ``C``."""
+        return int(self.values.shape[-1])
+
+    @property
+    def key_values(self) -> FloatArray:
+        """``(K, C)`` the values at the keys (the middle element for CUBICSPLINE)."""
+        return self.values[:, 1] if self.interpolation == "CUBICSPLINE" else self.values
+
+    @property
+    def start(self) -> float:
+        return float(self.times[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.times[-1])
+
+    def sample(self, times: ArrayLike) -> FloatArray:
+        """Evaluate at ``times`` ``(F,)`` seconds; returns ``(F, C)``."""
+        return sample_track(self.times, self.values, self.interpolation, self.path, times)
+
+
+def _intervals(keys: FloatArray, t: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
+    """Interval index ``i`` (``keys[i] <= t < keys[i+1]``, clamped) and local parameter ``u``."""
+    i = np.clip(np.searchsorted(keys, t, side="right") - 1, 0, len(keys) - 2)
+    t0 = keys[i]
+    td = keys[i + 1] - t0
+    u = np.where(td > 0, (t - t0) / np.where(td > 0, td, 1.0), 0.0)
+    return i, np.clip(u, 0.0, 1.0)
+
+
+def sample_track(
+    keys: FloatArray, values: FloatArray, interpolation: str, path: str, times: ArrayLike
+) -> FloatArray:
+    """Evaluate one sampler at ``times`` ``(F,)``; returns ``(F, C)``. See the module docstring.
+
+    At a key time and outside the key range the key's stored value is returned as is (for
+    CUBICSPLINE rotations, normalised), so sampling at the keys reproduces them exactly.
+    """
+    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    cubic = interpolation == "CUBICSPLINE"
+    points = values[:, 1] if cubic else values
+    k = len(keys)
+    if k == 1:
+        out = np.repeat(points[:1], len(t), axis=0)
+        return quat.normalize(out) if cubic and path == "rotation" else out
+    before = t <= keys[0]
+    after = t >= keys[-1]
+    if interpolation == "STEP":
+        i = np.clip(np.searchsorted(keys, t, side="right") - 1, 0, k - 1)
+        return points[i].copy()
+    i, u = _intervals(keys, t)
+    a = points[i]
+    b = points[i + 1]
+    if cubic:
+        td = (keys[i + 1] - keys[i])[:, None]
+        u1 = u[:, None]
+        u2 = u1 * u1
+        u3 = u2 * u1
+        out = (
+            (2 * u3 - 3 * u2 + 1) * a
+            + td * (u3 - 2 * u2 + u1) * values[i, 2]
+            + (-2 * u3 + 3 * u2) * b
+            + td * (u3 - u2) * values[i + 1, 0]
+        )
+        out = np.where(before[:, None], points[0], out)
+        out = np.where(after[:, None], points[-1], out)
+        return quat.normalize(out) if path == "rotation" else out
+    if path == "rotation":
+        out = quat.slerp(a, b, u)
+    else:
+        u1 = u[:, None]
+        out = (1.0 - u1) * a + u1 * b
+    exact = (u == 0.0)[:, None]
+    out = np.where(exact, a, out)
+    out = np.where(before[:, None], points[0], out)
+    return np.where(after[:, None], points[-1], out)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Dense local TRS of a skeleton: ``translation (F, B, 3)``, ``rotation (F, B, 4)`` xyzw,
+    ``scale (F, B, 3)``."""
+
+    translation: FloatArray
+    rotation: FloatArray
+    scale: FloatArray
+
+    @property
+    def frame_count(self) -> int:
+        return int(self.translation.shape[0])
+
+
+@dataclass(frozen=True)
+class Clip:
+    """A named animation: a set of tracks, at most one per (node, path).
+
+    Attributes:
+        name: the clip name (the glTF animation name; ``animation_<i>`` when unnamed).
+        tracks: the tracks, in channel order.
+    """
+
+    name: str
+    tracks: tuple[Track, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tracks", tuple(self.tracks))
+
+    @property
+    def start(self) -> float:
+        """First key time over all tracks, seconds (0 for an empty clip)."""
+        return min((tr.start for tr in self.tracks), default=0.0)
+
+    @property
+    def end(self) -> float:
+        """Last key time over all tracks, seconds (0 for an empty clip)."""
+        return max((tr.end for tr in self.tracks), default=0.0)
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+    def key_times(self) -> FloatArray:
+        """``(T,)`` sorted union of every track's key times."""
+        if not self.tracks:
+            return np.zeros(0)
+        return np.unique(np.concatenate([tr.times for tr in self.tracks]))
+
+    def track(self, node: int, path: str) -> Track | None:
+        """The track animating ``path`` of ``node``, or ``None``."""
+        for tr in self.tracks:
+            if tr.node == node and tr.path == path:
+                return tr
+        return None
+
+    def nodes(self) -> set[int]:
+        return {tr.node for tr in self.tracks}
+
+    def sample(self, skeleton: Skeleton, times: ArrayLike) -> Pose:
+        """Dense local pose of ``skeleton`` at ``times`` ``(F,)`` seconds.
+
+        Tracks on nodes outside the skeleton are ignored; bones without a track keep their rest
+        value for that channel.
+        """
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        f = len(t)
+        out = {
+            "translation": np.repeat(skeleton.rest_translation[None], f, axis=0),
+            "rotation": np.repeat(skeleton.rest_rotation[None], f, axis=0),
+            "scale": np.repeat(skeleton.rest_scale[None], f, axis=0),
+        }
+        for tr in self.tracks:
+            if tr.path == "weights":
+                continue
+            bone = skeleton.bone_of_node(tr.node)
+            if bone is not None:
+                out[tr.path][:, bone] = tr.sample(t)
+        return Pose(out["translation"], out["rotation"], out["scale"])
+
+    def with_tracks(self, tracks: Iterable[Track], name: str | None = None) -> Clip:
+        return Clip(self.name if name is None else name, tuple(tracks))
+
+
+def uniform_times(start: float, end: float, rate: float) -> FloatArray:
+    """``(F,)`` times from ``start`` to ``end`` inclusive at ``rate`` Hz (end always included)."""
+    if end <= start:
+        return np.array([start])
+    n = int(np.floor((end - start) * rate + 1e-9))
+    t = start + np.arange(n + 1) / rate
+    return t if t[-1] >= end - 1e-12 else np.append(t, end)
+
+
+def bake_tracks(
+    skeleton: Skeleton,
+    times: ArrayLike,
+    pose: Pose,
+    bones: Sequence[int] | None = None,
+    paths: Sequence[str] = ("translation", "rotation", "scale"),
+) -> list[Track]:
+    """LINEAR tracks holding a dense pose at ``times`` for ``bones`` (all when ``None``).
+
+    Rotations are made hemisphere-continuous (lossless) so linear playback takes the short way.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    chosen = range(skeleton.bone_count) if bones is None else bones
+    arrays = {"translation": pose.translation, "rotation": pose.rotation, "scale": pose.scale}
+    tracks = []
+    for b in chosen:
+        node = int(skeleton.nodes[b])
+        for path in paths:
+            vals = arrays[path][:, b]
+            if path == "rotation":
+                vals = quat.make_continuous(vals)
+            tracks.append(Track(node=node, path=path, times=t, values=vals))
+    return tracks

@@ -1,0 +1,149 @@
+"""TRS arrays <-> 4x4 matrices, and forward kinematics over a parent-index array.
+
+Shapes: translations ``(..., 3)`` in metres (scene units), rotations ``(..., 4)`` xyzw unit
+quaternions, scales ``(..., 3)``. Matrices are ``(..., 4, 4)`` column-vector convention
+(``p_world = M @ p_local``), ``M = T @ R @ S`` as glTF defines a node's local transform.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from animtool.core import quat
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+def trs_to_matrix(t: ArrayLike, r: ArrayLike, s: ArrayLike) -> FloatArray:
+    """Compose ``T @ R @ S`` for every element: ``(..., 3), (..., 4), (..., 3) -> (..., 4, 4)``."""
+    t = np.asarray(t, dtype=np.float64)
+    s = np.asarray(s, dtype=np.float64)
+    rot = quat.to_matrix(r)
+    shape = np.broadcast_shapes(t.shape[:-1], rot.shape[:-2], s.shape[:-1])
+    m = np.zeros((*shape, 4, 4))
+    m[..., :3, :3] = rot * s[..., None, :]
+    m[..., :3, 3] = t
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def matrix_to_trs(m: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Decompose affine matrices ``(..., 4, 4)`` into translation, rotation (xyzw), scale.
+
+    Exact for matrices built as ``T @ R @ S`` (no shear). A negative determinant is carried by a
+    negative x scale. Zero-scale axes give the identity rotation on that axis.
+    """
+    m = np.asarray(m, dtype=np.float64)
+    t = m[..., :3, 3].copy()
+    basis = m[..., :3, :3]
+    s = np.linalg.norm(basis, axis=-2)
+    det = np.linalg.det(basis)
+    s[..., 0] = np.where(det < 0, -s[..., 0], s[..., 0])
+    safe = np.where(np.abs(s) > 0, s, 1.0)
+    rot = basis / safe[..., None, :]
+    r = quat.from_matrix(rot)
+    return t, r, s
+
+
+def invert_affine(m: ArrayLike) -> FloatArray:
+    """Inverse of affine matrices ``(..., 4, 4)``."""
+    return np.linalg.inv(np.asarray(m, dtype=np.float64))
+
+
+def depth_levels(parents: ArrayLike) -> list[IntArray]:
+    """Group bone indices by depth: ``levels[d]`` holds the bones ``d`` steps below a root.
+
+    ``parents`` is ``(B,)`` with ``parents[i] < i`` and ``-1`` for roots.
+    """
+    parents = np.asarray(parents, dtype=np.int64)
+    depth = np.zeros(len(parents), dtype=np.int64)
+    for i, p in enumerate(parents):  # one pass over bones (not frames): depth-first order
+        if p >= 0:
+            depth[i] = depth[p] + 1
+    return [np.flatnonzero(depth == d) for d in range(int(depth.max(initial=-1)) + 1)]
+
+
+def forward_kinematics(
+    parents: ArrayLike,
+    local: ArrayLike,
+    root_world: ArrayLike | None = None,
+    levels: list[IntArray] | None = None,
+) -> FloatArray:
+    """World matrices of every bone at every frame.
+
+    Args:
+        parents: ``(B,)`` parent indices, depth-first (``parents[i] < i``), ``-1`` for roots.
+        local: ``(F, B, 4, 4)`` local matrices (or ``(B, 4, 4)`` for one pose).
+        root_world: optional ``(4, 4)`` or ``(F, 4, 4)`` transform applied above the roots.
+        levels: precomputed ``depth_levels(parents)``, to save the bone walk on repeat calls.
+
+    Returns:
+        ``(F, B, 4, 4)`` world matrices (``(B, 4, 4)`` for a single pose).
+
+    Vectorised over frames and over all bones of one depth level: the Python loop runs once
+    per hierarchy level, not per bone or frame.
+    """
+    local = np.asarray(local, dtype=np.float64)
+    single = local.ndim == 3
+    if single:
+        local = local[None]
+    parents = np.asarray(parents, dtype=np.int64)
+    if local.shape[1] != len(parents):
+        raise ValueError(f"Expected {len(parents)} bones in local, got {local.shape[1]}")
+    if levels is None:
+        levels = depth_levels(parents)
+    world = np.zeros_like(local)
+    roots = levels[0] if levels else np.zeros(0, dtype=np.int64)
+    if root_world is None:
+        world[:, roots] = local[:, roots]
+    else:
+        rw = np.asarray(root_world, dtype=np.float64)
+        rw = rw[:, None] if rw.ndim == 3 else rw
+        world[:, roots] = rw @ local[:, roots]
+    for bones in levels[1:]:
+        world[:, bones] = world[:, parents[bones]] @ local[:, bones]
+    return world[0] if single else world
+
+
+def forward_kinematics_trs(
+    parents: ArrayLike,
+    t: ArrayLike,
+    r: ArrayLike,
+    s: ArrayLike,
+    root_world: ArrayLike | None = None,
+    levels: list[IntArray] | None = None,
+) -> FloatArray:
+    """World matrices ``(F, B, 4, 4)`` from local TRS ``(F, B, 3)``, ``(F, B, 4)``, ``(F, B, 3)``.
+
+    Works on 3x4 affine blocks (rotation-scale and translation separately), about twice as fast
+    as full 4x4 products.
+    """
+    parents = np.asarray(parents, dtype=np.int64)
+    t = np.asarray(t, dtype=np.float64)
+    s = np.asarray(s, dtype=np.float64)
+    lin = quat.to_matrix(r) * s[..., None, :]  # (F, B, 3, 3)
+    if levels is None:
+        levels = depth_levels(parents)
+    wl = np.zeros_like(lin)
+    wt = np.zeros_like(t)
+    roots = levels[0] if levels else np.zeros(0, dtype=np.int64)
+    if root_world is None:
+        wl[:, roots] = lin[:, roots]
+        wt[:, roots] = t[:, roots]
+    else:
+        rw = np.asarray(root_world, dtype=np.float64)
+        rw = rw[:, None] if rw.ndim == 3 else rw
+        wl[:, roots] = rw[..., :3, :3] @ lin[:, roots]
+        wt[:, roots] = np.einsum("...ij,...j->...i", rw[..., :3, :3], t[:, roots]) + rw[..., :3, 3]
+    for bones in levels[1:]:
+        p = parents[bones]
+        pl = wl[:, p]
+        wl[:, bones] = pl @ lin[:, bones]
+        wt[:, bones] = np.einsum("fbij,fbj->fbi", pl, t[:, bones]) + wt[:, p]
+    out = np.zeros((*t.shape[:-1], 4, 4))
+    out[..., :3, :3] = wl
+    out[..., :3, 3] = wt
+    out[..., 3, 3] = 1.0
+    return out

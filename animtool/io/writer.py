@@ -1,0 +1,363 @@
+"""Write an Asset back to ``.glb`` or ``.gltf`` + ``.bin``, losslessly.
+
+What is kept: the source JSON, field for field (``asset.copyright``, ``generator``, extras,
+extensions, unknown properties). An animation whose clip no pass replaced is written as it was,
+with its accessors untouched. A changed clip gets new channels, samplers and accessors (FLOAT,
+or the track's stored format for rotations and weights), with ``min``/``max`` on every accessor
+it writes; accessors and buffer views that only the old animation used are dropped and the
+indices of everything else are renumbered. The binary data is rebuilt by copying every kept
+buffer view's bytes unchanged (keeping each one's 4-byte alignment phase), then appending the
+new animation data. External images are embedded when the output does not sit beside them.
+
+Output is written to temporary files that are renamed into place: a failure leaves nothing.
+"""
+
+from __future__ import annotations
+
+import copy
+import mimetypes
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from animtool.core.asset import Asset
+from animtool.core.clip import Clip, Track
+from animtool.errors import InputError, OutputError
+from animtool.io import container
+from animtool.io.accessors import FLOAT, encode
+
+# Extensions whose JSON may reference accessors or buffer views, and which this writer renumbers.
+_KNOWN_SAFE_EXTENSIONS_PREFIXES = ("KHR_", "EXT_texture_", "EXT_lights_", "MSFT_", "ADOBE_")
+_RENUMBERED_EXTENSIONS = {"KHR_draco_mesh_compression", "EXT_mesh_gpu_instancing"}
+_UNSUPPORTED_WRITE = {"EXT_meshopt_compression"}
+_OUTPUT_TYPE = {"translation": "VEC3", "rotation": "VEC4", "scale": "VEC3", "weights": "SCALAR"}
+
+
+def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False) -> list[Path]:
+    """Write ``asset`` to ``path`` (``.glb`` or ``.gltf`` by extension); returns files written.
+
+    The input file (and its buffers) are never overwritten unless ``overwrite_input`` is set.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".glb", ".gltf"):
+        raise OutputError(f"Expected an output path ending in .glb or .gltf, got {path.name!r}")
+    src = asset.source
+    inputs = set()
+    if src is not None and src.path is not None:
+        inputs = {src.path.resolve(), *(p.resolve() for p in src.buffer_files)}
+    document, binary = build_document(asset, path.parent, "glb" if suffix == ".glb" else "gltf")
+    files: dict[Path, bytes] = {}
+    if suffix == ".glb":
+        files[path] = container.glb_bytes(document, binary)
+    else:
+        if binary is not None:
+            bin_path = path.with_suffix(".bin")
+            document["buffers"][0]["uri"] = _uri_quote(bin_path.name)
+            files[bin_path] = binary
+        files[path] = container.gltf_json_bytes(document)
+    clash = [p for p in files if p.resolve() in inputs]
+    if clash and not overwrite_input:
+        raise OutputError(
+            f"Refusing to overwrite the input {clash[0]}: name another output (or --in-place)"
+        )
+    container.atomic_write(files)
+    return list(files)
+
+
+def to_bytes(asset: Asset) -> bytes:
+    """The asset as GLB bytes, in memory (images outside the document are embedded)."""
+    document, binary = build_document(asset, None, "glb")
+    return container.glb_bytes(document, binary)
+
+
+def _uri_quote(name: str) -> str:
+    from urllib.parse import quote
+
+    return quote(name)
+
+
+@dataclass
+class _Blob:
+    """Bytes of one output buffer view, with the alignment phase they must keep."""
+
+    data: bytes
+    phase: int  # required (offset % 4)
+
+
+def build_document(asset: Asset, out_dir: Path | None, kind: str) -> tuple[dict[str, Any],
+                                                                          bytes | None]:
+    """The output JSON and its single binary buffer (``None`` when there is no binary data)."""
+    src = asset.source
+    if src is None:
+        raise OutputError("Asset has no source document to write (load one with animtool.load)")
+    doc: dict[str, Any] = copy.deepcopy(src.document)
+    used = set(doc.get("extensionsUsed", []))
+    if used & _UNSUPPORTED_WRITE:
+        raise OutputError(
+            f"Writing files that use {sorted(used & _UNSUPPORTED_WRITE)} is not supported yet"
+        )
+    source_animations: list[dict[str, Any]] = doc.get("animations", [])
+    kept = {i for c in asset.clips if (i := asset.is_source_clip(c)) is not None}
+
+    # 1. drop accessors (and buffer views) that only the replaced or removed animations used
+    dropped = _animation_accessors(source_animations, set(range(len(source_animations))) - kept)
+    doc["animations"] = [source_animations[i] for i in sorted(kept)]
+    removable = dropped - _referenced_accessors(doc)
+    if removable and _can_renumber(doc):
+        _remove_accessors(doc, removable)
+    kept_json = dict(zip(sorted(kept), doc["animations"], strict=True))
+
+    # 2. animations in clip order: unchanged ones as they were, changed ones rebuilt
+    accessors: list[dict[str, Any]] = doc.setdefault("accessors", [])
+    views: list[dict[str, Any]] = doc.setdefault("bufferViews", [])
+    blobs: dict[int, _Blob] = {}  # new buffer-view index -> data
+    animations: list[dict[str, Any]] = []
+    for clip in asset.clips:
+        src_index = asset.is_source_clip(clip)
+        if src_index is not None:
+            animations.append(kept_json[src_index])
+        else:
+            animations.append(_build_animation(clip, accessors, views, blobs, source_animations,
+                                               asset))
+    if animations:
+        doc["animations"] = animations
+    else:
+        doc.pop("animations", None)
+
+    # 3. embed external images when the output will not sit beside them
+    _embed_images(doc, src, out_dir, kind, blobs)
+
+    # 4. rebuild the binary: every buffer view's bytes copied, new data appended
+    binary = _rebuild_binary(doc, src.buffers, blobs)
+    if not doc.get("accessors"):
+        doc.pop("accessors", None)
+    if not doc.get("bufferViews"):
+        doc.pop("bufferViews", None)
+    return doc, binary
+
+
+def _animation_accessors(animations: list[dict[str, Any]], which: set[int]) -> set[int]:
+    out: set[int] = set()
+    for i in which:
+        for s in animations[i].get("samplers", []):
+            for key in ("input", "output"):
+                if isinstance(s.get(key), int):
+                    out.add(s[key])
+    return out
+
+
+def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
+                     blobs: dict[int, _Blob], source_animations: list[dict[str, Any]],
+                     asset: Asset) -> dict[str, Any]:
+    anim: dict[str, Any] = {}
+    origin = next((i for i, c in enumerate(asset.source_clips) if c.name == clip.name), None)
+    if origin is not None:
+        for key in ("extras", "extensions"):
+            if key in source_animations[origin]:
+                anim[key] = copy.deepcopy(source_animations[origin][key])
+    anim["name"] = clip.name
+    samplers: list[dict[str, Any]] = []
+    channels: list[dict[str, Any]] = []
+    time_accessors: dict[bytes, int] = {}
+    for tr in clip.tracks:
+        tkey = tr.times.astype(np.float32).tobytes()
+        if tkey not in time_accessors:
+            time_accessors[tkey] = _add_accessor(tr.times[:, None], FLOAT, False, "SCALAR",
+                                                 accessors, views, blobs)
+        out = _add_output(tr, accessors, views, blobs)
+        samplers.append({"input": time_accessors[tkey], "interpolation": tr.interpolation,
+                         "output": out})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": tr.node,
+                                                                    "path": tr.path}})
+    anim["channels"] = channels
+    anim["samplers"] = samplers
+    return anim
+
+
+def _add_output(tr: Track, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
+                blobs: dict[int, _Blob]) -> int:
+    fmt = tr.output_format
+    if tr.path in ("translation", "scale"):
+        fmt_type, normalized = FLOAT, False
+    else:
+        fmt_type, normalized = fmt.component_type, fmt.normalized and fmt.component_type != FLOAT
+    flat = tr.values.reshape(-1, tr.width)
+    if tr.path == "weights":
+        flat = flat.reshape(-1, 1)
+    return _add_accessor(flat, fmt_type, normalized, _OUTPUT_TYPE[tr.path], accessors, views,
+                         blobs)
+
+
+def _add_accessor(values: np.ndarray, component_type: int, normalized: bool, type_: str,
+                  accessors: list[dict[str, Any]], views: list[dict[str, Any]],
+                  blobs: dict[int, _Blob]) -> int:
+    data, lo, hi = encode(values, component_type, normalized)
+    view_index = len(views)
+    views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
+    blobs[view_index] = _Blob(data, 0)
+    acc: dict[str, Any] = {"bufferView": view_index, "componentType": component_type,
+                           "count": len(values), "type": type_, "min": lo, "max": hi}
+    if normalized:
+        acc["normalized"] = True
+    accessors.append(acc)
+    return len(accessors) - 1
+
+
+# ---------------------------------------------------------------------------- references
+def _accessor_refs(doc: dict[str, Any]) -> list[tuple[dict[str, Any], str]]:
+    """Every (container, key) slot in ``doc`` that holds an accessor index."""
+    refs: list[tuple[dict[str, Any], str]] = []
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            attrs = prim.get("attributes", {})
+            refs += [(attrs, k) for k in attrs]
+            if "indices" in prim:
+                refs.append((prim, "indices"))
+            for target in prim.get("targets", []):
+                refs += [(target, k) for k in target]
+    for skin in doc.get("skins", []):
+        if "inverseBindMatrices" in skin:
+            refs.append((skin, "inverseBindMatrices"))
+    for anim in doc.get("animations", []):
+        for s in anim.get("samplers", []):
+            refs += [(s, k) for k in ("input", "output") if k in s]
+    for node in doc.get("nodes", []):
+        inst = node.get("extensions", {}).get("EXT_mesh_gpu_instancing")
+        if isinstance(inst, dict):
+            attrs = inst.get("attributes", {})
+            refs += [(attrs, k) for k in attrs]
+    return refs
+
+
+def _view_refs(doc: dict[str, Any]) -> list[tuple[dict[str, Any], str]]:
+    refs: list[tuple[dict[str, Any], str]] = []
+    for acc in doc.get("accessors", []):
+        if "bufferView" in acc:
+            refs.append((acc, "bufferView"))
+        sparse = acc.get("sparse")
+        if isinstance(sparse, dict):
+            for part in ("indices", "values"):
+                if isinstance(sparse.get(part), dict) and "bufferView" in sparse[part]:
+                    refs.append((sparse[part], "bufferView"))
+    for img in doc.get("images", []):
+        if "bufferView" in img:
+            refs.append((img, "bufferView"))
+    for mesh in doc.get("meshes", []):
+        for prim in mesh.get("primitives", []):
+            draco = prim.get("extensions", {}).get("KHR_draco_mesh_compression")
+            if isinstance(draco, dict) and "bufferView" in draco:
+                refs.append((draco, "bufferView"))
+    return refs
+
+
+def _referenced_accessors(doc: dict[str, Any]) -> set[int]:
+    return {c[k] for c, k in _accessor_refs(doc) if isinstance(c[k], int)}
+
+
+def _can_renumber(doc: dict[str, Any]) -> bool:
+    """True when every extension in use is one whose index references this writer knows."""
+    for ext in doc.get("extensionsUsed", []):
+        if ext in _RENUMBERED_EXTENSIONS:
+            continue
+        if not ext.startswith(_KNOWN_SAFE_EXTENSIONS_PREFIXES):
+            return False
+    return True
+
+
+def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> None:
+    accessors = doc["accessors"]
+    remap = {}
+    kept = []
+    for i, acc in enumerate(accessors):
+        if i not in removable:
+            remap[i] = len(kept)
+            kept.append(acc)
+    for holder, key in _accessor_refs(doc):
+        if isinstance(holder[key], int):
+            holder[key] = remap.get(holder[key], holder[key])
+    doc["accessors"] = kept
+    # buffer views no longer referenced by anything, and referenced before only by removed ones
+    removed_views = set()
+    for i in removable:
+        acc = accessors[i]
+        if "bufferView" in acc:
+            removed_views.add(acc["bufferView"])
+        sparse = acc.get("sparse") or {}
+        for part in ("indices", "values"):
+            if isinstance(sparse.get(part), dict) and "bufferView" in sparse[part]:
+                removed_views.add(sparse[part]["bufferView"])
+    still = {c[k] for c, k in _view_refs(doc)}
+    drop = removed_views - still
+    if not drop:
+        return
+    vremap = {}
+    views = []
+    for i, view in enumerate(doc["bufferViews"]):
+        if i not in drop:
+            vremap[i] = len(views)
+            views.append(view)
+    for holder, key in _view_refs(doc):
+        holder[key] = vremap.get(holder[key], holder[key])
+    doc["bufferViews"] = views
+
+
+# ---------------------------------------------------------------------------- binary data
+def _embed_images(doc: dict[str, Any], src: Any, out_dir: Path | None, kind: str,
+                  blobs: dict[int, _Blob]) -> None:
+    same_place = (kind == "gltf" and out_dir is not None and src.base_dir is not None
+                  and out_dir.resolve() == src.base_dir.resolve())
+    if same_place:
+        return
+    views = doc.setdefault("bufferViews", [])
+    for i, img in enumerate(doc.get("images", [])):
+        uri = img.get("uri")
+        if not isinstance(uri, str) or uri.startswith("data:"):
+            continue
+        try:
+            target = container.resolve_local_uri(uri, src.base_dir, f"/images/{i}/uri")
+        except InputError:
+            continue  # kept as it was: not ours to read
+        if not target.is_file():
+            continue  # a missing image stays a missing image, as in the input
+        data = container.read_file(target)
+        mime = img.get("mimeType") or mimetypes.guess_type(target.name)[0] or "image/png"
+        view_index = len(views)
+        views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
+        blobs[view_index] = _Blob(data, 0)
+        del img["uri"]
+        img["bufferView"] = view_index
+        img["mimeType"] = mime
+
+
+def _rebuild_binary(doc: dict[str, Any], buffers: list[bytes | None],
+                    blobs: dict[int, _Blob]) -> bytes | None:
+    """Concatenate every buffer view into one buffer; point all views at buffer 0."""
+    views = doc.get("bufferViews", [])
+    if not views:
+        doc.pop("buffers", None)
+        return None
+    out = bytearray()
+    for i, view in enumerate(views):
+        if i in blobs:
+            blob = blobs[i]
+        else:
+            data = buffers[view["buffer"]]
+            if data is None:
+                raise OutputError(f"Buffer {view['buffer']} has no data to copy",
+                                  f"/bufferViews/{i}")
+            start = view.get("byteOffset", 0)
+            blob = _Blob(bytes(data[start:start + view["byteLength"]]), start % 4)
+        out += b"\0" * ((blob.phase - len(out)) % 4)
+        view["buffer"] = 0
+        if len(out) or "byteOffset" in view:
+            view["byteOffset"] = len(out)
+        out += blob.data
+    first = (doc.get("buffers") or [{}])[0]
+    buffer: dict[str, Any] = {k: v for k, v in first.items() if k in ("name", "extras",
+                                                                          "extensions")}
+    buffer["byteLength"] = len(out)
+    doc["buffers"] = [buffer]
+    return bytes(out)
