@@ -1,0 +1,1 @@
+"""The ``animtool`` command line: a thin layer over the library."""

@@ -1,0 +1,87 @@
+"""``animtool`` entry point: the click group, error handling and exit codes.
+
+Exit codes: 0 ok, 1 the asset has errors or a pass failed, 2 usage or unreadable input.
+Errors are one line on stderr (``animtool: error: ...``); ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from animtool import __version__
+from animtool.cli.convert import convert
+from animtool.cli.info import info
+from animtool.errors import AnimtoolError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="animtool")
+@click.option("--debug", is_flag=True, help="Show tracebacks on errors.")
+@click.pass_context
+def cli(ctx: click.Context, debug: bool) -> None:
+    """animtool: load, inspect, process and write rigged glTF animation.
+
+    \b
+    Inspect:   info
+    Package:   convert
+    """
+    ctx.ensure_object(dict)
+    ctx.obj["debug"] = debug
+
+
+cli.add_command(info)
+cli.add_command(convert)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the CLI and exit with its code; errors become one line on stderr."""
+    args = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in args
+    try:
+        cli.main(args=args, prog_name="animtool", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.Abort:
+        click.echo("animtool: aborted", err=True)
+        sys.exit(EXIT_FAILED)
+    except click.UsageError as exc:
+        if debug:
+            raise
+        hint = f" (see 'animtool {exc.ctx.info_name} --help')" if exc.ctx and exc.ctx.parent else ""
+        click.echo(f"animtool: error: {_one_line(exc.format_message())}{hint}", err=True)
+        sys.exit(EXIT_USAGE)
+    except click.ClickException as exc:
+        if debug:
+            raise
+        click.echo(f"animtool: error: {_one_line(exc.format_message())}", err=True)
+        sys.exit(exc.exit_code)
+    except AnimtoolError as exc:
+        if debug:
+            raise
+        click.echo(f"animtool: error: {_one_line(str(exc))}", err=True)
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        click.echo("animtool: interrupted", err=True)
+        sys.exit(130)
+    except Exception as exc:  # noqa: BLE001 - the last line of defence: no traceback for users
+        if debug:
+            raise
+        click.echo(
+            f"animtool: internal error: {type(exc).__name__}: {_one_line(str(exc))} "
+            "(rerun with --debug for the traceback, and please report it)",
+            err=True,
+        )
+        sys.exit(EXIT_FAILED)
+    sys.exit(EXIT_OK)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

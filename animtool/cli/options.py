@@ -1,0 +1,43 @@
+"""Shared click options and output helpers for animtool commands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import click
+
+input_argument = click.argument(
+    "input_path",
+    metavar="IN",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+)
+
+format_option = click.option(
+    "--format",
+    "output_format",
+    type=click.Choice(["text", "json"]),
+    default="text",
+    show_default=True,
+    help="Result format on stdout.",
+)
+
+
+def echo_json(data: Any) -> None:
+    click.echo(json.dumps(data, indent=2, ensure_ascii=False))
+
+
+def check_output_path(input_path: Path, output_path: Path, in_place: bool) -> None:
+    """Reject writing over the input unless ``--in-place`` was given."""
+    if output_path.suffix.lower() not in (".glb", ".gltf"):
+        raise click.BadParameter(
+            f"expected a path ending in .glb or .gltf, got {output_path.name!r}",
+            param_hint="'-o' / '--output'",
+        )
+    same = output_path.exists() and output_path.resolve() == input_path.resolve()
+    if same and not in_place:
+        raise click.BadParameter(
+            "refusing to overwrite the input; name another output or pass --in-place",
+            param_hint="'-o' / '--output'",
+        )
