@@ -21,10 +21,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from animtool.synth import chain_rig
 
 import animtool
 from animtool.core import transform
-from animtool.synth import chain_rig
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "assets" / "gltf"
 

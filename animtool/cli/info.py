@@ -40,7 +40,7 @@ def info(input_path: Path, output_format: str, tree: bool) -> None:
 def _tree_rows(sk: Skeleton) -> list[dict[str, Any]]:
     depth = [0] * sk.bone_count
     rows = []
-    joints = set(int(j) for j in sk.joint_bones()) if sk.skins else set()
+    joints = {int(j) for j in sk.joint_bones()} if sk.skins else set()
     for i, p in enumerate(sk.parents):
         depth[i] = depth[p] + 1 if p >= 0 else 0
         rows.append({"bone": i, "name": sk.names[i], "parent": int(p), "depth": depth[i],
@@ -64,7 +64,8 @@ def _text(data: dict[str, Any]) -> list[str]:
         skins = ", ".join(f"{s['name']} ({s['joints']} joints)" for s in sk["skins"])
         lines.append(
             f"  #{sk['index']}  {sk['bones']} bones ({sk['joints']} joints), depth {sk['depth']}, "
-            f"root {', '.join(sk['roots'])}; skins: {skins}; rig height {_fmt_len(sk['rig_height'])}"
+            f"root {', '.join(sk['roots'])}; skins: {skins}; "
+            f"rig height {_fmt_len(sk['rig_height'])}"
         )
     for k, rows in enumerate(data.get("trees", [])):
         lines.append(f"  tree #{k}:")

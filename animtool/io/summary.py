@@ -112,7 +112,7 @@ def _trimesh_geometry(asset: Asset) -> dict[str, dict[str, Any]]:
     logging.getLogger("trimesh").setLevel(logging.ERROR)
     try:
         scene = trimesh.load(io.BytesIO(to_bytes(asset)), file_type="glb", force="scene")
-    except Exception:  # noqa: BLE001 - trimesh failing on exotic data must not break `info`
+    except Exception:
         return {}
     out: dict[str, dict[str, Any]] = {}
     for name, geom in scene.geometry.items():
@@ -133,7 +133,7 @@ def skeleton_summary(asset: Asset, index: int) -> dict[str, Any]:
     return {
         "index": index,
         "bones": sk.bone_count,
-        "joints": int(len(sk.joint_bones())),
+        "joints": len(sk.joint_bones()),
         "depth": sk.depth,
         "roots": [sk.names[r] for r in sk.roots],
         "skins": [{"index": s.index, "name": s.name, "joints": len(s.joints)} for s in sk.skins],
