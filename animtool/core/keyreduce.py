@@ -1,0 +1,135 @@
+"""Error-bounded keyframe reduction for one sampled curve, vectorised over keys.
+
+Given key times, candidate values (possibly quantized) and the reference values at the same
+keys, find a subset of keys such that interpolating the kept candidate values reproduces every
+reference key within a tolerance. Works in rounds: each round computes, for every kept interior
+key at once, the worst error that removing it would cause (over every original key between its
+neighbours, with numpy segment reductions), then removes a non-adjacent subset of the keys that
+stay within tolerance. About log2(K) rounds, each O(K) in numpy; no Python loop over keys.
+
+For LINEAR translation/scale/weights the difference between two piecewise-linear curves is
+largest at a breakpoint, and every breakpoint is an original key, so checking the keys bounds
+the error everywhere. For rotations (slerp) it holds up to second order; the compress pass
+measures the result again on a dense grid.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from animtool.core import quat
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+ErrorFn = Callable[[FloatArray, FloatArray], FloatArray]
+
+
+def rotation_error(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Angle between rotations, radians ``(N,)``, double-cover aware."""
+    return quat.angle(a, b)
+
+
+def distance_error(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Euclidean distance ``(N,)``."""
+    return np.linalg.norm(a - b, axis=-1)
+
+
+def max_abs_error(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Largest absolute component difference ``(N,)``."""
+    return np.abs(a - b).max(axis=-1)
+
+
+def interpolate(mode: str, va: FloatArray, vb: FloatArray, u: FloatArray) -> FloatArray:
+    """Values between ``va`` and ``vb`` ``(N, C)`` at fractions ``u`` ``(N,)``.
+
+    ``mode``: ``"linear"`` (lerp), ``"slerp"`` (rotations, shortest path) or ``"step"``.
+    """
+    if mode == "step":
+        return va
+    if mode == "slerp":
+        return quat.slerp(va, vb, u)
+    return va + (vb - va) * u[:, None]
+
+
+def reduce_keys(
+    times: FloatArray,
+    values: FloatArray,
+    reference: FloatArray,
+    tolerance: float,
+    mode: str,
+    error: ErrorFn,
+    max_rounds: int = 64,
+) -> IntArray:
+    """Indices of the keys to keep (sorted; the first and last always kept).
+
+    Args:
+        times: ``(K,)`` key times, seconds, non-decreasing.
+        values: ``(K, C)`` candidate values at the keys (what will be stored).
+        reference: ``(K, C)`` values the result must stay within ``tolerance`` of.
+        tolerance: in the unit of ``error`` (radians, scene units ...).
+        mode: ``"linear"``, ``"slerp"`` or ``"step"``.
+        error: per-row error between two ``(N, C)`` arrays.
+    """
+    k = len(times)
+    kept = np.arange(k)
+    if k <= 2:
+        return kept
+    for _ in range(max_rounds):
+        n = len(kept)
+        if n <= 2:
+            break
+        a = kept[:-2]
+        c = kept[1:-1]
+        b = kept[2:]
+        # every original key strictly between a and b, per candidate (c included)
+        lengths = b - a - 1
+        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        total = int(lengths.sum())
+        seg = np.repeat(np.arange(len(c)), lengths)
+        m = a[seg] + 1 + (np.arange(total) - offsets[seg])
+        ta = times[a[seg]]
+        td = times[b[seg]] - ta
+        u = np.where(td > 0, (times[m] - ta) / np.where(td > 0, td, 1.0), 0.0)
+        approx = interpolate(mode, values[a[seg]], values[b[seg]], u)
+        err = error(approx, reference[m])
+        cand_err = np.maximum.reduceat(err, offsets)
+        ok = cand_err <= tolerance
+        if not ok.any():
+            break
+        # remove the keys whose removal costs least locally (non-adjacent by construction):
+        # a removable key goes when its error is below both neighbours' (ties: the left one)
+        inf = np.inf
+        e = np.where(ok, cand_err, inf)
+        left = np.concatenate([[inf], e[:-1]])
+        right = np.concatenate([e[1:], [inf]])
+        remove = ok & (e < left) & (e <= right)
+        keep_mask = np.ones(n, dtype=bool)
+        keep_mask[1:-1] = ~remove
+        kept = kept[keep_mask]
+    return kept
+
+
+def track_error_at_keys(
+    times: FloatArray,
+    kept: IntArray,
+    values: FloatArray,
+    reference: FloatArray,
+    mode: str,
+    error: ErrorFn,
+) -> FloatArray:
+    """``(K,)`` error at every original key of the curve through ``values[kept]``."""
+    kt = times[kept]
+    i = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, max(len(kept) - 2, 0))
+    if len(kept) == 1:
+        approx = np.repeat(values[kept[:1]], len(times), axis=0)
+        return error(approx, reference)
+    ta = kt[i]
+    td = kt[i + 1] - ta
+    u = np.clip(np.where(td > 0, (times - ta) / np.where(td > 0, td, 1.0), 0.0), 0.0, 1.0)
+    approx = interpolate(mode, values[kept[i]], values[kept[i + 1]], u)
+    exact = u == 0.0
+    approx = np.where(exact[:, None], values[kept[i]], approx)
+    return error(approx, reference)

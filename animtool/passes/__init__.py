@@ -1,0 +1,1 @@
+"""Passes: each turns an Asset into a new Asset and reports what it did."""

@@ -1,0 +1,500 @@
+"""compress: error-bounded keyframe reduction and rotation quantization.
+
+Result: ``animtool compress in.glb -o out.glb`` -> every clip within 0.01% of rig height
+(0.18 mm on a 1.8 m character) on virtual vertices, measured in world space.
+
+Stages, in order, per track (each says whether it is lossy):
+
+1. **Hemisphere continuity** (lossless): consecutive rotation keys are flipped to share a
+   hemisphere; q and -q are one rotation, and LINEAR playback is shortest-path either way.
+2. **Rest and constant tracks** (lossy within budget): a track that stays within its budget of
+   the node's rest value is dropped (``keep_constant`` keeps it, as one key); one that stays
+   within budget of its first key becomes a single key.
+3. **CUBICSPLINE to LINEAR** (lossy within budget, only when it fits): the spline is replaced by
+   lines through its keys when that stays within half the track's budget on a dense grid;
+   otherwise the track is kept exactly as it was (tangents are never quantized).
+4. **Quantization** (lossy within budget): rotation outputs to normalized BYTE or SHORT (core
+   glTF; every loader reads them), whichever is smaller within half the track budget; weights
+   to normalized (UNSIGNED_)SHORT when in range; translation and scale stay FLOAT, as the spec
+   requires.
+5. **Keyframe reduction** (lossy within budget): LINEAR and STEP tracks lose every key that
+   interpolation reproduces within the track budget (STEP stays STEP).
+
+Budgets are hierarchy-aware. The clip's bound E is measured on virtual vertices in world space;
+each node gets a share of it that shrinks with the number of animated nodes on its longest
+chain (so errors do not pile up toward hands and feet), turned into an angle by the node's
+world-space reach to its farthest descendant. Then the guarantee: the compressed clip is
+measured against the input on every key and a 120 Hz grid; nodes whose vertices exceed E, and
+their ancestors, get half the budget and the clip is rebuilt, up to ``max_attempts`` times; a
+clip that still fails is kept exactly as it came. Clip start and end times never move.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from animtool.core import keyreduce, quat
+from animtool.core.asset import Asset
+from animtool.core.clip import Clip, OutputFormat, Track, sample_track, uniform_times
+from animtool.core.quantize import quantize_rotations, quantize_unit_range
+from animtool.core.skeleton import Skeleton
+from animtool.errors import UsageError
+from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_SHORT
+from animtool.metrics import DEFAULT_RATE, ClipError, measure_times, shell_points, \
+    transform_points, weights_error
+from animtool.units import Length
+
+NAME = "compress"
+
+FloatArray = NDArray[np.float64]
+
+DEFAULT_MAX_ERROR = Length(1e-4, relative=True)  # 0.01% of rig height: 0.18 mm at 1.8 m
+DEFAULT_SHELL_MIN = 0.03  # scene units: ACL's 3 cm shell distance
+DEFAULT_SHELL_FRACTION = 0.0167  # of rig height, for rigs authored in centimetres
+DEFAULT_WEIGHTS_TOLERANCE = 1e-3  # absolute, morph weights are unitless
+QUANTIZATION_SHARE = 1.0  # of a track's budget that quantization alone may use
+GROW_FACTOR = 1.5  # budget growth per try, for nodes whose subtree error has room
+GROW_BELOW = 0.7  # fraction of the bound under which a subtree may grow its budgets
+REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
+
+_VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1}
+
+
+@dataclass(frozen=True)
+class CompressOptions:
+    """Settings of the compress pass; lengths resolve against the rig height.
+
+    Attributes:
+        max_error: bound on the world-space vertex error of every clip (default 0.01% of rig
+            height, i.e. 1e-4 x height; 0.18 mm on a 1.8 m character).
+        shell: virtual vertex distance (default max(0.03 scene units, 1.67% of rig height)).
+        weights_tolerance: bound on morph weight error, absolute (default 1e-3).
+        rotation_bits: ``None`` picks 8 or 16 bits per track; 16 forces SHORT, 8 allows BYTE
+            where it fits (else SHORT), 32 keeps FLOAT.
+        keep_constant: keep tracks that equal the rest pose (as one key) instead of dropping.
+        rate: Hz of the dense grid the error is measured on, besides every key.
+        max_attempts: rebuilds with tighter budgets before a clip is kept as it came.
+    """
+
+    max_error: Length = DEFAULT_MAX_ERROR
+    shell: Length | None = None
+    weights_tolerance: float = DEFAULT_WEIGHTS_TOLERANCE
+    rotation_bits: int | None = None
+    keep_constant: bool = False
+    rate: float = DEFAULT_RATE
+    max_attempts: int = 12
+
+    def problems(self) -> list[str]:
+        """Every reason these options cannot be used (empty when they are fine)."""
+        out = []
+        if self.rotation_bits not in (None, 8, 16, 32):
+            out.append(f"rotation_bits: expected 8, 16 or 32 (glTF stores rotations as "
+                       f"normalized BYTE, SHORT or FLOAT), got {self.rotation_bits}")
+        if not (self.weights_tolerance > 0 and np.isfinite(self.weights_tolerance)):
+            out.append(f"weights_tolerance: expected a positive number, got "
+                       f"{self.weights_tolerance}")
+        if not (self.rate > 0 and np.isfinite(self.rate)):
+            out.append(f"rate: expected a positive number of Hz, got {self.rate}")
+        if self.max_attempts < 1:
+            out.append(f"max_attempts: expected >= 1, got {self.max_attempts}")
+        for name in ("max_error", "shell"):
+            value = getattr(self, name)
+            if value is not None and not (value.value > 0 and np.isfinite(value.value)):
+                out.append(f"{name}: expected a positive length, got {value}")
+        return out
+
+
+@dataclass
+class ClipReport:
+    """What compress did to one clip (errors in scene units)."""
+
+    name: str
+    tracks_before: int
+    tracks_after: int
+    keys_before: int
+    keys_after: int
+    bytes_before: int
+    bytes_after: int
+    max_error: float
+    p99_error: float
+    max_weights_error: float
+    attempts: int
+    stages: list[str] = field(default_factory=list)
+    kept_original: bool = False
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class CompressReport:
+    rig_height: float
+    max_error: float
+    shell: float
+    weights_tolerance: float
+    clips: list[ClipReport]
+
+    def as_dict(self) -> dict[str, Any]:
+        out = {k: v for k, v in self.__dict__.items() if k != "clips"}
+        out["clips"] = [c.as_dict() for c in self.clips]
+        out["bytes_before"] = sum(c.bytes_before for c in self.clips)
+        out["bytes_after"] = sum(c.bytes_after for c in self.clips)
+        return out
+
+
+def rig_height(asset: Asset) -> float:
+    """The length compress scales its defaults by: the tallest skeleton, else the node tree."""
+    heights = [sk.rig_height() for sk in asset.skeletons]
+    height = max(heights, default=0.0)
+    if height <= 0:
+        height = asset.scene.rig_height()
+    return height if height > 0 else 1.0
+
+
+def compress(asset: Asset, options: CompressOptions | None = None) -> Asset:
+    """The compressed asset (see :func:`run` for the report)."""
+    return run(asset, options)[0]
+
+
+def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, CompressReport]:
+    """Compress every clip of ``asset`` within the error bound; returns the asset and report."""
+    options = options or CompressOptions()
+    problems = options.problems()
+    if problems:
+        raise UsageError(f"{NAME}: " + "; ".join(problems))
+    height = rig_height(asset)
+    bound = options.max_error.resolve(height)
+    shell = (options.shell.resolve(height) if options.shell is not None
+             else max(DEFAULT_SHELL_MIN, DEFAULT_SHELL_FRACTION * height))
+    ctx = _Context(asset, options, bound, shell)
+    clips = []
+    reports = []
+    for clip in asset.clips:
+        new_clip, report = ctx.compress_clip(clip)
+        clips.append(new_clip)
+        reports.append(report)
+    report = CompressReport(height, bound, shell, options.weights_tolerance, reports)
+    return asset.with_clips(clips), report
+
+
+# ---------------------------------------------------------------------------- internals
+@dataclass
+class _TrackPlan:
+    track: Track | None  # None: dropped
+    stages: set[str]
+
+
+class _Context:
+    """Per-asset state: the node tree, rest values and clip-independent settings."""
+
+    def __init__(self, asset: Asset, options: CompressOptions, bound: float, shell: float):
+        self.asset = asset
+        self.options = options
+        self.bound = bound
+        self.shell = shell
+        self.tree: Skeleton = asset.scene
+        self._reach: dict[str, dict[str, FloatArray]] = {}
+
+    # ------------------------------------------------------------------ clip level
+    def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
+        from animtool.io.summary import clip_bytes
+
+        tree = self.tree
+        times = measure_times(clip, None, self.options.rate)
+        ref_pose = clip.sample(tree, times)
+        ref_world = tree.world_matrices(ref_pose.translation, ref_pose.rotation, ref_pose.scale)
+        ref_pts, scale = shell_points(ref_world, self.shell)
+        budgets = self._node_budgets(clip, ref_world)
+        factor = np.ones(tree.bone_count)
+        weight_factor = 1.0
+        before = (len(clip.tracks), sum(t.key_count for t in clip.tracks),
+                  clip_bytes(self.asset, clip))
+        best: tuple[Clip, ClipError, set[str]] | None = None
+        best_size = 0
+        good_factor = factor.copy()
+        frozen = np.zeros(tree.bone_count, dtype=bool)  # nodes whose budget may not grow
+        attempt = 0
+        for attempt in range(1, self.options.max_attempts + 1):  # noqa: B007
+            candidate, stages = self._build(clip, budgets * factor, weight_factor)
+            err = self._error(clip, candidate, times, ref_pts, scale)
+            per_bone = err.vertex.max(axis=0)
+            over = per_bone > self.bound
+            weights_over = err.max_weights > self.options.weights_tolerance
+            if weights_over:
+                weight_factor *= 0.5
+            if over.any():
+                chains = np.unique(np.concatenate([tree.chain(int(b)) for b in
+                                                   np.flatnonzero(over)]))
+                if best is not None:  # back off where growing broke the bound, and stay there
+                    factor[chains] = good_factor[chains]
+                    frozen[chains] = True
+                else:
+                    factor[chains] *= 0.5
+                continue
+            if weights_over:
+                continue
+            size = clip_bytes(self.asset, candidate)
+            if best is not None and size >= best_size:
+                break  # growing no longer pays
+            best, best_size = (candidate, err, stages), size
+            good_factor = factor.copy()
+            # grow the budgets of nodes whose whole subtree is well inside the bound
+            subtree_err = np.array([per_bone[tree.subtree(j)].max() for j in
+                                    range(tree.bone_count)])
+            grow = ~frozen & (subtree_err < GROW_BELOW * self.bound)
+            if not grow.any():
+                break
+            factor[grow] *= GROW_FACTOR
+        if best is None:  # could not meet the bound: keep the clip exactly as it came
+            return clip, ClipReport(clip.name, *before[:2], before[2], before[2], 0.0, 0.0, 0.0,
+                                    attempt, [], kept_original=True)
+        candidate, err, stages = best
+        report = ClipReport(
+            name=clip.name,
+            tracks_before=before[0],
+            tracks_after=len(candidate.tracks),
+            keys_before=before[1],
+            keys_after=sum(t.key_count for t in candidate.tracks),
+            bytes_before=before[2],
+            bytes_after=clip_bytes(self.asset, candidate),
+            max_error=err.max,
+            p99_error=err.percentile(99),
+            max_weights_error=err.max_weights,
+            attempts=attempt,
+            stages=sorted(stages),
+        )
+        return candidate, report
+
+    def _error(self, clip: Clip, candidate: Clip, times: FloatArray, ref_pts: FloatArray,
+               scale: FloatArray) -> ClipError:
+        tree = self.tree
+        pose = candidate.sample(tree, times)
+        world = tree.world_matrices(pose.translation, pose.rotation, pose.scale)
+        vertex = np.linalg.norm(transform_points(world, scale) - ref_pts, axis=-1).max(axis=-1)
+        weights = weights_error(clip, candidate, times, self.asset.default_weights)
+        return ClipError(times, vertex, weights)
+
+    def _node_budgets(self, clip: Clip, ref_world: FloatArray) -> FloatArray:
+        """Per node: the share of the bound its own tracks may use, in world units."""
+        tree = self.tree
+        animated = np.zeros(tree.bone_count, dtype=bool)
+        for tr in clip.tracks:
+            b = tree.bone_of_node(tr.node)
+            if b is not None and tr.path != "weights":
+                animated[b] = True
+        # animated nodes on the path from the root, then the longest such chain below each node
+        on_path = np.zeros(tree.bone_count, dtype=np.int64)
+        for i, p in enumerate(tree.parents):
+            on_path[i] = (on_path[p] if p >= 0 else 0) + int(animated[i])
+        longest = on_path.copy()
+        for i in range(tree.bone_count - 1, -1, -1):
+            p = tree.parents[i]
+            if p >= 0:
+                longest[p] = max(longest[p], longest[i])
+        share = 1.0 / np.maximum(longest, 1) ** 0.25
+        return share * self.bound
+
+    # ------------------------------------------------------------------ track level
+    def _build(self, clip: Clip, budgets: FloatArray, weight_factor: float) -> tuple[Clip, set]:
+        tree = self.tree
+        sub = clip.key_times()
+        reach = self._reach_cache(clip)
+        tracks: list[Track] = []
+        stages: set[str] = set()
+        for tr in clip.tracks:
+            b = tree.bone_of_node(tr.node)
+            if tr.path == "weights":
+                tol = self.options.weights_tolerance * weight_factor
+            elif b is None:
+                tracks.append(tr)
+                continue
+            else:
+                tol = budgets[b]
+            plan = self._track(tr, tol, reach, b)
+            stages |= plan.stages
+            if plan.track is not None:
+                tracks.append(plan.track)
+        tracks = _keep_range(clip, tracks, sub)
+        return clip.with_tracks(tracks), stages
+
+    def _reach_cache(self, clip: Clip) -> dict[str, FloatArray]:
+        """World reach (farthest descendant + shell) and parent world scale per node."""
+        if clip.name in self._reach:
+            return self._reach[clip.name]
+        tree = self.tree
+        times = uniform_times(clip.start, clip.end, 30.0)[:600]
+        pose = clip.sample(tree, times)
+        world = tree.world_matrices(pose.translation, pose.rotation, pose.scale)
+        pos = world[..., :3, 3]  # (T, B, 3)
+        reach = np.zeros(tree.bone_count)
+        for i in range(tree.bone_count):
+            sl = tree.subtree(i)
+            d = np.linalg.norm(pos[:, sl] - pos[:, i:i + 1], axis=-1)
+            reach[i] = float(d.max(initial=0.0))
+        lin_norm = np.linalg.norm(world[..., :3, :3], axis=-2).max(axis=(0, 2))  # (B,)
+        parent_scale = np.where(tree.parents >= 0, lin_norm[np.maximum(tree.parents, 0)], 1.0)
+        out = {"reach": reach + self.shell, "parent_scale": np.maximum(parent_scale, 1e-12),
+               "own_scale": np.maximum(lin_norm, 1e-12)}
+        self._reach[clip.name] = out
+        return out
+
+    def _track(self, tr: Track, budget: float, reach: dict[str, FloatArray],
+               bone: int | None) -> _TrackPlan:
+        """Compress one track within its budget (world units, or weights units)."""
+        stages: set[str] = set()
+        if tr.path == "rotation":
+            tol = budget / reach["reach"][bone]  # radians
+            error, mode = keyreduce.rotation_error, "slerp"
+        elif tr.path == "translation":
+            tol = budget / reach["parent_scale"][bone]  # local units
+            error, mode = keyreduce.distance_error, "linear"
+        elif tr.path == "scale":
+            local_scale = reach["own_scale"][bone] / reach["parent_scale"][bone]
+            tol = budget / reach["reach"][bone] * local_scale  # absolute scale units
+            error, mode = keyreduce.max_abs_error, "linear"
+        else:
+            tol = budget
+            error, mode = keyreduce.max_abs_error, "linear"
+        if tr.interpolation == "CUBICSPLINE":
+            linear = self._cubic_to_linear(tr, tol * 0.5, error)
+            if linear is None:
+                return _TrackPlan(tr, stages)
+            tr = linear
+            tol *= 0.5
+            stages.add("cubic-to-linear")
+        if tr.interpolation == "STEP":
+            mode = "step"
+        reference = tr.values
+        if tr.path == "rotation":
+            reference = quat.make_continuous(reference)
+            if not np.array_equal(reference, tr.values):
+                stages.add("hemisphere")
+        rest = self._rest_value(tr)
+        if rest is not None and not self.options.keep_constant:
+            if error(np.broadcast_to(rest, reference.shape), reference).max() <= tol:
+                stages.add("drop-rest")
+                return _TrackPlan(None, stages)
+        best: tuple[float, Track] | None = None
+        for fmt in self._formats(tr, reference):
+            values = self._quantize(reference, fmt, tr.path)
+            if error(values, reference).max() > tol * QUANTIZATION_SHARE and fmt.component_type \
+                    != FLOAT:
+                continue
+            kept = self._reduce(tr.times, values, reference, tol, mode, error)
+            cost = self._cost(len(kept), tr, fmt)
+            full_cost = self._cost(tr.key_count, tr, fmt, shared_times=True)
+            if len(kept) > 1 and full_cost <= cost * REDUCTION_MIN_GAIN:
+                kept = np.arange(tr.key_count)
+                cost = full_cost
+            candidate = Track(tr.node, tr.path, tr.times[kept], values[kept], tr.interpolation,
+                              fmt)
+            if best is None or cost < best[0]:
+                best = (cost, candidate)
+        assert best is not None  # FLOAT is always a candidate
+        chosen = best[1]
+        if chosen.key_count == 1:
+            stages.add("constant")
+        elif chosen.key_count < tr.key_count:
+            stages.add("reduce")
+        if chosen.output_format.component_type != FLOAT:
+            stages.add("quantize")
+        return _TrackPlan(chosen, stages)
+
+    def _reduce(self, times: FloatArray, values: FloatArray, reference: FloatArray, tol: float,
+                mode: str, error: keyreduce.ErrorFn) -> NDArray[np.int64]:
+        if len(times) > 1 and error(np.broadcast_to(values[:1], reference.shape),
+                                    reference).max() <= tol:
+            return np.array([0])
+        return keyreduce.reduce_keys(times, values, reference, tol, mode, error)
+
+    def _formats(self, tr: Track, values: FloatArray) -> list[OutputFormat]:
+        if tr.path == "rotation":
+            bits = self.options.rotation_bits
+            if bits == 32:
+                return [OutputFormat()]
+            if bits == 16:
+                return [OutputFormat(SHORT, True), OutputFormat()]
+            return [OutputFormat(BYTE, True), OutputFormat(SHORT, True), OutputFormat()]
+        if tr.path == "weights":
+            if values.min() >= 0 and values.max() <= 1:
+                return [OutputFormat(UNSIGNED_SHORT, True), OutputFormat()]
+            if values.min() >= -1 and values.max() <= 1:
+                return [OutputFormat(SHORT, True), OutputFormat()]
+        return [OutputFormat()]
+
+    @staticmethod
+    def _quantize(values: FloatArray, fmt: OutputFormat, path: str) -> FloatArray:
+        if fmt.component_type == FLOAT:
+            return values.astype(np.float32).astype(np.float64)
+        if path == "rotation":
+            return quantize_rotations(values, fmt.component_type)
+        return quantize_unit_range(values, fmt.component_type)
+
+    @staticmethod
+    def _cost(keys: int, tr: Track, fmt: OutputFormat, shared_times: bool = False) -> float:
+        per_value = _VALUE_BYTES[fmt.component_type] * tr.width
+        if tr.path != "weights":
+            per_value = (per_value + 3) & ~3  # accessor elements align to 4 bytes
+        return keys * per_value + (0 if shared_times else 4 * keys)
+
+    def _rest_value(self, tr: Track) -> FloatArray | None:
+        if tr.path == "weights":
+            default = self.asset.default_weights[tr.node] if tr.node < len(
+                self.asset.default_weights) else None
+            return np.zeros(tr.width) if default is None else np.asarray(default, float)
+        b = self.tree.bone_of_node(tr.node)
+        if b is None:
+            return None
+        return {"translation": self.tree.rest_translation, "rotation": self.tree.rest_rotation,
+                "scale": self.tree.rest_scale}[tr.path][b]
+
+    def _cubic_to_linear(self, tr: Track, tol: float, error: keyreduce.ErrorFn) -> Track | None:
+        dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
+                                                                  self.options.rate * 2)]))
+        exact = tr.sample(dense)
+        keys = tr.key_values
+        if tr.path == "rotation":
+            keys = quat.normalize(keys)
+        approx = sample_track(tr.times, keys, "LINEAR", tr.path, dense)
+        if error(approx, exact).max() > tol:
+            return None
+        return Track(tr.node, tr.path, tr.times, keys, "LINEAR", OutputFormat())
+
+
+def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:
+    """Make sure the compressed clip starts and ends when the original did.
+
+    When dropping and collapsing moved the first or last key, the longest remaining track (or a
+    dropped one, restored as a constant) gets a key at the original start and end.
+    """
+    start, end = clip.start, clip.end
+    cur_start = min((t.start for t in tracks), default=np.inf)
+    cur_end = max((t.end for t in tracks), default=-np.inf)
+    if cur_start <= start and cur_end >= end:
+        return tracks
+    if tracks:
+        i = int(np.argmax([t.key_count for t in tracks]))
+        base = tracks[i]
+    else:
+        orig = clip.tracks[0]
+        base = Track(orig.node, orig.path, orig.times[:1], orig.key_values[:1], "LINEAR",
+                     orig.output_format if orig.interpolation != "CUBICSPLINE" else OutputFormat())
+        i = len(tracks)
+        tracks = [*tracks, base]
+    if base.interpolation == "CUBICSPLINE":
+        return tracks  # a cubic track covers the original range of its own
+    times = base.times
+    values = base.values
+    if base.start > start:
+        times = np.concatenate([[start], times])
+        values = np.concatenate([base.sample([start]), values])
+    if base.end < end:
+        times = np.concatenate([times, [end]])
+        values = np.concatenate([values, base.sample([end])])
+    tracks[i] = Track(base.node, base.path, times, values, base.interpolation,
+                      base.output_format)
+    return tracks
