@@ -11,6 +11,7 @@ import sys
 import click
 
 from animtool import __version__
+from animtool.cli.compress import compress
 from animtool.cli.convert import convert
 from animtool.cli.info import info
 from animtool.errors import AnimtoolError
@@ -26,8 +27,9 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """animtool: load, inspect, process and write rigged glTF animation.
 
     \b
-    Inspect:   info
-    Package:   convert
+    Inspect:    info
+    Animation:  compress
+    Package:    convert
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug
@@ -35,6 +37,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
 cli.add_command(info)
 cli.add_command(convert)
+cli.add_command(compress)
 
 
 def _one_line(text: str) -> str:

@@ -16,7 +16,7 @@ from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Asset:
     """Skeletons and clips of one glTF document.
 

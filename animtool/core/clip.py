@@ -52,7 +52,7 @@ class OutputFormat:
 FLOAT_OUTPUT = OutputFormat()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Track:
     """One animated property of one node.
 
@@ -86,6 +86,13 @@ class Track:
         k = len(times)
         if k == 0:
             raise ValueError("Expected at least one key, got 0")
+        if not np.all(np.isfinite(times)):
+            raise ValueError(f"Expected finite key times, got {times[~np.isfinite(times)][:3]}")
+        if k > 1 and np.any(np.diff(times) < 0):
+            i = int(np.flatnonzero(np.diff(times) < 0)[0])
+            raise ValueError(
+                f"Expected non-decreasing key times, got {times[i]:.6g} then {times[i + 1]:.6g}"
+            )
         want_ndim = 3 if self.interpolation == "CUBICSPLINE" else 2
         if values.ndim != want_ndim or values.shape[0] != k:
             raise ValueError(
@@ -186,7 +193,7 @@ def sample_track(
     return np.where(after[:, None], points[-1], out)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Pose:
     """Dense local TRS of a skeleton: ``translation (F, B, 3)``, ``rotation (F, B, 4)`` xyzw,
     ``scale (F, B, 3)``."""
@@ -200,7 +207,7 @@ class Pose:
         return int(self.translation.shape[0])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Clip:
     """A named animation: a set of tracks, at most one per (node, path).
 

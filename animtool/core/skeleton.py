@@ -26,7 +26,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SkinBinding:
     """One glTF skin bound to a skeleton.
 
@@ -49,7 +49,7 @@ class SkinBinding:
         object.__setattr__(self, "inverse_bind", _frozen(np.asarray(self.inverse_bind, float)))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Skeleton:
     """A bone tree in depth-first order.
 

@@ -119,11 +119,19 @@ def resolve_local_uri(uri: str, base_dir: Path | None, pointer: str) -> Path:
     return target
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(files: dict[Path, bytes]) -> None:
     """Write each file to a temporary sibling, then rename all into place.
 
     A failure before the renames leaves no partial output (temporary files are removed).
+    Files get the usual permissions (0666 less the umask), not mkstemp's private 0600.
     """
+    mode = 0o666 & ~_umask()
     temps: list[tuple[Path, Path]] = []
     try:
         for path, data in files.items():
@@ -131,6 +139,7 @@ def atomic_write(files: dict[Path, bytes]) -> None:
                 raise OutputError(f"Cannot write {path}: folder {path.parent} does not exist")
             fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
             temps.append((Path(tmp), path))
+            os.fchmod(fd, mode)
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
         for tmp, path in temps:

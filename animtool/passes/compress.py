@@ -44,8 +44,14 @@ from animtool.core.quantize import quantize_rotations, quantize_unit_range
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_SHORT
-from animtool.metrics import DEFAULT_RATE, ClipError, measure_times, shell_points, \
-    transform_points, weights_error
+from animtool.metrics import (
+    DEFAULT_RATE,
+    ClipError,
+    measure_times,
+    shell_points,
+    transform_points,
+    weights_error,
+)
 from animtool.units import Length
 
 NAME = "compress"

@@ -1,0 +1,114 @@
+"""``animtool compress``: error-bounded keyframe reduction and rotation quantization."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import click
+
+from animtool.cli.options import check_output_path, echo_json, format_option, input_argument
+from animtool.io import load, save
+from animtool.io.container import atomic_write
+from animtool.passes import compress as compress_pass
+from animtool.units import Length, parse_length
+
+
+class LengthType(click.ParamType):
+    """A length option: ``0.1mm``, ``3cm``, ``0.03`` (scene units) or ``0.01%`` of rig height."""
+
+    name = "LEN"
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> Length:
+        if isinstance(value, Length):
+            return value
+        try:
+            return parse_length(value)
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+
+@click.command()
+@input_argument
+@click.option("-o", "--output", "output_path", required=True,
+              type=click.Path(dir_okay=False, path_type=Path), help="Output .glb or .gltf.")
+@click.option("--max-error", type=LengthType(), default="0.01%", show_default=True,
+              help="Bound on world-space vertex error per clip: a length (0.1mm, 3cm, 0.0002 "
+                   "scene units) or a percentage of rig height (0.01% = 1e-4 x height, "
+                   "0.18 mm on a 1.8 m character). Range: > 0.")
+@click.option("--shell", type=LengthType(), default=None,
+              help="Virtual vertex distance from each joint [default: max(0.03 scene units, "
+                   "1.67% of rig height)]. Range: > 0.")
+@click.option("--weights-tolerance", type=click.FloatRange(min=0, min_open=True), default=1e-3,
+              show_default=True, help="Bound on morph weight error (absolute). Range: > 0.")
+@click.option("--rotation-bits", type=int, default=None,
+              help="Rotation storage: 16 (normalized SHORT), 8 (BYTE where it fits, else "
+                   "SHORT) [default: chosen per track]. Range: 8 or 16 (4-16 with --meshopt).")
+@click.option("--keep-constant", is_flag=True,
+              help="Keep tracks that equal the rest pose (as one key) instead of dropping them.")
+@click.option("--meshopt", is_flag=True,
+              help="Write EXT_meshopt_compression buffer views (needs animtool[meshopt]).")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write the JSON report to this file.")
+@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@format_option
+def compress(input_path: Path, output_path: Path, max_error: Length, shell: Length | None,
+             weights_tolerance: float, rotation_bits: int | None, keep_constant: bool,
+             meshopt: bool, report_path: Path | None, in_place: bool,
+             output_format: str) -> None:
+    """Compress every clip of IN within a guaranteed world-space error bound.
+
+    Drops tracks that equal the rest pose, collapses constant tracks, removes keys that
+    interpolation reproduces, and stores rotations as normalized SHORT or BYTE; the result is
+    decoded and measured against IN on every key and a 120 Hz grid, and any clip over the bound
+    is rebuilt tighter (or kept as it came). Timing and interpolation meaning never change.
+    """
+    if meshopt:
+        raise click.UsageError(
+            "--meshopt is not available yet in this version; compress without it"
+        )
+    if rotation_bits is not None and rotation_bits not in (8, 16):
+        raise click.BadParameter(
+            f"expected 8 or 16 (glTF stores rotations as normalized BYTE or SHORT), "
+            f"got {rotation_bits}", param_hint="'--rotation-bits'")
+    check_output_path(input_path, output_path, in_place)
+    options = compress_pass.CompressOptions(
+        max_error=max_error, shell=shell, weights_tolerance=weights_tolerance,
+        rotation_bits=rotation_bits, keep_constant=keep_constant,
+    )
+    asset = load(input_path)
+    result, report = compress_pass.run(asset, options)
+    save(result, output_path, overwrite_input=in_place)
+    data = report.as_dict()
+    data["input"] = str(input_path)
+    data["output"] = str(output_path)
+    if report_path is not None:
+        atomic_write({report_path: (json.dumps(data, indent=2) + "\n").encode()})
+    if output_format == "json":
+        echo_json(data)
+        return
+    for line in _text(data):
+        click.echo(line)
+
+
+def _text(data: dict[str, Any]) -> list[str]:
+    lines = [
+        f"{data['input']} -> {data['output']}",
+        f"bound {data['max_error']:.4g} scene units (rig height {data['rig_height']:.4g}), "
+        f"shell {data['shell']:.4g}",
+    ]
+    width = max([4, *(len(c["name"]) for c in data["clips"])])
+    lines.append(f"  {'clip':<{width}}  {'keys':>15}  {'bytes':>17}  {'max err':>9}  "
+                 f"{'p99 err':>9}  stages")
+    for c in data["clips"]:
+        keys = f"{c['keys_before']}->{c['keys_after']}"
+        size = f"{c['bytes_before']}->{c['bytes_after']}"
+        stages = "kept as it came" if c["kept_original"] else ", ".join(c["stages"]) or "-"
+        lines.append(f"  {c['name']:<{width}}  {keys:>15}  {size:>17}  {c['max_error']:9.3g}  "
+                     f"{c['p99_error']:9.3g}  {stages}")
+    before, after = data["bytes_before"], data["bytes_after"]
+    ratio = after / before if before else 1.0
+    lines.append(f"animation bytes {before} -> {after} ({ratio:.1%})")
+    return lines
