@@ -166,31 +166,33 @@ def sample_track(
         i = np.clip(np.searchsorted(keys, t, side="right") - 1, 0, k - 1)
         return points[i].copy()
     i, u = _intervals(keys, t)
-    a = points[i]
-    b = points[i + 1]
+    # only samples strictly inside an interval need arithmetic; at a key, and clamped outside
+    # the range, the stored value is returned as it is
+    inner = (u > 0.0) & ~before & ~after
+    out = points[np.where(after, k - 1, np.where(before, 0, i))].copy()
+    if not inner.any():
+        return quat.normalize(out) if cubic and path == "rotation" else out
+    ii = i[inner]
+    ui = u[inner]
+    a = points[ii]
+    b = points[ii + 1]
     if cubic:
-        td = (keys[i + 1] - keys[i])[:, None]
-        u1 = u[:, None]
+        td = (keys[ii + 1] - keys[ii])[:, None]
+        u1 = ui[:, None]
         u2 = u1 * u1
         u3 = u2 * u1
-        out = (
+        out[inner] = (
             (2 * u3 - 3 * u2 + 1) * a
-            + td * (u3 - 2 * u2 + u1) * values[i, 2]
+            + td * (u3 - 2 * u2 + u1) * values[ii, 2]
             + (-2 * u3 + 3 * u2) * b
-            + td * (u3 - u2) * values[i + 1, 0]
+            + td * (u3 - u2) * values[ii + 1, 0]
         )
-        out = np.where(before[:, None], points[0], out)
-        out = np.where(after[:, None], points[-1], out)
         return quat.normalize(out) if path == "rotation" else out
     if path == "rotation":
-        out = quat.slerp(a, b, u)
+        out[inner] = quat.slerp(a, b, ui)
     else:
-        u1 = u[:, None]
-        out = (1.0 - u1) * a + u1 * b
-    exact = (u == 0.0)[:, None]
-    out = np.where(exact, a, out)
-    out = np.where(before[:, None], points[0], out)
-    return np.where(after[:, None], points[-1], out)
+        out[inner] = (1.0 - ui[:, None]) * a + ui[:, None] * b
+    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -84,6 +84,21 @@ class Skeleton:
             raise ValueError(
                 f"Expected depth-first order (parents[i] < i), got parents[{bad}] = {parents[bad]}"
             )
+        if b:
+            # depth-first: every subtree is the contiguous range [p, p + size[p])
+            size = np.ones(b, dtype=np.int64)
+            for i in range(b - 1, 0, -1):  # one pass over bones, children before parents
+                if parents[i] >= 0:
+                    size[parents[i]] += size[i]
+            has_parent = parents >= 0
+            p = np.where(has_parent, parents, 0)
+            outside = has_parent & (np.arange(b) >= p + size[p])
+            if outside.any():
+                j = int(np.flatnonzero(outside)[0])
+                raise ValueError(
+                    f"Expected depth-first order (every subtree contiguous), got bone {j} "
+                    f"outside the subtree of its parent {parents[j]}"
+                )
         if len(set(self.names)) != b:
             raise ValueError("Expected unique bone names")
         object.__setattr__(self, "names", tuple(self.names))

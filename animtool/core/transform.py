@@ -41,10 +41,36 @@ def matrix_to_trs(m: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
     s = np.linalg.norm(basis, axis=-2)
     det = np.linalg.det(basis)
     s[..., 0] = np.where(det < 0, -s[..., 0], s[..., 0])
-    safe = np.where(np.abs(s) > 0, s, 1.0)
-    rot = basis / safe[..., None, :]
+    zero = ~(np.abs(s) > 0)
+    rot = basis / np.where(zero, 1.0, s)[..., None, :]
+    if zero.any():
+        rot = _complete_rotation(rot, zero)
     r = quat.from_matrix(rot)
     return t, r, s
+
+
+def _complete_rotation(rot: FloatArray, zero: NDArray[np.bool_]) -> FloatArray:
+    """Fill the columns of zero-scale axes so each ``(..., 3, 3)`` is a proper rotation."""
+    rot = rot.copy()
+    flat = rot.reshape(-1, 3, 3)
+    zflat = zero.reshape(-1, 3)
+    for n in np.flatnonzero(zflat.any(axis=1)):  # only matrices with a zero axis
+        cols = [flat[n, :, k] for k in range(3)]
+        keep = [k for k in range(3) if not zflat[n, k]]
+        if not keep:
+            flat[n] = np.eye(3)
+            continue
+        if len(keep) == 1:
+            a = cols[keep[0]]
+            helper = np.eye(3)[int(np.argmin(np.abs(a)))]
+            nxt = (keep[0] + 1) % 3
+            v = np.cross(a, helper)
+            cols[nxt] = v / np.linalg.norm(v)
+            keep.append(nxt)
+        missing = 3 - sum(keep)  # the index not in keep (0 + 1 + 2 = 3)
+        cols[missing] = np.cross(cols[(missing + 1) % 3], cols[(missing + 2) % 3])
+        flat[n] = np.stack(cols, axis=-1)
+    return flat.reshape(rot.shape)
 
 
 def invert_affine(m: ArrayLike) -> FloatArray:

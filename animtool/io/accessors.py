@@ -41,6 +41,7 @@ TYPE_SHAPES: dict[str, tuple[int, int]] = {
 _NORMALIZE_DIVISOR = {BYTE: 127.0, UNSIGNED_BYTE: 255.0, SHORT: 32767.0, UNSIGNED_SHORT: 65535.0}
 
 MAX_ACCESSOR_COUNT = 1 << 28  # elements; a bound on what any declared count may ask for
+MAX_UNBACKED_BYTES = 256 << 20  # 256 MiB: zeros an accessor without a bufferView may ask for
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,13 @@ class AccessorReader:
             offset = _int_field(acc, "byteOffset", ptr, default=0)
             out = self._strided(acc["bufferView"], offset, count, ctype, type_, ptr)
         else:
+            size = count * ncomp * COMPONENT_DTYPES[ctype].itemsize
+            if size > MAX_UNBACKED_BYTES:
+                raise InputError(
+                    f"Expected an accessor without bufferView to need at most "
+                    f"{MAX_UNBACKED_BYTES} bytes, got count {count} ({size} bytes)",
+                    f"{ptr}/count",
+                )
             out = np.zeros((count, ncomp), dtype=COMPONENT_DTYPES[ctype])
         sparse = acc.get("sparse")
         if sparse is not None:

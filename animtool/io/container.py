@@ -108,12 +108,17 @@ def resolve_local_uri(uri: str, base_dir: Path | None, pointer: str) -> Path:
     if base_dir is None:
         raise InputError(f"Cannot resolve external URI {uri!r} for in-memory data", pointer)
     decoded = unquote(uri)
+    if "\x00" in decoded:
+        raise InputError(f"Refusing URI {uri!r}: it contains a NUL byte", pointer)
     scheme = decoded.split(":", 1)[0] if ":" in decoded else ""
     if (scheme and "/" not in scheme and len(scheme) > 1) or decoded.startswith(("/", "\\")):
         raise InputError(f"Refusing URI {uri!r}: only relative paths inside the asset's folder "
                          "are read", pointer)
-    base = base_dir.resolve()
-    target = (base / decoded).resolve()
+    try:
+        base = base_dir.resolve()
+        target = (base / decoded).resolve()
+    except (OSError, ValueError, RuntimeError):
+        raise InputError(f"Refusing URI {uri!r}: not a usable path", pointer) from None
     if target != base and base not in target.parents:
         raise InputError(f"Refusing URI {uri!r}: it points outside the asset's folder", pointer)
     return target
@@ -132,6 +137,11 @@ def atomic_write(files: dict[Path, bytes]) -> None:
     Files get the usual permissions (0666 less the umask), not mkstemp's private 0600.
     """
     mode = 0o666 & ~_umask()
+    for path in files:
+        if path.is_dir():
+            raise OutputError(f"Cannot write {path}: it is a directory")
+        if not path.parent.is_dir():
+            raise OutputError(f"Cannot write {path}: folder {path.parent} does not exist")
     temps: list[tuple[Path, Path]] = []
     try:
         for path, data in files.items():
@@ -142,14 +152,40 @@ def atomic_write(files: dict[Path, bytes]) -> None:
             os.fchmod(fd, mode)
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
-        for tmp, path in temps:
-            os.replace(tmp, path)
+        _replace_all(temps)
         temps.clear()
     except OSError as exc:
         raise OutputError(f"Cannot write {path}: {exc.strerror or exc}") from None
     finally:
         for tmp, _ in temps:
             tmp.unlink(missing_ok=True)
+
+
+def _replace_all(temps: list[tuple[Path, Path]]) -> None:
+    """Rename every temporary file into place, all or nothing.
+
+    One rename is atomic by itself. With several, existing targets are first moved aside; if a
+    rename fails, the files already placed are removed and the old ones restored.
+    """
+    backups: list[tuple[Path, Path]] = []
+    placed: list[Path] = []
+    try:
+        for _, path in temps if len(temps) > 1 else ():
+            if path.exists():
+                backup = path.with_name(f".{path.name}.{os.getpid()}.bak")
+                os.replace(path, backup)
+                backups.append((backup, path))
+        for tmp, path in temps:
+            os.replace(tmp, path)
+            placed.append(path)
+    except OSError:
+        for path in placed:
+            path.unlink(missing_ok=True)
+        for backup, path in backups:
+            os.replace(backup, path)
+        raise
+    for backup, _ in backups:
+        backup.unlink(missing_ok=True)
 
 
 def glb_bytes(document: dict[str, Any], binary: bytes | None) -> bytes:

@@ -106,14 +106,15 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str) -> tuple[dict[
     dropped = _animation_accessors(source_animations, set(range(len(source_animations))) - kept)
     doc["animations"] = [source_animations[i] for i in sorted(kept)]
     removable = dropped - _referenced_accessors(doc)
+    blobs: dict[int, _Blob] = {}  # buffer-view index -> the data to write for it
     if removable and _can_renumber(doc):
-        _remove_accessors(doc, removable)
+        shared = _remove_accessors(doc, removable)
+        _repack_views(doc, shared, src.buffers, blobs)
     kept_json = dict(zip(sorted(kept), doc["animations"], strict=True))
 
     # 2. animations in clip order: unchanged ones as they were, changed ones rebuilt
     accessors: list[dict[str, Any]] = doc.setdefault("accessors", [])
     views: list[dict[str, Any]] = doc.setdefault("bufferViews", [])
-    blobs: dict[int, _Blob] = {}  # new buffer-view index -> data
     animations: list[dict[str, Any]] = []
     for clip in asset.clips:
         src_index = asset.is_source_clip(clip)
@@ -179,7 +180,16 @@ def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[di
 
 def _add_output(tr: Track, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
                 blobs: dict[int, _Blob]) -> int:
+    from animtool.io.gltf import ALLOWED_OUTPUT
+
     fmt = tr.output_format
+    if tr.path in ("rotation", "weights") and (fmt.component_type, fmt.normalized) not in \
+            ALLOWED_OUTPUT[tr.path]:
+        raise OutputError(
+            f"Expected {tr.path} output stored as FLOAT or a normalized BYTE/UNSIGNED_BYTE/SHORT/"
+            f"UNSIGNED_SHORT (glTF 2.0), got componentType {fmt.component_type} "
+            f"normalized={fmt.normalized} on node {tr.node}"
+        )
     if tr.path in ("translation", "scale"):
         fmt_type, normalized = FLOAT, False
     else:
@@ -267,7 +277,12 @@ def _can_renumber(doc: dict[str, Any]) -> bool:
     return True
 
 
-def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> None:
+def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> set[int]:
+    """Drop ``removable`` accessors and the buffer views only they used; renumber the rest.
+
+    Returns the (new) indices of buffer views that lost some accessors but keep others: their
+    dropped bytes are still inside and :func:`_repack_views` cuts them out.
+    """
     accessors = doc["accessors"]
     remap = {}
     kept = []
@@ -291,8 +306,9 @@ def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> None:
                 removed_views.add(sparse[part]["bufferView"])
     still = {c[k] for c, k in _view_refs(doc)}
     drop = removed_views - still
+    shared = removed_views & still
     if not drop:
-        return
+        return shared
     vremap = {}
     views = []
     for i, view in enumerate(doc["bufferViews"]):
@@ -302,6 +318,45 @@ def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> None:
     for holder, key in _view_refs(doc):
         holder[key] = vremap.get(holder[key], holder[key])
     doc["bufferViews"] = views
+    return {vremap[v] for v in shared}
+
+
+def _repack_views(doc: dict[str, Any], shared: set[int], buffers: list[bytes | None],
+                  blobs: dict[int, _Blob]) -> None:
+    """Cut the bytes of dropped accessors out of views that other accessors still use.
+
+    Only plain views (no byteStride, referenced by accessors alone) are repacked; the kept
+    accessors' bytes are copied unchanged, each starting on a 4-byte boundary.
+    """
+    from animtool.io.accessors import element_layout
+
+    users: dict[int, list[dict[str, Any]]] = {v: [] for v in shared}
+    others: set[int] = set()
+    for holder, key in _view_refs(doc):
+        v = holder[key]
+        if v not in users:
+            continue
+        if holder in doc.get("accessors", []) and key == "bufferView":
+            users[v].append(holder)
+        else:
+            others.add(v)  # images, sparse parts, extensions: keep the view whole
+    for v, accs in users.items():
+        view = doc["bufferViews"][v]
+        data = buffers[view["buffer"]]
+        if v in others or "byteStride" in view or data is None or not accs:
+            continue
+        base = view.get("byteOffset", 0)
+        out = bytearray()
+        for acc in sorted(accs, key=lambda a: a.get("byteOffset", 0)):
+            layout = element_layout(acc["componentType"], acc["type"])
+            start = base + acc.get("byteOffset", 0)
+            out += b"\0" * (-len(out) % 4)
+            acc_offset = len(out)
+            out += data[start:start + acc["count"] * layout.element_size]
+            if acc_offset or "byteOffset" in acc:
+                acc["byteOffset"] = acc_offset
+        view["byteLength"] = len(out)
+        blobs[v] = _Blob(bytes(out), 0)
 
 
 # ---------------------------------------------------------------------------- binary data

@@ -1,0 +1,772 @@
+"""animtool compress vs gltfpack and gltf-transform: animation bytes, error and wall time.
+
+Run: ``python benchmarks/compress_vs_peers.py [--assets DIR] [--out FILE.json] [--repeat 3]``
+
+For every ``*.glb`` / ``*.gltf`` under ``--assets`` (default ``../shared/assets/gltf``, recursive)
+the asset is processed by:
+
+- ``animtool``: ``animtool.passes.compress.run`` with default options, saved as GLB (the CLI
+  ``animtool compress IN -o OUT`` is timed instead when that command exists);
+- ``gltfpack -af 0`` (keyframes kept), ``gltfpack -cc -af 0`` (meshopt), ``gltfpack`` default
+  (30 Hz resample);
+- ``gltf-transform resample``, and ``resample`` then ``meshopt``.
+
+Meshopt outputs are decoded to plain glTF (``shared/tools/peers/decode_meshopt.mjs``) so
+animtool can read their values; their *bytes* are the compressed bytes stored in the file
+(each animation accessor's share of its compressed buffer view), the decoded accessor bytes are
+reported too.
+
+Error: animtool's world-space shell metric (:func:`animtool.metrics.clip_error`) against the
+original clip, on the ORIGINAL asset's node tree, with the shell and bound compress uses
+(bound = 1e-4 x rig height). Peers rewrite the node hierarchy, so each peer clip is mapped back
+onto the original node indices: clips by name (unnamed ones in order), nodes by raw glTF name
+(unique in both files), then skin joint order, then (for unnamed nodes) a unique structural
+match; a peer morph-weight track on a new unnamed mesh node maps to the original mesh node its
+parent matches. A (node, path) the original animates but the peer dropped becomes a constant
+track holding the peer's rest value of that node (what the peer file plays). Original animated
+nodes that could not be matched keep their original track (no error counted) and are listed.
+
+Wall time: median of ``--repeat`` runs (one run when a single run takes over 2 s), including
+process start for the peers (node) and load + compress + save for the animtool library call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import animtool
+from animtool.io.summary import clip_bytes
+from animtool.metrics import clip_error
+from animtool.passes import compress as C
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+DEFAULT_ASSETS = SHARED / "assets" / "gltf"
+PEERS_PREFIX = Path(os.environ.get("PEERS_PREFIX", "/opt/peers"))
+PEERS_BIN = PEERS_PREFIX / "bin"
+DECODE_MESHOPT = SHARED / "tools" / "peers" / "decode_meshopt.mjs"
+SLOW_RUN = 2.0  # s: a single run slower than this is not repeated
+TIMEOUT = 300  # s per peer invocation
+RANGE_TOL = 1e-3  # s: clip start/end differences below this are not reported
+REST_TOL = 1e-6  # rest TRS differences below this are not reported
+REPORTED_MM_HEIGHT = 1.8  # m: errors also shown as mm on a character this tall
+
+TOOLS = ("animtool", "gltfpack -af 0", "gltfpack -cc -af 0", "gltfpack (30 Hz)",
+         "gltf-transform resample", "gltf-transform resample+meshopt")
+
+
+# ---------------------------------------------------------------------------- glTF JSON
+def read_gltf_json(path: Path) -> dict[str, Any]:
+    """The JSON document of a .glb or .gltf file."""
+    data = path.read_bytes()
+    if data[:4] == b"glTF":
+        length, kind = struct.unpack_from("<II", data, 12)
+        if kind != 0x4E4F534A:
+            raise ValueError(f"{path}: first GLB chunk is not JSON")
+        return json.loads(data[20:20 + length])
+    return json.loads(data)
+
+
+def node_parents(doc: dict[str, Any]) -> list[int]:
+    nodes = doc.get("nodes", [])
+    parents = [-1] * len(nodes)
+    for i, n in enumerate(nodes):
+        for c in n.get("children", []):
+            parents[c] = i
+    return parents
+
+
+def clip_accessors(doc: dict[str, Any], anim_index: int) -> set[int]:
+    used: set[int] = set()
+    for sampler in doc["animations"][anim_index].get("samplers", []):
+        used.update((sampler["input"], sampler["output"]))
+    return used
+
+
+_ELEMENT = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_COMPONENT = {5120: 1, 5121: 1, 5122: 2, 5123: 2, 5125: 4, 5126: 4}
+
+
+def stored_clip_bytes(doc: dict[str, Any], anim_index: int) -> int | None:
+    """Bytes a clip's accessors take in the file when some are meshopt-compressed.
+
+    Each accessor in a compressed buffer view is charged its share (by uncompressed size) of the
+    view's compressed byte length. ``None`` when no accessor of the clip is compressed.
+    """
+    views = doc.get("bufferViews", [])
+    total = 0.0
+    compressed = False
+    for a in clip_accessors(doc, anim_index):
+        acc = doc["accessors"][a]
+        size = acc["count"] * _ELEMENT[acc["type"]] * _COMPONENT[acc["componentType"]]
+        bv = acc.get("bufferView")
+        ext = None
+        if bv is not None:
+            exts = views[bv].get("extensions", {})
+            ext = exts.get("EXT_meshopt_compression") or exts.get("KHR_meshopt_compression")
+        if ext is None:
+            total += size
+            continue
+        compressed = True
+        raw = ext["count"] * ext["byteStride"]
+        total += ext["byteLength"] * min(1.0, size / raw) if raw else 0.0
+    return round(total) if compressed else None
+
+
+# ---------------------------------------------------------------------------- running tools
+@dataclass
+class Run:
+    """One tool on one asset: the file to measure, the file whose bytes count, and timings."""
+
+    measure_path: Path | None = None
+    bytes_path: Path | None = None
+    times: list[float] = field(default_factory=list)
+    error: str | None = None
+    log: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def last_line(*texts: str) -> str:
+    for text in texts:
+        lines = [ln.strip() for ln in (text or "").splitlines() if ln.strip()]
+        if lines:
+            return lines[-1]
+    return ""
+
+
+def peer_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PATH"] = f"{PEERS_BIN}{os.pathsep}{env.get('PATH', '')}"
+    env["PEERS_PREFIX"] = str(PEERS_PREFIX)
+    return env
+
+
+def run_cmd(cmd: list[str]) -> tuple[float, subprocess.CompletedProcess[str] | None, str | None]:
+    """(seconds, process, error line or None)."""
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=peer_env(),
+                              timeout=TIMEOUT, check=False)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return time.perf_counter() - t0, None, f"{type(exc).__name__}: {exc}"
+    dt = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return dt, proc, (f"exit {proc.returncode}: "
+                          f"{last_line(proc.stderr, proc.stdout) or '(no output)'}")
+    return dt, proc, None
+
+
+def repeated(step: Callable[[], str | None], repeat: int) -> tuple[list[float], str | None]:
+    """Run ``step`` (returns an error or None) up to ``repeat`` times; its wall times."""
+    times: list[float] = []
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        err = step()
+        times.append(time.perf_counter() - t0)
+        if err is not None:
+            return times, err
+        if i == 0 and times[0] > SLOW_RUN:
+            break
+    return times, None
+
+
+def run_peer(steps: list[list[str]], out: Path, repeat: int, meshopt: bool, work: Path) -> Run:
+    """Run a pipeline of commands (timed together); decode meshopt output when asked."""
+    run = Run()
+    logs: list[str] = []
+
+    def step() -> str | None:
+        out.unlink(missing_ok=True)
+        for cmd in steps:
+            _, proc, err = run_cmd(cmd)
+            if proc is not None:
+                logs.append(last_line(proc.stderr, proc.stdout))
+            if err is not None:
+                return f"{Path(cmd[0]).name}: {err}"
+        if not out.exists():
+            return f"{Path(steps[-1][0]).name}: no output written"
+        return None
+
+    run.times, run.error = repeated(step, repeat)
+    run.log = logs[-1] if logs else ""
+    if run.error is not None:
+        return run
+    run.bytes_path = out
+    run.measure_path = out
+    if meshopt:
+        decoded = work / (out.stem + ".decoded.glb")
+        _, _, err = run_cmd(["node", str(DECODE_MESHOPT), str(out), str(decoded)])
+        if err is not None:
+            run.error = f"decode_meshopt: {err}"
+            return run
+        run.measure_path = decoded
+    return run
+
+
+def cli_has_compress() -> bool:
+    exe = shutil.which("animtool")
+    if exe is None:
+        return False
+    try:
+        proc = subprocess.run([exe, "compress", "--help"], capture_output=True, text=True,
+                              timeout=60, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return proc.returncode == 0
+
+
+def run_animtool(src: Path, out: Path, repeat: int, use_cli: bool) -> tuple[Run, Any]:
+    """Library call (load, compress, save; timed) and, when it exists, the timed CLI."""
+    run = Run()
+    holder: dict[str, Any] = {}
+    lib_times: list[float] = []
+
+    def step() -> str | None:
+        try:
+            t0 = time.perf_counter()
+            asset = animtool.load(src)
+            t1 = time.perf_counter()
+            out_asset, report = C.run(asset, C.CompressOptions())
+            t2 = time.perf_counter()
+            animtool.save(out_asset, out)
+            t3 = time.perf_counter()
+        except Exception as exc:
+            return f"{type(exc).__name__}: {last_line(str(exc))}"
+        holder["report"] = report
+        holder["memory_bytes"] = sum(clip_bytes(out_asset, c) for c in out_asset.clips)
+        lib_times.append(t2 - t1)
+        holder.setdefault("load_save", []).append((t1 - t0) + (t3 - t2))
+        return None
+
+    run.times, run.error = repeated(step, repeat)
+    run.extra["library_times"] = run.times
+    run.extra["compress_call_s"] = statistics.median(lib_times) if lib_times else None
+    run.extra["load_save_s"] = (statistics.median(holder["load_save"])
+                                if holder.get("load_save") else None)
+    run.extra["timed"] = "library"
+    if run.error is not None:
+        return run, None
+    if use_cli:
+        cli_out = out.with_name(out.stem + ".cli.glb")
+        exe = shutil.which("animtool") or "animtool"
+        times, err = repeated(
+            lambda: run_cmd([exe, "compress", str(src), "-o", str(cli_out)])[2], repeat)
+        run.extra["cli_times"] = times
+        run.extra["cli_error"] = err
+        if err is None:
+            run.times = times
+            run.extra["timed"] = "cli"
+    run.measure_path = run.bytes_path = out
+    run.extra["memory_bytes"] = holder["memory_bytes"]
+    return run, holder["report"]
+
+
+# ---------------------------------------------------------------------------- mapping
+@dataclass
+class NodeMap:
+    to_peer: dict[int, int]
+    to_orig: dict[int, int]
+    how: dict[str, int]
+    conflicts: list[str]
+
+
+def _raw_names(doc: dict[str, Any]) -> list[str | None]:
+    return [n.get("name") or None for n in doc.get("nodes", [])]
+
+
+def _morph_count(doc: dict[str, Any], node: int) -> int | None:
+    """Morph targets of the node's mesh (None: no mesh)."""
+    n = doc["nodes"][node]
+    if "mesh" not in n:
+        return None
+    prims = doc["meshes"][n["mesh"]].get("primitives", [])
+    return max((len(p.get("targets", [])) for p in prims), default=0)
+
+
+def match_nodes(orig: dict[str, Any], peer: dict[str, Any], animated: set[int]) -> NodeMap:
+    """Original node index -> peer node index (see the module docstring for the rules)."""
+    to_peer: dict[int, int] = {}
+    how = {"name": 0, "skin": 0, "structure": 0}
+    conflicts: list[str] = []
+    on, pn = _raw_names(orig), _raw_names(peer)
+    if on == pn and len(orig.get("nodes", [])) == len(peer.get("nodes", [])):
+        m = {i: i for i in range(len(on))}  # same node list: identity
+        return NodeMap(m, dict(m), {"identity": len(m)}, [])
+    p_index: dict[str, list[int]] = {}
+    for i, n in enumerate(pn):
+        if n is not None:
+            p_index.setdefault(n, []).append(i)
+    o_count: dict[str, int] = {}
+    for n in on:
+        if n is not None:
+            o_count[n] = o_count.get(n, 0) + 1
+    for i, n in enumerate(on):
+        if n is not None and o_count[n] == 1 and len(p_index.get(n, [])) == 1:
+            to_peer[i] = p_index[n][0]
+            how["name"] += 1
+    used = set(to_peer.values())
+    oskins, pskins = orig.get("skins", []), peer.get("skins", [])
+    if len(oskins) == len(pskins):
+        for so, sp in zip(oskins, pskins, strict=True):
+            jo, jp = so.get("joints", []), sp.get("joints", [])
+            if len(jo) != len(jp):
+                continue
+            for a, b in zip(jo, jp, strict=True):
+                if a in to_peer:
+                    if to_peer[a] != b:
+                        conflicts.append(f"skin joint {a}: name says {to_peer[a]}, skin {b}")
+                    continue
+                if b in used:
+                    continue
+                to_peer[a] = b
+                used.add(b)
+                how["skin"] += 1
+    oparents, pparents = node_parents(orig), node_parents(peer)
+    changed = True
+    while changed:  # unique structural matches for animated nodes still unmatched
+        changed = False
+        for o in sorted(animated - set(to_peer)):
+            if o >= len(on):
+                continue
+            kind = _morph_count(orig, o)
+            op = oparents[o]
+            cands = []
+            for p in range(len(pn)):
+                if p in used or _morph_count(peer, p) != kind:
+                    continue
+                if on[o] is not None and pn[p] != on[o]:
+                    continue
+                if op >= 0 and op in to_peer and pparents[p] != to_peer[op]:
+                    continue
+                cands.append(p)
+            if len(cands) == 1:
+                to_peer[o] = cands[0]
+                used.add(cands[0])
+                how["structure"] += 1
+                changed = True
+    return NodeMap(to_peer, {p: o for o, p in to_peer.items()}, how, conflicts)
+
+
+def match_clips(orig: dict[str, Any], peer: dict[str, Any]) -> list[int | None]:
+    """Per original animation, the peer animation index (None: the peer dropped it)."""
+    def groups(doc: dict[str, Any]) -> dict[str | None, list[int]]:
+        out: dict[str | None, list[int]] = {}
+        for i, a in enumerate(doc.get("animations", [])):
+            out.setdefault(a.get("name") or None, []).append(i)
+        return out
+
+    og, pg = groups(orig), groups(peer)
+    result: list[int | None] = [None] * len(orig.get("animations", []))
+    for name, idx in og.items():
+        for k, i in enumerate(idx):
+            peers = pg.get(name, [])
+            result[i] = peers[k] if k < len(peers) else None
+    return result
+
+
+def peer_rest(peer_asset: Any, peer_doc: dict[str, Any], node: int, path: str) -> Any:
+    """The value the peer file shows for ``path`` of ``node`` when no track drives it."""
+    if path == "weights":
+        mesh_node = node
+        if "mesh" not in peer_doc["nodes"][node]:
+            kids = [c for c in peer_doc["nodes"][node].get("children", [])
+                    if "mesh" in peer_doc["nodes"][c]]
+            if len(kids) != 1:
+                return None
+            mesh_node = kids[0]
+        dw = peer_asset.default_weights
+        w = dw[mesh_node] if mesh_node < len(dw) else None
+        return None if w is None else np.asarray(w, float)
+    b = peer_asset.scene.bone_of_node(node)
+    if b is None:
+        return None
+    return {"translation": peer_asset.scene.rest_translation,
+            "rotation": peer_asset.scene.rest_rotation,
+            "scale": peer_asset.scene.rest_scale}[path][b]
+
+
+def map_clip(orig_asset: Any, orig_doc: dict[str, Any], orig_clip: Any, peer_asset: Any,
+             peer_doc: dict[str, Any], peer_clip: Any | None, nodes: NodeMap,
+             notes: dict[str, Any]) -> Any:
+    """The peer clip on the original node indices, dropped tracks as the peer's rest value."""
+    tracks = []
+    covered: set[tuple[int, str]] = set()
+    pparents = node_parents(peer_doc)
+    for tr in (peer_clip.tracks if peer_clip is not None else ()):
+        o = nodes.to_orig.get(tr.node)
+        if tr.path == "weights" and (o is None or "mesh" not in orig_doc["nodes"][o]):
+            parent = pparents[tr.node]
+            if "mesh" in peer_doc["nodes"][tr.node] and parent in nodes.to_orig:
+                cand = nodes.to_orig[parent]
+                if "mesh" in orig_doc["nodes"][cand]:
+                    o = cand
+        if o is None:
+            notes["unmapped_peer_tracks"] += 1
+            continue
+        if (o, tr.path) in covered:
+            notes["duplicate_peer_tracks"] += 1
+            continue
+        covered.add((o, tr.path))
+        tracks.append(animtool.Track(node=o, path=tr.path, times=tr.times, values=tr.values,
+                                     interpolation=tr.interpolation,
+                                     output_format=tr.output_format))
+    for tr in orig_clip.tracks:
+        key = (tr.node, tr.path)
+        if key in covered:
+            continue
+        p = nodes.to_peer.get(tr.node)
+        rest = None if p is None else peer_rest(peer_asset, peer_doc, p, tr.path)
+        if rest is None:  # cannot tell what the peer shows: keep the original (no error)
+            notes["unmatched_animated"].add(orig_asset.node_names[tr.node])
+            tracks.append(tr)
+            continue
+        notes["dropped_tracks"] += 1
+        tracks.append(animtool.Track(node=tr.node, path=tr.path, times=[orig_clip.start],
+                                     values=np.asarray(rest, float)[None], interpolation="LINEAR"))
+    return orig_clip.with_tracks(tracks)
+
+
+def rest_changes(orig_asset: Any, peer_asset: Any, nodes: NodeMap, animated: set[int]) -> int:
+    """Animated original nodes whose matched peer node has a different rest TRS."""
+    n = 0
+    for o in animated:
+        p = nodes.to_peer.get(o)
+        bo, bp = orig_asset.scene.bone_of_node(o), (None if p is None else
+                                                     peer_asset.scene.bone_of_node(p))
+        if bo is None or bp is None:
+            continue
+        a, b = orig_asset.scene, peer_asset.scene
+        ro, rp = a.rest_rotation[bo], b.rest_rotation[bp]
+        rot = min(np.abs(ro - rp).max(), np.abs(ro + rp).max())
+        if (np.abs(a.rest_translation[bo] - b.rest_translation[bp]).max() > REST_TOL
+                or rot > REST_TOL
+                or np.abs(a.rest_scale[bo] - b.rest_scale[bp]).max() > REST_TOL):
+            n += 1
+    return n
+
+
+# ---------------------------------------------------------------------------- measuring
+def measure(orig_asset: Any, orig_doc: dict[str, Any], report: Any, run: Run) -> dict[str, Any]:
+    """Bytes and error of one tool's output against the original asset."""
+    peer_asset = animtool.load(run.measure_path)
+    peer_doc = read_gltf_json(run.measure_path)
+    bytes_doc = read_gltf_json(run.bytes_path)
+    animated = {tr.node for c in orig_asset.clips for tr in c.tracks}
+    nodes = match_nodes(orig_doc, peer_doc, animated)
+    clip_map = match_clips(orig_doc, peer_doc)
+    notes: dict[str, Any] = {"unmapped_peer_tracks": 0, "duplicate_peer_tracks": 0,
+                             "dropped_tracks": 0, "unmatched_animated": set()}
+    clips = []
+    flags: list[str] = []
+    total_bytes = total_decoded = 0
+    worst = p99 = weights = 0.0
+    peer_used = set()
+    for oi, oclip in enumerate(orig_asset.clips):
+        pi = clip_map[oi] if oi < len(clip_map) else None
+        pclip = peer_asset.clips[pi] if pi is not None else None
+        entry: dict[str, Any] = {"name": oclip.name, "source_bytes": clip_bytes(orig_asset, oclip),
+                                 "start": oclip.start, "end": oclip.end}
+        if pclip is None:
+            flags.append(f"{oclip.name}: dropped (collapsed constant clip)")
+            entry.update(bytes=0, decoded_bytes=0, dropped=True)
+        else:
+            peer_used.add(pi)
+            decoded = clip_bytes(peer_asset, pclip)
+            stored = stored_clip_bytes(bytes_doc, pi)
+            entry.update(bytes=decoded if stored is None else stored, decoded_bytes=decoded,
+                         dropped=False, peer_start=pclip.start, peer_end=pclip.end,
+                         peer_tracks=len(pclip.tracks), peer_keys=sum(t.key_count for t in
+                                                                      pclip.tracks))
+            if pclip.start > oclip.start + RANGE_TOL or pclip.end < oclip.end - RANGE_TOL:
+                flags.append(f"{oclip.name}: shorter [{pclip.start:.3f}, {pclip.end:.3f}] "
+                             f"vs [{oclip.start:.3f}, {oclip.end:.3f}]")
+            elif pclip.start < oclip.start - RANGE_TOL or pclip.end > oclip.end + RANGE_TOL:
+                flags.append(f"{oclip.name}: longer [{pclip.start:.3f}, {pclip.end:.3f}] "
+                             f"vs [{oclip.start:.3f}, {oclip.end:.3f}]")
+        mapped = map_clip(orig_asset, orig_doc, oclip, peer_asset, peer_doc, pclip, nodes, notes)
+        err = clip_error(orig_asset.scene, oclip, mapped, shell=report.shell,
+                         default_weights=orig_asset.default_weights)
+        entry.update(max_error=err.max, p99_error=err.percentile(99),
+                     max_weights_error=err.max_weights,
+                     error_over_bound=err.max / report.max_error)
+        total_bytes += entry["bytes"]
+        total_decoded += entry["decoded_bytes"]
+        worst, p99 = max(worst, err.max), max(p99, entry["p99_error"])
+        weights = max(weights, err.max_weights)
+        clips.append(entry)
+    extra_clips = len(peer_asset.clips) - len(peer_used)
+    if extra_clips:
+        flags.append(f"{extra_clips} peer clip(s) match no original clip")
+    if notes["unmatched_animated"]:
+        flags.append("unmatched animated nodes (not measured): "
+                     + ", ".join(sorted(notes["unmatched_animated"])))
+    if notes["unmapped_peer_tracks"]:
+        flags.append(f"{notes['unmapped_peer_tracks']} peer track(s) on unmatched nodes ignored")
+    if nodes.conflicts:
+        flags.append(f"node match conflicts: {nodes.conflicts[:3]}")
+    changed = rest_changes(orig_asset, peer_asset, nodes, animated)
+    if changed:
+        flags.append(f"rest TRS changed on {changed} animated node(s)")
+    return {
+        "bytes": total_bytes,
+        "decoded_bytes": total_decoded,
+        "max_error": worst,
+        "p99_error": p99,
+        "max_weights_error": weights,
+        "error_over_bound": worst / report.max_error,
+        "mm_at_1_8m": worst / report.rig_height * REPORTED_MM_HEIGHT * 1000.0,
+        "exceeds_bound": bool(worst > report.max_error * (1 + 1e-6)),
+        "exceeds_weights": bool(weights > report.weights_tolerance * (1 + 1e-6)),
+        "dropped_tracks": notes["dropped_tracks"],
+        "node_match": nodes.how,
+        "flags": flags,
+        "clips": clips,
+    }
+
+
+def bench_asset(path: Path, repeat: int, use_cli: bool) -> dict[str, Any]:
+    orig = animtool.load(path)
+    orig_doc = read_gltf_json(path)
+    src_bytes = sum(clip_bytes(orig, c) for c in orig.clips)
+    result: dict[str, Any] = {"asset": str(path), "clips": len(orig.clips),
+                              "source_bytes": src_bytes, "tools": {}}
+    gp, gt = str(PEERS_BIN / "gltfpack"), str(PEERS_BIN / "gltf-transform")
+    with tempfile.TemporaryDirectory(prefix="compress_vs_peers_") as tmp:
+        work = Path(tmp)
+        runs: dict[str, Run] = {}
+        runs["animtool"], report = run_animtool(path, work / "animtool.glb", repeat, use_cli)
+        if report is None:  # the bound comes from compress: without it nothing can be measured
+            report = C.run(orig, C.CompressOptions())[1]
+        result.update(rig_height=report.rig_height, bound=report.max_error, shell=report.shell,
+                      weights_tolerance=report.weights_tolerance,
+                      compress_report=report.as_dict())
+
+        def out(name: str) -> Path:
+            return work / f"{name}.glb"
+
+        runs["gltfpack -af 0"] = run_peer(
+            [[gp, "-i", str(path), "-o", str(out("gp_af0")), "-af", "0"]],
+            out("gp_af0"), repeat, False, work)
+        runs["gltfpack -cc -af 0"] = run_peer(
+            [[gp, "-i", str(path), "-o", str(out("gp_cc")), "-cc", "-af", "0"]],
+            out("gp_cc"), repeat, True, work)
+        runs["gltfpack (30 Hz)"] = run_peer(
+            [[gp, "-i", str(path), "-o", str(out("gp_30"))]], out("gp_30"), repeat, False, work)
+        runs["gltf-transform resample"] = run_peer(
+            [[gt, "resample", str(path), str(out("gt_rs"))]], out("gt_rs"), repeat, False, work)
+        runs["gltf-transform resample+meshopt"] = run_peer(
+            [[gt, "resample", str(path), str(out("gt_rs2"))],
+             [gt, "meshopt", str(out("gt_rs2")), str(out("gt_rsm"))]],
+            out("gt_rsm"), repeat, True, work)
+        for tool in TOOLS:
+            run = runs[tool]
+            entry: dict[str, Any] = {"times": run.times,
+                                     "wall_s": statistics.median(run.times) if run.times else None,
+                                     "log": run.log, **run.extra}
+            if run.error is None:
+                try:
+                    entry.update(measure(orig, orig_doc, report, run))
+                except Exception as exc:
+                    run.error = f"measure: {type(exc).__name__}: {last_line(str(exc))}"
+            entry["status"] = "ok" if run.error is None else "failed"
+            if run.error is not None:
+                entry["error"] = run.error
+            result["tools"][tool] = entry
+    return result
+
+
+# ---------------------------------------------------------------------------- reporting
+def versions(use_cli: bool) -> dict[str, Any]:
+    def out_of(cmd: list[str]) -> str:
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, env=peer_env(),
+                                  timeout=60, check=False)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            return f"unavailable ({type(exc).__name__})"
+        return last_line(proc.stdout, proc.stderr)
+
+    def npm_version(pkg: str) -> str | None:
+        p = PEERS_PREFIX / "node_modules" / pkg / "package.json"
+        try:
+            return json.loads(p.read_text()).get("version")
+        except (OSError, ValueError):
+            return None
+
+    return {
+        "machine": platform.machine(),
+        "processor": platform.processor() or None,
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "animtool": animtool.__version__,
+        "animtool_cli_compress": use_cli,
+        "node": out_of(["node", "--version"]),
+        "gltfpack": f"{out_of([str(PEERS_BIN / 'gltfpack'), '-v'])} "
+                    f"(npm {npm_version('gltfpack')})",
+        "gltf-transform": out_of([str(PEERS_BIN / "gltf-transform"), "--version"]),
+    }
+
+
+def fmt_bytes(n: float | None) -> str:
+    return "-" if n is None else f"{int(n):,}"
+
+
+def print_asset(res: dict[str, Any]) -> None:
+    name = Path(res["asset"]).name
+    print(f"\n== {name}: {res['clips']} clip(s), source animation {res['source_bytes']:,} B, "
+          f"rig height {res['rig_height']:.4g}, bound {res['bound']:.3g}, "
+          f"shell {res['shell']:.3g} (scene units)")
+    print(f"  {'tool':<32} {'anim B':>9} {'frac':>6} {'err/bound':>10} {'mm@1.8m':>8} "
+          f"{'p99/bnd':>8} {'weights':>8} {'time ms':>8}  notes")
+    for tool, t in res["tools"].items():
+        time_ms = "-" if t.get("wall_s") is None else f"{t['wall_s'] * 1000:.0f}"
+        if t["status"] != "ok":
+            print(f"  {tool:<32} {'FAILED':>9} {'':>6} {'':>10} {'':>8} {'':>8} {'':>8} "
+                  f"{time_ms:>8}  {t['error']}")
+            continue
+        frac = t["bytes"] / res["source_bytes"] if res["source_bytes"] else float("nan")
+        notes = list(t["flags"])
+        if t["bytes"] != t["decoded_bytes"]:
+            notes.insert(0, f"decoded {t['decoded_bytes']:,} B")
+        if tool == "animtool":
+            notes.insert(0, f"compress {t['compress_call_s'] * 1000:.0f} ms ({t['timed']} timed)")
+        mark = " !" if t["exceeds_bound"] or t["exceeds_weights"] else "  "
+        print(f"  {tool:<32} {fmt_bytes(t['bytes']):>9} {frac:>6.3f} "
+              f"{t['error_over_bound']:>9.2f}{mark[1]} {t['mm_at_1_8m']:>8.3f} "
+              f"{t['p99_error'] / res['bound']:>8.2f} {t['max_weights_error']:>8.1e} "
+              f"{time_ms:>8}  {'; '.join(notes)}")
+
+
+def totals(results: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for tool in TOOLS:
+        ok = [r for r in results if r["tools"].get(tool, {}).get("status") == "ok"]
+        both = [r for r in ok if r["tools"]["animtool"].get("status") == "ok"]
+        src = sum(r["source_bytes"] for r in ok)
+        tb = sum(r["tools"][tool]["bytes"] for r in ok)
+        tt = sum(r["tools"][tool]["wall_s"] for r in ok)
+        a_b = sum(r["tools"]["animtool"]["bytes"] for r in both)
+        p_b = sum(r["tools"][tool]["bytes"] for r in both)
+        a_t = sum(r["tools"]["animtool"]["wall_s"] for r in both)
+        p_t = sum(r["tools"][tool]["wall_s"] for r in both)
+        out[tool] = {
+            "assets_ok": len(ok),
+            "assets_failed": [Path(r["asset"]).name for r in results if r not in ok],
+            "bytes": tb,
+            "source_bytes": src,
+            "fraction": tb / src if src else None,
+            "exceeds_bound": [Path(r["asset"]).name for r in ok
+                              if r["tools"][tool]["exceeds_bound"]],
+            "exceeds_weights": [Path(r["asset"]).name for r in ok
+                                if r["tools"][tool]["exceeds_weights"]],
+            "worst_error_over_bound": max((r["tools"][tool]["error_over_bound"] for r in ok),
+                                          default=None),
+            "wall_s": tt,
+            "animtool_over_peer_bytes": a_b / p_b if p_b else None,
+            "animtool_over_peer_time": a_t / p_t if p_t else None,
+            "common_assets": len(both),
+        }
+    return out
+
+
+def print_totals(tot: dict[str, Any]) -> None:
+    print("\n== totals (bytes over assets the tool processed; ratios over assets both did)")
+    print(f"  {'tool':<32} {'ok':>3} {'anim B':>9} {'src B':>9} {'frac':>6} {'>bound':>6} "
+          f"{'>wts':>4} {'worst/bnd':>10} {'time s':>7} {'at/peer B':>9} {'at/peer t':>9}")
+    for tool, t in tot.items():
+        def ratio(x: float | None) -> str:
+            return "-" if x is None else f"{x:.3f}"
+        print(f"  {tool:<32} {t['assets_ok']:>3} {t['bytes']:>9,} {t['source_bytes']:>9,} "
+              f"{ratio(t['fraction']):>6} {len(t['exceeds_bound']):>6} "
+              f"{len(t['exceeds_weights']):>4} "
+              f"{ratio(t['worst_error_over_bound']):>10} {t['wall_s']:>7.2f} "
+              f"{ratio(t['animtool_over_peer_bytes']):>9} {ratio(t['animtool_over_peer_time']):>9}")
+    for tool, t in tot.items():
+        bits = []
+        if t["assets_failed"]:
+            bits.append(f"failed on {', '.join(t['assets_failed'])}")
+        if t["exceeds_bound"]:
+            bits.append(f"over the bound on {', '.join(t['exceeds_bound'])}")
+        if t["exceeds_weights"]:
+            bits.append(f"over the weights tolerance on {', '.join(t['exceeds_weights'])}")
+        if bits:
+            print(f"  {tool}: " + "; ".join(bits))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--assets", type=Path, default=DEFAULT_ASSETS)
+    parser.add_argument("--out", type=Path, default=None, help="write all numbers as JSON")
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs per tool and asset")
+    args = parser.parse_args()
+
+    paths = sorted({p for pat in ("*.glb", "*.gltf") for p in args.assets.rglob(pat)})
+    if not paths:
+        sys.exit(f"no *.glb / *.gltf under {args.assets}")
+    use_cli = cli_has_compress()
+    machine = versions(use_cli)
+    print("machine: " + ", ".join(f"{k}={v}" for k, v in machine.items()))
+    print(f"assets: {args.assets} ({len(paths)} files); time = median of {args.repeat} "
+          f"(1 when a run > {SLOW_RUN:.0f} s); animtool timed via "
+          f"{'CLI' if use_cli else 'library (load+compress+save; no compress CLI command)'}")
+    t_start = time.perf_counter()
+    # warm up (numba JIT, imports) so the first asset's animtool time is not compile time
+    smallest = min(paths, key=lambda p: p.stat().st_size)
+    try:
+        C.run(animtool.load(smallest), C.CompressOptions())
+    except Exception as exc:
+        print(f"warm-up on {smallest.name} failed: {exc}")
+    results = []
+    for path in paths:
+        try:
+            res = bench_asset(path, max(1, args.repeat), use_cli)
+        except Exception as exc:  # the source itself cannot be loaded or compressed
+            print(f"\n== {path.name}: skipped ({type(exc).__name__}: {last_line(str(exc))})")
+            results.append({"asset": str(path), "skipped": f"{type(exc).__name__}: {exc}"})
+            continue
+        print_asset(res)
+        results.append(res)
+    done = [r for r in results if "skipped" not in r]
+    tot = totals(done)
+    print_totals(tot)
+    elapsed = time.perf_counter() - t_start
+    print(f"\nbenchmark wall time {elapsed:.1f} s")
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"machine": machine, "repeat": args.repeat,
+                                        "elapsed_s": elapsed, "assets": results,
+                                        "totals": tot}, indent=1, default=_json_default) + "\n")
+        print(f"wrote {args.out}")
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, set):
+        return sorted(o)
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+if __name__ == "__main__":
+    main()
