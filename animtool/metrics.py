@@ -27,6 +27,8 @@ FloatArray = NDArray[np.float64]
 
 DEFAULT_RATE = 120.0  # Hz, the dense grid the error is measured on besides the keys
 DEFAULT_SHELL = 0.03  # scene units (3 cm on a metre-scale rig), ACL's default shell distance
+BLOCK_TIMES = 2048  # times per block: bounds memory to ~B x 2048 x 300 bytes
+CACHE_BYTES = 320 << 20  # reference vertices (float32) kept between measurements up to this
 
 
 @dataclass(frozen=True)
@@ -113,17 +115,71 @@ def clip_error(
     """
     if times is None:
         times = measure_times(reference, candidate, rate)
-    ref_pose = reference.sample(skeleton, times)
-    cand_pose = candidate.sample(skeleton, times)
-    ref_world = skeleton.world_matrices(ref_pose.translation, ref_pose.rotation, ref_pose.scale)
-    cand_world = skeleton.world_matrices(cand_pose.translation, cand_pose.rotation,
-                                         cand_pose.scale)
-    ref_pts, scale = shell_points(ref_world, shell)
-    cand_pts = transform_points(cand_world, scale)
-    vertex = np.linalg.norm(cand_pts - ref_pts, axis=-1).max(axis=-1)  # (T, B)
-    if bones is not None:
-        vertex = vertex[:, bones]
-    return ClipError(times, vertex, weights_error(reference, candidate, times, default_weights))
+    ref = ShellReference(skeleton, reference, shell, times, bones, default_weights, cache=False)
+    return ref.error(candidate)
+
+
+class ShellReference:
+    """A reference clip's virtual vertices, for measuring many candidates against it.
+
+    Works in blocks of :data:`BLOCK_TIMES` times so memory stays bounded. With ``cache``, the
+    reference's vertices are kept between calls as float32 when they fit in
+    :data:`CACHE_BYTES`: fast for trial measurements, good to ~1e-7 of the scene's extent.
+    ``error(candidate, exact=True)`` always recomputes them in float64.
+    """
+
+    def __init__(
+        self,
+        skeleton: Skeleton,
+        reference: Clip,
+        shell: float,
+        times: FloatArray,
+        bones: NDArray[np.int64] | None = None,
+        default_weights: Sequence[Sequence[float] | None] = (),
+        cache: bool = True,
+    ) -> None:
+        self.skeleton = skeleton
+        self.reference = reference
+        self.shell = shell
+        self.times = np.asarray(times, dtype=np.float64)
+        self.bones = bones
+        self.default_weights = default_weights
+        nb = skeleton.bone_count if bones is None else len(bones)
+        self._cache: dict[int, tuple[NDArray[np.float32], NDArray[np.float32]]] | None = (
+            {} if cache and len(self.times) * nb * 12 * 4 <= CACHE_BYTES else None
+        )
+
+    def _world(self, clip: Clip, block: FloatArray) -> FloatArray:
+        pose = clip.sample(self.skeleton, block)
+        world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
+        return world if self.bones is None else world[:, self.bones]
+
+    def _reference_block(self, start: int, block: FloatArray,
+                         exact: bool) -> tuple[FloatArray, FloatArray]:
+        if not exact and self._cache is not None and start in self._cache:
+            pts, scale = self._cache[start]
+            return pts.astype(np.float64), scale.astype(np.float64)
+        out = shell_points(self._world(self.reference, block), self.shell)
+        if self._cache is not None and start not in self._cache:
+            self._cache[start] = (out[0].astype(np.float32), out[1].astype(np.float32))
+        return out
+
+    def error(self, candidate: Clip, exact: bool = True) -> ClipError:
+        """World-space vertex error (and morph weight error) of ``candidate``.
+
+        ``exact=False`` may use the float32 cache of the reference (trial measurements).
+        """
+        times = self.times
+        nb = self.skeleton.bone_count if self.bones is None else len(self.bones)
+        vertex = np.zeros((len(times), nb))
+        for start in range(0, len(times), BLOCK_TIMES):
+            block = times[start:start + BLOCK_TIMES]
+            ref_pts, scale = self._reference_block(start, block, exact)
+            cand_pts = transform_points(self._world(candidate, block), scale)
+            vertex[start:start + len(block)] = np.linalg.norm(cand_pts - ref_pts,
+                                                              axis=-1).max(axis=-1)
+        weights = weights_error(self.reference, candidate, times, self.default_weights)
+        return ClipError(times, vertex, weights)
 
 
 def weights_error(

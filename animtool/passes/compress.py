@@ -44,14 +44,7 @@ from animtool.core.quantize import quantize_rotations, quantize_unit_range
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_SHORT
-from animtool.metrics import (
-    DEFAULT_RATE,
-    ClipError,
-    measure_times,
-    shell_points,
-    transform_points,
-    weights_error,
-)
+from animtool.metrics import DEFAULT_RATE, ClipError, ShellReference, measure_times
 from animtool.units import Length
 
 NAME = "compress"
@@ -204,6 +197,12 @@ class _Context:
         self.shell = shell
         self.tree: Skeleton = asset.scene
         self._reach: dict[str, dict[str, FloatArray]] = {}
+        # per source track (by identity): continuous reference values, quantized values per
+        # format, and finished plans per (format, budget): attempts that leave a node's budget
+        # unchanged reuse its tracks instead of recomputing them
+        self._reference: dict[int, FloatArray] = {}
+        self._quantized: dict[tuple[int, OutputFormat], FloatArray] = {}
+        self._plans: dict[tuple[int, float], _TrackPlan] = {}
 
     # ------------------------------------------------------------------ clip level
     def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
@@ -211,10 +210,9 @@ class _Context:
 
         tree = self.tree
         times = measure_times(clip, None, self.options.rate)
-        ref_pose = clip.sample(tree, times)
-        ref_world = tree.world_matrices(ref_pose.translation, ref_pose.rotation, ref_pose.scale)
-        ref_pts, scale = shell_points(ref_world, self.shell)
-        budgets = self._node_budgets(clip, ref_world)
+        reference = ShellReference(tree, clip, self.shell, times,
+                                   default_weights=self.asset.default_weights)
+        budgets = self._node_budgets(clip)
         factor = np.ones(tree.bone_count)
         weight_factor = 1.0
         before = (len(clip.tracks), sum(t.key_count for t in clip.tracks),
@@ -226,7 +224,7 @@ class _Context:
         attempt = 0
         for attempt in range(1, self.options.max_attempts + 1):  # noqa: B007
             candidate, stages = self._build(clip, budgets * factor, weight_factor)
-            err = self._error(clip, candidate, times, ref_pts, scale)
+            err = reference.error(candidate, exact=False)
             per_bone = err.vertex.max(axis=0)
             over = per_bone > self.bound
             weights_over = err.max_weights > self.options.weights_tolerance
@@ -255,6 +253,12 @@ class _Context:
             if not grow.any():
                 break
             factor[grow] *= GROW_FACTOR
+        if best is not None:  # trials used a float32 reference: confirm the winner exactly
+            exact = reference.error(best[0])
+            if exact.max > self.bound or exact.max_weights > self.options.weights_tolerance:
+                best = None
+            else:
+                best = (best[0], exact, best[2])
         if best is None:  # could not meet the bound: keep the clip exactly as it came
             return clip, ClipReport(clip.name, *before[:2], before[2], before[2], 0.0, 0.0, 0.0,
                                     attempt, [], kept_original=True)
@@ -275,16 +279,7 @@ class _Context:
         )
         return candidate, report
 
-    def _error(self, clip: Clip, candidate: Clip, times: FloatArray, ref_pts: FloatArray,
-               scale: FloatArray) -> ClipError:
-        tree = self.tree
-        pose = candidate.sample(tree, times)
-        world = tree.world_matrices(pose.translation, pose.rotation, pose.scale)
-        vertex = np.linalg.norm(transform_points(world, scale) - ref_pts, axis=-1).max(axis=-1)
-        weights = weights_error(clip, candidate, times, self.asset.default_weights)
-        return ClipError(times, vertex, weights)
-
-    def _node_budgets(self, clip: Clip, ref_world: FloatArray) -> FloatArray:
+    def _node_budgets(self, clip: Clip) -> FloatArray:
         """Per node: the share of the bound its own tracks may use, in world units."""
         tree = self.tree
         animated = np.zeros(tree.bone_count, dtype=bool)
@@ -350,7 +345,15 @@ class _Context:
 
     def _track(self, tr: Track, budget: float, reach: dict[str, FloatArray],
                bone: int | None) -> _TrackPlan:
-        """Compress one track within its budget (world units, or weights units)."""
+        """Compress one track within its budget (world units, or weights units); memoised."""
+        key = (id(tr), float(budget))
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._track_uncached(tr, budget, reach, bone)
+        return plan
+
+    def _track_uncached(self, tr: Track, budget: float, reach: dict[str, FloatArray],
+                        bone: int | None) -> _TrackPlan:
         stages: set[str] = set()
         if tr.path == "rotation":
             tol = budget / reach["reach"][bone]  # radians
@@ -374,11 +377,14 @@ class _Context:
             stages.add("cubic-to-linear")
         if tr.interpolation == "STEP":
             mode = "step"
-        reference = tr.values
-        if tr.path == "rotation":
-            reference = quat.make_continuous(reference)
-            if not np.array_equal(reference, tr.values):
-                stages.add("hemisphere")
+        reference = self._reference.get(id(tr))
+        if reference is None:
+            reference = tr.values
+            if tr.path == "rotation":
+                reference = quat.make_continuous(reference)
+            self._reference[id(tr)] = reference
+        if reference is not tr.values and not np.array_equal(reference, tr.values):
+            stages.add("hemisphere")
         rest = self._rest_value(tr)
         if rest is not None and not self.options.keep_constant:
             if error(np.broadcast_to(rest, reference.shape), reference).max() <= tol:
@@ -386,7 +392,10 @@ class _Context:
                 return _TrackPlan(None, stages)
         best: tuple[float, Track] | None = None
         for fmt in self._formats(tr, reference):
-            values = self._quantize(reference, fmt, tr.path)
+            qkey = (id(tr), fmt)
+            values = self._quantized.get(qkey)
+            if values is None:
+                values = self._quantized[qkey] = self._quantize(reference, fmt, tr.path)
             if error(values, reference).max() > tol * QUANTIZATION_SHARE and fmt.component_type \
                     != FLOAT:
                 continue
