@@ -272,6 +272,11 @@ def run_animtool(src: Path, out: Path, repeat: int, use_cli: bool) -> tuple[Run,
         if err is None:
             run.times = times
             run.extra["timed"] = "cli"
+            try:
+                cli_asset = animtool.load(cli_out)
+                run.extra["cli_bytes"] = sum(clip_bytes(cli_asset, c) for c in cli_asset.clips)
+            except Exception as exc:
+                run.extra["cli_error"] = f"reading CLI output: {type(exc).__name__}: {exc}"
     run.measure_path = run.bytes_path = out
     run.extra["memory_bytes"] = holder["memory_bytes"]
     return run, holder["report"]
@@ -364,19 +369,27 @@ def match_nodes(orig: dict[str, Any], peer: dict[str, Any], animated: set[int]) 
 
 
 def match_clips(orig: dict[str, Any], peer: dict[str, Any]) -> list[int | None]:
-    """Per original animation, the peer animation index (None: the peer dropped it)."""
-    def groups(doc: dict[str, Any]) -> dict[str | None, list[int]]:
-        out: dict[str | None, list[int]] = {}
-        for i, a in enumerate(doc.get("animations", [])):
-            out.setdefault(a.get("name") or None, []).append(i)
-        return out
+    """Per original animation, the peer animation index (None: the peer dropped it).
 
-    og, pg = groups(orig), groups(peer)
-    result: list[int | None] = [None] * len(orig.get("animations", []))
-    for name, idx in og.items():
-        for k, i in enumerate(idx):
-            peers = pg.get(name, [])
-            result[i] = peers[k] if k < len(peers) else None
+    Animations named in both files pair by name (in order among equal names); the rest pair in
+    file order (unnamed clips, and clips a writer named ``animation_<i>``).
+    """
+    onames = [a.get("name") or None for a in orig.get("animations", [])]
+    pnames = [a.get("name") or None for a in peer.get("animations", [])]
+    result: list[int | None] = [None] * len(onames)
+    taken: set[int] = set()
+    for i, name in enumerate(onames):
+        if name is None:
+            continue
+        for j, other in enumerate(pnames):
+            if other == name and j not in taken:
+                result[i] = j
+                taken.add(j)
+                break
+    rest_o = [i for i in range(len(onames)) if result[i] is None]
+    rest_p = [j for j in range(len(pnames)) if j not in taken]
+    for i, j in zip(rest_o, rest_p, strict=False):
+        result[i] = j
     return result
 
 
@@ -442,9 +455,11 @@ def map_clip(orig_asset: Any, orig_doc: dict[str, Any], orig_clip: Any, peer_ass
     return orig_clip.with_tracks(tracks)
 
 
-def rest_changes(orig_asset: Any, peer_asset: Any, nodes: NodeMap, animated: set[int]) -> int:
-    """Animated original nodes whose matched peer node has a different rest TRS."""
+def rest_changes(orig_asset: Any, peer_asset: Any, nodes: NodeMap,
+                 animated: set[int]) -> tuple[int, float]:
+    """Nodes of ``animated`` whose matched peer node has another rest TRS, and the max diff."""
     n = 0
+    largest = 0.0
     for o in animated:
         p = nodes.to_peer.get(o)
         bo, bp = orig_asset.scene.bone_of_node(o), (None if p is None else
@@ -453,12 +468,13 @@ def rest_changes(orig_asset: Any, peer_asset: Any, nodes: NodeMap, animated: set
             continue
         a, b = orig_asset.scene, peer_asset.scene
         ro, rp = a.rest_rotation[bo], b.rest_rotation[bp]
-        rot = min(np.abs(ro - rp).max(), np.abs(ro + rp).max())
-        if (np.abs(a.rest_translation[bo] - b.rest_translation[bp]).max() > REST_TOL
-                or rot > REST_TOL
-                or np.abs(a.rest_scale[bo] - b.rest_scale[bp]).max() > REST_TOL):
+        diff = max(min(np.abs(ro - rp).max(), np.abs(ro + rp).max()),
+                   np.abs(a.rest_translation[bo] - b.rest_translation[bp]).max(),
+                   np.abs(a.rest_scale[bo] - b.rest_scale[bp]).max())
+        if diff > REST_TOL:
             n += 1
-    return n
+            largest = max(largest, float(diff))
+    return n, largest
 
 
 # ---------------------------------------------------------------------------- measuring
@@ -520,9 +536,10 @@ def measure(orig_asset: Any, orig_doc: dict[str, Any], report: Any, run: Run) ->
         flags.append(f"{notes['unmapped_peer_tracks']} peer track(s) on unmatched nodes ignored")
     if nodes.conflicts:
         flags.append(f"node match conflicts: {nodes.conflicts[:3]}")
-    changed = rest_changes(orig_asset, peer_asset, nodes, animated)
+    trs_animated = {tr.node for c in orig_asset.clips for tr in c.tracks if tr.path != "weights"}
+    changed, largest = rest_changes(orig_asset, peer_asset, nodes, trs_animated)
     if changed:
-        flags.append(f"rest TRS changed on {changed} animated node(s)")
+        flags.append(f"rest TRS changed on {changed} animated node(s) (max diff {largest:.1e})")
     return {
         "bytes": total_bytes,
         "decoded_bytes": total_decoded,
@@ -582,6 +599,11 @@ def bench_asset(path: Path, repeat: int, use_cli: bool) -> dict[str, Any]:
             if run.error is None:
                 try:
                     entry.update(measure(orig, orig_doc, report, run))
+                    if entry.get("cli_error"):
+                        entry["flags"].append(f"CLI: {entry['cli_error']}")
+                    if "cli_bytes" in entry and entry["cli_bytes"] != entry["bytes"]:
+                        entry["flags"].append(f"CLI output {entry['cli_bytes']:,} B differs "
+                                              "from the library call's")
                 except Exception as exc:
                     run.error = f"measure: {type(exc).__name__}: {last_line(str(exc))}"
             entry["status"] = "ok" if run.error is None else "failed"
@@ -608,6 +630,16 @@ def versions(use_cli: bool) -> dict[str, Any]:
         except (OSError, ValueError):
             return None
 
+    def git(*args: str) -> str:
+        try:
+            proc = subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True,
+                                  text=True, timeout=60, check=False)
+        except (OSError, subprocess.TimeoutExpired):
+            return "?"
+        return proc.stdout
+
+    dirty = [ln[3:] for ln in git("status", "--porcelain", "--", "animtool").splitlines()
+             if len(ln) > 3]
     return {
         "machine": platform.machine(),
         "processor": platform.processor() or None,
@@ -616,6 +648,8 @@ def versions(use_cli: bool) -> dict[str, Any]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "animtool": animtool.__version__,
+        "animtool_git": git("rev-parse", "--short", "HEAD").strip()
+                        + (f" + uncommitted {','.join(dirty)}" if dirty else ""),
         "animtool_cli_compress": use_cli,
         "node": out_of(["node", "--version"]),
         "gltfpack": f"{out_of([str(PEERS_BIN / 'gltfpack'), '-v'])} "
@@ -633,6 +667,7 @@ def print_asset(res: dict[str, Any]) -> None:
     print(f"\n== {name}: {res['clips']} clip(s), source animation {res['source_bytes']:,} B, "
           f"rig height {res['rig_height']:.4g}, bound {res['bound']:.3g}, "
           f"shell {res['shell']:.3g} (scene units)")
+    print("  (! = over the bound / over the weights tolerance; frac = of source animation bytes)")
     print(f"  {'tool':<32} {'anim B':>9} {'frac':>6} {'err/bound':>10} {'mm@1.8m':>8} "
           f"{'p99/bnd':>8} {'weights':>8} {'time ms':>8}  notes")
     for tool, t in res["tools"].items():
@@ -646,11 +681,14 @@ def print_asset(res: dict[str, Any]) -> None:
         if t["bytes"] != t["decoded_bytes"]:
             notes.insert(0, f"decoded {t['decoded_bytes']:,} B")
         if tool == "animtool":
-            notes.insert(0, f"compress {t['compress_call_s'] * 1000:.0f} ms ({t['timed']} timed)")
-        mark = " !" if t["exceeds_bound"] or t["exceeds_weights"] else "  "
+            lib_ms = statistics.median(t["library_times"]) * 1000
+            notes.insert(0, f"{t['timed']} timed; library load+compress+save {lib_ms:.0f} ms, "
+                            f"compress call {t['compress_call_s'] * 1000:.0f} ms")
+        over = "!" if t["exceeds_bound"] else " "
+        w_over = "!" if t["exceeds_weights"] else " "
         print(f"  {tool:<32} {fmt_bytes(t['bytes']):>9} {frac:>6.3f} "
-              f"{t['error_over_bound']:>9.2f}{mark[1]} {t['mm_at_1_8m']:>8.3f} "
-              f"{t['p99_error'] / res['bound']:>8.2f} {t['max_weights_error']:>8.1e} "
+              f"{t['error_over_bound']:>9.2f}{over} {t['mm_at_1_8m']:>8.3f} "
+              f"{t['p99_error'] / res['bound']:>8.2f} {t['max_weights_error']:>7.1e}{w_over} "
               f"{time_ms:>8}  {'; '.join(notes)}")
 
 
@@ -665,6 +703,7 @@ def totals(results: list[dict[str, Any]]) -> dict[str, Any]:
         a_b = sum(r["tools"]["animtool"]["bytes"] for r in both)
         p_b = sum(r["tools"][tool]["bytes"] for r in both)
         a_t = sum(r["tools"]["animtool"]["wall_s"] for r in both)
+        a_lib = sum(statistics.median(r["tools"]["animtool"]["library_times"]) for r in both)
         p_t = sum(r["tools"][tool]["wall_s"] for r in both)
         out[tool] = {
             "assets_ok": len(ok),
@@ -681,6 +720,7 @@ def totals(results: list[dict[str, Any]]) -> dict[str, Any]:
             "wall_s": tt,
             "animtool_over_peer_bytes": a_b / p_b if p_b else None,
             "animtool_over_peer_time": a_t / p_t if p_t else None,
+            "animtool_library_over_peer_time": a_lib / p_t if p_t else None,
             "common_assets": len(both),
         }
     return out
@@ -689,7 +729,8 @@ def totals(results: list[dict[str, Any]]) -> dict[str, Any]:
 def print_totals(tot: dict[str, Any]) -> None:
     print("\n== totals (bytes over assets the tool processed; ratios over assets both did)")
     print(f"  {'tool':<32} {'ok':>3} {'anim B':>9} {'src B':>9} {'frac':>6} {'>bound':>6} "
-          f"{'>wts':>4} {'worst/bnd':>10} {'time s':>7} {'at/peer B':>9} {'at/peer t':>9}")
+          f"{'>wts':>4} {'worst/bnd':>10} {'time s':>7} {'at/peer B':>9} {'at/peer t':>9} "
+          f"{'lib/peer t':>10}")
     for tool, t in tot.items():
         def ratio(x: float | None) -> str:
             return "-" if x is None else f"{x:.3f}"
@@ -697,7 +738,8 @@ def print_totals(tot: dict[str, Any]) -> None:
               f"{ratio(t['fraction']):>6} {len(t['exceeds_bound']):>6} "
               f"{len(t['exceeds_weights']):>4} "
               f"{ratio(t['worst_error_over_bound']):>10} {t['wall_s']:>7.2f} "
-              f"{ratio(t['animtool_over_peer_bytes']):>9} {ratio(t['animtool_over_peer_time']):>9}")
+              f"{ratio(t['animtool_over_peer_bytes']):>9} {ratio(t['animtool_over_peer_time']):>9} "
+              f"{ratio(t['animtool_library_over_peer_time']):>10}")
     for tool, t in tot.items():
         bits = []
         if t["assets_failed"]:

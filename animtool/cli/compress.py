@@ -9,8 +9,12 @@ from typing import Any
 import click
 
 from animtool.cli.options import check_output_path, echo_json, format_option, input_argument
+from animtool.core.asset import Asset
 from animtool.io import load, save
+from animtool.io import meshopt as meshopt_io
 from animtool.io.container import atomic_write
+from animtool.io.summary import clip_bytes
+from animtool.metrics import clip_error
 from animtool.passes import compress as compress_pass
 from animtool.units import Length, parse_length
 
@@ -49,14 +53,19 @@ class LengthType(click.ParamType):
 @click.option("--keep-constant", is_flag=True,
               help="Keep tracks that equal the rest pose (as one key) instead of dropping them.")
 @click.option("--meshopt", is_flag=True,
-              help="Write EXT_meshopt_compression buffer views (needs animtool[meshopt]).")
+              help="Write EXT_meshopt_compression buffer views: quaternion filter with bits "
+                   "per track from the budget, exponential filter for translation and scale, "
+                   "times unfiltered (needs animtool[meshopt]). The extension is required.")
+@click.option("--meshopt-fallback", is_flag=True,
+              help="With --meshopt: keep plain data beside the compressed streams, so readers "
+                   "without the extension still load the file (the extension is then optional).")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the JSON report to this file.")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
 @format_option
 def compress(input_path: Path, output_path: Path, max_error: Length, shell: Length | None,
              weights_tolerance: float, rotation_bits: int | None, keep_constant: bool,
-             meshopt: bool, report_path: Path | None, in_place: bool,
+             meshopt: bool, meshopt_fallback: bool, report_path: Path | None, in_place: bool,
              output_format: str) -> None:
     """Compress every clip of IN within a guaranteed world-space error bound.
 
@@ -65,22 +74,25 @@ def compress(input_path: Path, output_path: Path, max_error: Length, shell: Leng
     decoded and measured against IN on every key and a 120 Hz grid, and any clip over the bound
     is rebuilt tighter (or kept as it came). Timing and interpolation meaning never change.
     """
+    if meshopt_fallback and not meshopt:
+        raise click.UsageError("--meshopt-fallback needs --meshopt")
+    allowed = range(4, 17) if meshopt else (8, 16)
+    if rotation_bits is not None and rotation_bits not in allowed:
+        what = ("4-16 (the meshopt quaternion filter)" if meshopt else
+                "8 or 16 (glTF stores rotations as normalized BYTE or SHORT)")
+        raise click.BadParameter(f"expected {what}, got {rotation_bits}",
+                                 param_hint="'--rotation-bits'")
     if meshopt:
-        raise click.UsageError(
-            "--meshopt is not available yet in this version; compress without it"
-        )
-    if rotation_bits is not None and rotation_bits not in (8, 16):
-        raise click.BadParameter(
-            f"expected 8 or 16 (glTF stores rotations as normalized BYTE or SHORT), "
-            f"got {rotation_bits}", param_hint="'--rotation-bits'")
+        meshopt_io.require()
     check_output_path(input_path, output_path, in_place)
     options = compress_pass.CompressOptions(
         max_error=max_error, shell=shell, weights_tolerance=weights_tolerance,
-        rotation_bits=rotation_bits, keep_constant=keep_constant,
+        rotation_bits=rotation_bits, keep_constant=keep_constant, meshopt=meshopt,
     )
+    mode = ("fallback" if meshopt_fallback else "required") if meshopt else None
     asset = load(input_path)
     result, report = compress_pass.run(asset, options)
-    save(result, output_path, overwrite_input=in_place)
+    result, report = _write_verified(asset, result, report, output_path, in_place, mode)
     data = report.as_dict()
     data["input"] = str(input_path)
     data["output"] = str(output_path)
@@ -91,6 +103,43 @@ def compress(input_path: Path, output_path: Path, max_error: Length, shell: Leng
         return
     for line in _text(data):
         click.echo(line)
+
+
+def _write_verified(asset: Asset, result: Asset, report: compress_pass.CompressReport,
+                    output_path: Path, in_place: bool,
+                    mode: str | None) -> tuple[Asset, compress_pass.CompressReport]:
+    """Save, decode the written file, and measure it against the input.
+
+    The report's errors and bytes become those of the file as written. A clip over the bound
+    (which the pass's own check makes unexpected) is replaced by the input clip, exactly as it
+    came, and the file is written again.
+    """
+    for _ in range(2):
+        save(result, output_path, overwrite_input=in_place, meshopt=mode)
+        written = load(output_path)
+        failed = []
+        for i, (original, clip) in enumerate(zip(asset.clips, written.clips, strict=True)):
+            entry = report.clips[i]
+            if entry.kept_original:
+                continue
+            err = clip_error(asset.scene, original, clip, report.shell,
+                             default_weights=asset.default_weights)
+            entry.max_error, entry.p99_error = err.max, err.percentile(99)
+            entry.max_weights_error = err.max_weights
+            entry.bytes_after = clip_bytes(written, clip)
+            if err.max > report.max_error or err.max_weights > report.weights_tolerance:
+                failed.append(i)
+        if not failed:
+            return result, report
+        clips = list(result.clips)
+        for i in failed:
+            clips[i] = asset.clips[i]
+            report.clips[i].kept_original = True
+            report.clips[i].stages = []
+            report.clips[i].bytes_after = report.clips[i].bytes_before
+            report.clips[i].max_error = report.clips[i].p99_error = 0.0
+        result = result.with_clips(clips)
+    return result, report
 
 
 def _text(data: dict[str, Any]) -> list[str]:

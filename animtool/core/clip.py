@@ -42,11 +42,15 @@ class OutputFormat:
     """How a track's output values are stored in glTF: component type and normalisation.
 
     ``component_type`` is the glTF enum (5126 FLOAT, 5120 BYTE, 5121 UNSIGNED_BYTE, 5122 SHORT,
-    5123 UNSIGNED_SHORT). Writers use it for rebuilt tracks; ``FLOAT`` is the default.
+    5123 UNSIGNED_SHORT). Writers use it for rebuilt tracks; ``FLOAT`` is the default. With
+    ``filter`` set, a writer asked for EXT_meshopt_compression applies that meshopt filter (the
+    track's values are then exactly what the filter decodes to); other writers ignore it.
     """
 
     component_type: int = 5126
     normalized: bool = False
+    filter: str | None = None  # EXT_meshopt_compression filter: "QUATERNION" or "EXPONENTIAL"
+    bits: int = 0  # the filter's bits (quaternion 4-16, exponential mantissa 1-24)
 
 
 FLOAT_OUTPUT = OutputFormat()

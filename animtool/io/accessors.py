@@ -108,6 +108,7 @@ class AccessorReader:
         self.buffers = buffers
         self.accessors: list[dict[str, Any]] = document.get("accessors", [])
         self.buffer_views: list[dict[str, Any]] = document.get("bufferViews", [])
+        self._decoded: dict[int, bytes] = {}  # EXT_meshopt_compression views, decoded once
 
     def check_index(self, index: Any, pointer: str) -> int:
         """Validate an accessor reference found at ``pointer``."""
@@ -137,6 +138,9 @@ class AccessorReader:
         vi = _index(self.buffer_views, view_index, "bufferView", pointer)
         vptr = f"/bufferViews/{vi}"
         view = self.buffer_views[vi]
+        ext = (view.get("extensions") or {}).get("EXT_meshopt_compression")
+        if isinstance(ext, dict):
+            return memoryview(self.meshopt_view(vi)), view.get("byteStride")
         bi = _index(self.buffers, view.get("buffer"), "buffer", f"{vptr}/buffer")
         data = self.buffers[bi]
         if data is None:
@@ -157,6 +161,34 @@ class AccessorReader:
             raise InputError(f"Expected byteStride a multiple of 4 in 4..252, got {stride!r}",
                              f"{vptr}/byteStride")
         return memoryview(data)[offset:offset + length], stride
+
+    def meshopt_view(self, vi: int) -> bytes:
+        """Decoded bytes of EXT_meshopt_compression buffer view ``vi`` (checked, cached)."""
+        if vi in self._decoded:
+            return self._decoded[vi]
+        from animtool.io import meshopt
+
+        vptr = f"/bufferViews/{vi}"
+        view = self.buffer_views[vi]
+        ext = view["extensions"]["EXT_meshopt_compression"]
+        eptr = f"{vptr}/extensions/EXT_meshopt_compression"
+        bi = _index(self.buffers, ext.get("buffer"), "buffer", f"{eptr}/buffer")
+        data = self.buffers[bi]
+        if data is None:
+            raise InputError("Compressed data buffer has no data", f"/buffers/{bi}")
+        offset = _int_field(ext, "byteOffset", eptr, default=0)
+        length = _int_field(ext, "byteLength", eptr, minimum=1)
+        count = _int_field(ext, "count", eptr, minimum=1)
+        stride = _int_field(ext, "byteStride", eptr, minimum=1)
+        if offset + length > len(data):
+            raise InputError(f"Expected compressed data to fit in buffer {bi} ({len(data)} "
+                             f"bytes), got {offset} + {length}", eptr)
+        if count * stride > MAX_UNBACKED_BYTES:
+            raise InputError(f"Expected decoded size <= {MAX_UNBACKED_BYTES} bytes, got "
+                             f"{count} x {stride}", eptr)
+        out = meshopt.decode_view(memoryview(data)[offset:offset + length], ext, eptr)
+        self._decoded[vi] = out
+        return out
 
     def _strided(self, view_index: Any, byte_offset: int, count: int, ctype: int, type_: str,
                  pointer: str, tight: bool = False) -> NDArray[Any]:

@@ -139,6 +139,10 @@ def _load_buffers(document: dict[str, Any], bin_chunk: bytes | None, base_dir: P
             raise InputError(f"Expected byteLength to be an integer >= 1, got {length!r}",
                              f"{ptr}/byteLength")
         uri = buf.get("uri")
+        fallback = (buf.get("extensions") or {}).get("EXT_meshopt_compression", {})
+        if uri is None and isinstance(fallback, dict) and fallback.get("fallback"):
+            out.append(None)  # EXT_meshopt_compression fallback: no data, views decode instead
+            continue
         if uri is None:
             if kind != "glb" or i != 0:
                 raise InputError("Expected a 'uri' (only the first buffer of a GLB may omit it)",

@@ -19,10 +19,18 @@ from animtool.io.accessors import COMPONENT_DTYPES, element_layout
 
 
 def accessor_bytes(document: dict[str, Any], index: int) -> int:
-    """Bytes an accessor's elements occupy (``count x element size``, plus sparse storage)."""
+    """Bytes an accessor's elements occupy in the file (``count x element size``, plus sparse).
+
+    In an EXT_meshopt_compression buffer view, the accessor's share of the compressed length.
+    """
     acc = document["accessors"][index]
     layout = element_layout(acc["componentType"], acc["type"])
     n = acc["count"] * layout.element_size if "bufferView" in acc else 0
+    if n:
+        view = document["bufferViews"][acc["bufferView"]]
+        ext = (view.get("extensions") or {}).get("EXT_meshopt_compression")
+        if isinstance(ext, dict) and view.get("byteLength"):
+            n = round(n * ext.get("byteLength", 0) / view["byteLength"])
     sparse = acc.get("sparse")
     if isinstance(sparse, dict):
         ctype = sparse.get("indices", {}).get("componentType", 5125)

@@ -26,19 +26,26 @@ from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track
 from animtool.errors import InputError, OutputError
 from animtool.io import container
-from animtool.io.accessors import FLOAT, encode
+from animtool.io import meshopt as mo
+from animtool.io.accessors import FLOAT, SHORT, encode
 
 # Extensions whose JSON may reference accessors or buffer views, and which this writer renumbers.
 _KNOWN_SAFE_EXTENSIONS_PREFIXES = ("KHR_", "EXT_texture_", "EXT_lights_", "MSFT_", "ADOBE_")
 _RENUMBERED_EXTENSIONS = {"KHR_draco_mesh_compression", "EXT_mesh_gpu_instancing"}
-_UNSUPPORTED_WRITE = {"EXT_meshopt_compression"}
 _OUTPUT_TYPE = {"translation": "VEC3", "rotation": "VEC4", "scale": "VEC3", "weights": "SCALAR"}
 
 
-def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False) -> list[Path]:
+MESHOPT_MODES = (None, "required", "fallback")
+
+
+def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False,
+         meshopt: str | None = None) -> list[Path]:
     """Write ``asset`` to ``path`` (``.glb`` or ``.gltf`` by extension); returns files written.
 
     The input file (and its buffers) are never overwritten unless ``overwrite_input`` is set.
+    ``meshopt``: write rebuilt animation data as EXT_meshopt_compression buffer views, either
+    ``"required"`` (no fallback data; the extension is required) or ``"fallback"`` (plain data
+    kept beside it for readers without the extension).
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -48,7 +55,8 @@ def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False) -> li
     inputs = set()
     if src is not None and src.path is not None:
         inputs = {src.path.resolve(), *(p.resolve() for p in src.buffer_files)}
-    document, binary = build_document(asset, path.parent, "glb" if suffix == ".glb" else "gltf")
+    document, binary = build_document(asset, path.parent, "glb" if suffix == ".glb" else "gltf",
+                                      meshopt)
     files: dict[Path, bytes] = {}
     if suffix == ".glb":
         files[path] = container.glb_bytes(document, binary)
@@ -67,9 +75,9 @@ def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False) -> li
     return list(files)
 
 
-def to_bytes(asset: Asset) -> bytes:
+def to_bytes(asset: Asset, *, meshopt: str | None = None) -> bytes:
     """The asset as GLB bytes, in memory (images outside the document are embedded)."""
-    document, binary = build_document(asset, None, "glb")
+    document, binary = build_document(asset, None, "glb", meshopt)
     return container.glb_bytes(document, binary)
 
 
@@ -81,24 +89,28 @@ def _uri_quote(name: str) -> str:
 
 @dataclass
 class _Blob:
-    """Bytes of one output buffer view, with the alignment phase they must keep."""
+    """Bytes of one output buffer view, with the alignment phase they must keep.
+
+    ``compressed``: the EXT_meshopt_compression stream of these bytes, with the stride, count
+    and filter the extension records, when the view is to be written compressed.
+    """
 
     data: bytes
     phase: int  # required (offset % 4)
+    compressed: tuple[bytes, int, int, str | None] | None = None
 
 
-def build_document(asset: Asset, out_dir: Path | None, kind: str) -> tuple[dict[str, Any],
-                                                                          bytes | None]:
+def build_document(asset: Asset, out_dir: Path | None, kind: str,
+                   meshopt: str | None = None) -> tuple[dict[str, Any], bytes | None]:
     """The output JSON and its single binary buffer (``None`` when there is no binary data)."""
     src = asset.source
     if src is None:
         raise OutputError("Asset has no source document to write (load one with animtool.load)")
+    if meshopt not in MESHOPT_MODES:
+        raise OutputError(f"Expected meshopt in {MESHOPT_MODES}, got {meshopt!r}")
+    if meshopt is not None:
+        mo.require()
     doc: dict[str, Any] = copy.deepcopy(src.document)
-    used = set(doc.get("extensionsUsed", []))
-    if used & _UNSUPPORTED_WRITE:
-        raise OutputError(
-            f"Writing files that use {sorted(used & _UNSUPPORTED_WRITE)} is not supported yet"
-        )
     source_animations: list[dict[str, Any]] = doc.get("animations", [])
     kept = {i for c in asset.clips if (i := asset.is_source_clip(c)) is not None}
 
@@ -107,6 +119,7 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str) -> tuple[dict[
     doc["animations"] = [source_animations[i] for i in sorted(kept)]
     removable = dropped - _referenced_accessors(doc)
     blobs: dict[int, _Blob] = {}  # buffer-view index -> the data to write for it
+    _decode_meshopt_views(doc, src, blobs)
     if removable and _can_renumber(doc):
         shared = _remove_accessors(doc, removable)
         _repack_views(doc, shared, src.buffers, blobs)
@@ -122,7 +135,7 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str) -> tuple[dict[
             animations.append(kept_json[src_index])
         else:
             animations.append(_build_animation(clip, accessors, views, blobs, source_animations,
-                                               asset))
+                                               asset, meshopt is not None))
     if animations:
         doc["animations"] = animations
     else:
@@ -132,7 +145,9 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str) -> tuple[dict[
     _embed_images(doc, src, out_dir, kind, blobs)
 
     # 4. rebuild the binary: every buffer view's bytes copied, new data appended
-    binary = _rebuild_binary(doc, src.buffers, blobs)
+    binary = _rebuild_binary(doc, src.buffers, blobs, meshopt == "required")
+    _declare_meshopt(doc, views_compressed=any(b.compressed for b in blobs.values()),
+                     required=meshopt == "required")
     if not doc.get("accessors"):
         doc.pop("accessors", None)
     if not doc.get("bufferViews"):
@@ -152,7 +167,7 @@ def _animation_accessors(animations: list[dict[str, Any]], which: set[int]) -> s
 
 def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
                      blobs: dict[int, _Blob], source_animations: list[dict[str, Any]],
-                     asset: Asset) -> dict[str, Any]:
+                     asset: Asset, compress: bool) -> dict[str, Any]:
     anim: dict[str, Any] = {}
     origin = next((i for i, c in enumerate(asset.source_clips) if c.name == clip.name), None)
     if origin is not None:
@@ -167,8 +182,8 @@ def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[di
         tkey = tr.times.astype(np.float32).tobytes()
         if tkey not in time_accessors:
             time_accessors[tkey] = _add_accessor(tr.times[:, None], FLOAT, False, "SCALAR",
-                                                 accessors, views, blobs)
-        out = _add_output(tr, accessors, views, blobs)
+                                                 accessors, views, blobs, compress)
+        out = _add_output(tr, accessors, views, blobs, compress)
         samplers.append({"input": time_accessors[tkey], "interpolation": tr.interpolation,
                          "output": out})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": tr.node,
@@ -179,7 +194,7 @@ def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[di
 
 
 def _add_output(tr: Track, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                blobs: dict[int, _Blob]) -> int:
+                blobs: dict[int, _Blob], compress: bool) -> int:
     from animtool.io.gltf import ALLOWED_OUTPUT
 
     fmt = tr.output_format
@@ -197,17 +212,34 @@ def _add_output(tr: Track, accessors: list[dict[str, Any]], views: list[dict[str
     flat = tr.values.reshape(-1, tr.width)
     if tr.path == "weights":
         flat = flat.reshape(-1, 1)
+    filtered = None
+    if compress and tr.interpolation != "CUBICSPLINE":
+        if fmt.filter == "QUATERNION" and fmt_type == SHORT and normalized:
+            filtered = (mo.quaternion_rows_for(flat, fmt.bits), "QUATERNION")
+        elif fmt.filter == "EXPONENTIAL" and fmt_type == FLOAT:
+            filtered = (mo.exponential_rows(flat, fmt.bits), "EXPONENTIAL")
     return _add_accessor(flat, fmt_type, normalized, _OUTPUT_TYPE[tr.path], accessors, views,
-                         blobs)
+                         blobs, compress, filtered)
 
 
 def _add_accessor(values: np.ndarray, component_type: int, normalized: bool, type_: str,
                   accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                  blobs: dict[int, _Blob]) -> int:
+                  blobs: dict[int, _Blob], compress: bool = False,
+                  filtered: tuple[np.ndarray, str] | None = None) -> int:
     data, lo, hi = encode(values, component_type, normalized)
     view_index = len(views)
     views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
-    blobs[view_index] = _Blob(data, 0)
+    compressed = None
+    stride = len(data) // max(len(values), 1)
+    if filtered is not None:
+        rows, name = filtered
+        compressed = (mo.encode_rows(rows), rows.shape[1], len(rows), name)
+    elif compress and stride % 4 == 0 and len(values):
+        rows = np.frombuffer(data, np.uint8).reshape(len(values), stride)
+        compressed = (mo.encode_rows(rows), stride, len(values), None)
+    if compressed is not None and len(compressed[0]) >= len(data):
+        compressed = None  # small streams do not pay for the codec's headers: store plainly
+    blobs[view_index] = _Blob(data, 0, compressed)
     acc: dict[str, Any] = {"bufferView": view_index, "componentType": component_type,
                            "count": len(values), "type": type_, "min": lo, "max": hi}
     if normalized:
@@ -388,13 +420,19 @@ def _embed_images(doc: dict[str, Any], src: Any, out_dir: Path | None, kind: str
 
 
 def _rebuild_binary(doc: dict[str, Any], buffers: list[bytes | None],
-                    blobs: dict[int, _Blob]) -> bytes | None:
-    """Concatenate every buffer view into one buffer; point all views at buffer 0."""
+                    blobs: dict[int, _Blob], meshopt_required: bool = False) -> bytes | None:
+    """Concatenate every buffer view into one buffer; point all views at buffer 0.
+
+    Compressed views (EXT_meshopt_compression) store their stream in buffer 0; their plain
+    data goes there too (fallback), or, when the extension is required, into a second buffer
+    that holds no data (``fallback: true``), as the extension defines.
+    """
     views = doc.get("bufferViews", [])
     if not views:
         doc.pop("buffers", None)
         return None
     out = bytearray()
+    fallback_length = 0
     for i, view in enumerate(views):
         if i in blobs:
             blob = blobs[i]
@@ -405,6 +443,21 @@ def _rebuild_binary(doc: dict[str, Any], buffers: list[bytes | None],
                                   f"/bufferViews/{i}")
             start = view.get("byteOffset", 0)
             blob = _Blob(bytes(data[start:start + view["byteLength"]]), start % 4)
+        if blob.compressed is not None:
+            stream, stride, count, filt = blob.compressed
+            out += b"\0" * (-len(out) % 4)
+            ext: dict[str, Any] = {"buffer": 0, "byteOffset": len(out), "byteLength": len(stream),
+                                   "byteStride": stride, "count": count, "mode": "ATTRIBUTES"}
+            if filt:
+                ext["filter"] = filt
+            out += stream
+            view.setdefault("extensions", {})["EXT_meshopt_compression"] = ext
+            if meshopt_required:
+                fallback_length += -fallback_length % 4
+                view["buffer"] = 1
+                view["byteOffset"] = fallback_length
+                fallback_length += len(blob.data)
+                continue
         out += b"\0" * ((blob.phase - len(out)) % 4)
         view["buffer"] = 0
         if len(out) or "byteOffset" in view:
@@ -413,6 +466,42 @@ def _rebuild_binary(doc: dict[str, Any], buffers: list[bytes | None],
     first = (doc.get("buffers") or [{}])[0]
     buffer: dict[str, Any] = {k: v for k, v in first.items() if k in ("name", "extras",
                                                                           "extensions")}
+    buffer.get("extensions", {}).pop("EXT_meshopt_compression", None)
+    if "extensions" in buffer and not buffer["extensions"]:
+        del buffer["extensions"]
     buffer["byteLength"] = len(out)
     doc["buffers"] = [buffer]
+    if fallback_length:
+        doc["buffers"].append({"byteLength": fallback_length,
+                               "extensions": {"EXT_meshopt_compression": {"fallback": True}}})
     return bytes(out)
+
+
+def _decode_meshopt_views(doc: dict[str, Any], src: Any, blobs: dict[int, _Blob]) -> None:
+    """Source views stored with EXT_meshopt_compression are written back as plain data."""
+    from animtool.io.accessors import AccessorReader
+
+    reader: AccessorReader | None = None
+    for i, view in enumerate(doc.get("bufferViews", [])):
+        ext = view.get("extensions", {})
+        if isinstance(ext, dict) and "EXT_meshopt_compression" in ext:
+            reader = reader or AccessorReader(src.document, src.buffers)
+            blobs[i] = _Blob(reader.meshopt_view(i), 0)
+            del ext["EXT_meshopt_compression"]
+            if not ext:
+                del view["extensions"]
+            if "byteStride" in view and view["byteStride"] and view.get("target") is None:
+                pass  # keep the stride the decoded rows were laid out with
+
+
+def _declare_meshopt(doc: dict[str, Any], views_compressed: bool, required: bool) -> None:
+    """List EXT_meshopt_compression in extensionsUsed/Required exactly when views use it."""
+    name = "EXT_meshopt_compression"
+    for key in ("extensionsUsed", "extensionsRequired"):
+        names = [e for e in doc.get(key, []) if e != name]
+        if views_compressed and (key == "extensionsUsed" or required):
+            names.append(name)
+        if names:
+            doc[key] = names
+        else:
+            doc.pop(key, None)

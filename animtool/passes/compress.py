@@ -43,7 +43,8 @@ from animtool.core.clip import Clip, OutputFormat, Track, sample_track, uniform_
 from animtool.core.quantize import quantize_rotations, quantize_unit_range
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
-from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_SHORT
+from animtool.io import meshopt
+from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
 from animtool.metrics import DEFAULT_RATE, ClipError, ShellReference, measure_times
 from animtool.units import Length
 
@@ -60,7 +61,10 @@ GROW_FACTOR = 1.5  # budget growth per try, for nodes whose subtree error has ro
 GROW_BELOW = 0.7  # fraction of the bound under which a subtree may grow its budgets
 REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
 
-_VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1}
+_VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1}
+MESHOPT_QUAT_BITS = (6, 8, 10, 12, 14, 16)  # quaternion filter bits tried, per track
+MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bits tried
+MESHOPT_TIME_BYTES = 3  # a key time after meshopt's byte codec, roughly
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,9 @@ class CompressOptions:
         keep_constant: keep tracks that equal the rest pose (as one key) instead of dropping.
         rate: Hz of the dense grid the error is measured on, besides every key.
         max_attempts: rebuilds with tighter budgets before a clip is kept as it came.
+        meshopt: choose values for EXT_meshopt_compression filters (QUATERNION for rotations,
+            bits per track from the budget; EXPONENTIAL for translation and scale); the writer
+            must then be asked for meshopt output. ``rotation_bits`` (4-16) fixes the bits.
     """
 
     max_error: Length = DEFAULT_MAX_ERROR
@@ -86,11 +93,16 @@ class CompressOptions:
     keep_constant: bool = False
     rate: float = DEFAULT_RATE
     max_attempts: int = 12
+    meshopt: bool = False
 
     def problems(self) -> list[str]:
         """Every reason these options cannot be used (empty when they are fine)."""
         out = []
-        if self.rotation_bits not in (None, 8, 16, 32):
+        if self.meshopt:
+            if self.rotation_bits is not None and not 4 <= self.rotation_bits <= 16:
+                out.append(f"rotation_bits: expected 4-16 (the meshopt quaternion filter), "
+                           f"got {self.rotation_bits}")
+        elif self.rotation_bits not in (None, 8, 16, 32):
             out.append(f"rotation_bits: expected 8, 16 or 32 (glTF stores rotations as "
                        f"normalized BYTE, SHORT or FLOAT), got {self.rotation_bits}")
         if not (self.weights_tolerance > 0 and np.isfinite(self.weights_tolerance)):
@@ -203,6 +215,7 @@ class _Context:
         self._reference: dict[int, FloatArray] = {}
         self._quantized: dict[tuple[int, OutputFormat], FloatArray] = {}
         self._plans: dict[tuple[int, float], _TrackPlan] = {}
+        self._sharing: dict[bytes, int] = {}  # key-time arrays of the clip -> tracks using them
 
     # ------------------------------------------------------------------ clip level
     def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
@@ -260,8 +273,9 @@ class _Context:
             else:
                 best = (best[0], exact, best[2])
         if best is None:  # could not meet the bound: keep the clip exactly as it came
-            return clip, ClipReport(clip.name, *before[:2], before[2], before[2], 0.0, 0.0, 0.0,
-                                    attempt, [], kept_original=True)
+            return clip, ClipReport(clip.name, before[0], before[0], before[1], before[1],
+                                    before[2], before[2], 0.0, 0.0, 0.0, attempt, [],
+                                    kept_original=True)
         candidate, err, stages = best
         report = ClipReport(
             name=clip.name,
@@ -306,6 +320,11 @@ class _Context:
         reach = self._reach_cache(clip)
         tracks: list[Track] = []
         stages: set[str] = set()
+        sharing: dict[bytes, int] = {}
+        for tr in clip.tracks:
+            key = tr.times.tobytes()
+            sharing[key] = sharing.get(key, 0) + 1
+        self._sharing = sharing
         for tr in clip.tracks:
             b = tree.bone_of_node(tr.node)
             if tr.path == "weights":
@@ -396,14 +415,17 @@ class _Context:
             values = self._quantized.get(qkey)
             if values is None:
                 values = self._quantized[qkey] = self._quantize(reference, fmt, tr.path)
-            if error(values, reference).max() > tol * QUANTIZATION_SHARE and fmt.component_type \
-                    != FLOAT:
+            lossless = fmt == OutputFormat()  # float32 storage of float32 data
+            if not lossless and error(values, reference).max() > tol * QUANTIZATION_SHARE:
                 continue
             kept = self._reduce(tr.times, values, reference, tol, mode, error)
-            cost = self._cost(len(kept), tr, fmt)
-            full_cost = self._cost(tr.key_count, tr, fmt, shared_times=True)
+            shared_by = self._sharing.get(tr.times.tobytes(), 1)
+            every = np.arange(tr.key_count)
+            cost = self._cost(kept, tr, fmt, values)
+            # keeping every key shares the time accessor with the other tracks on those times
+            full_cost = self._cost(every, tr, fmt, values, share=shared_by)
             if len(kept) > 1 and full_cost <= cost * REDUCTION_MIN_GAIN:
-                kept = np.arange(tr.key_count)
+                kept = every
                 cost = full_cost
             candidate = Track(tr.node, tr.path, tr.times[kept], values[kept], tr.interpolation,
                               fmt)
@@ -427,6 +449,15 @@ class _Context:
         return keyreduce.reduce_keys(times, values, reference, tol, mode, error)
 
     def _formats(self, tr: Track, values: FloatArray) -> list[OutputFormat]:
+        if self.options.meshopt and tr.interpolation != "CUBICSPLINE":
+            if tr.path == "rotation":
+                bits = ([self.options.rotation_bits] if self.options.rotation_bits
+                        else MESHOPT_QUAT_BITS)
+                return [OutputFormat(SHORT, True, "QUATERNION", b) for b in bits] + [
+                    OutputFormat()]
+            if tr.path in ("translation", "scale"):
+                return [OutputFormat(FLOAT, False, "EXPONENTIAL", b) for b in MESHOPT_EXP_BITS
+                        ] + [OutputFormat()]
         if tr.path == "rotation":
             bits = self.options.rotation_bits
             if bits == 32:
@@ -436,25 +467,47 @@ class _Context:
             return [OutputFormat(BYTE, True), OutputFormat(SHORT, True), OutputFormat()]
         if tr.path == "weights":
             if values.min() >= 0 and values.max() <= 1:
-                return [OutputFormat(UNSIGNED_SHORT, True), OutputFormat()]
+                return [OutputFormat(UNSIGNED_BYTE, True), OutputFormat(UNSIGNED_SHORT, True),
+                        OutputFormat()]
             if values.min() >= -1 and values.max() <= 1:
-                return [OutputFormat(SHORT, True), OutputFormat()]
+                return [OutputFormat(BYTE, True), OutputFormat(SHORT, True), OutputFormat()]
         return [OutputFormat()]
 
     @staticmethod
     def _quantize(values: FloatArray, fmt: OutputFormat, path: str) -> FloatArray:
+        if fmt.filter == "QUATERNION":
+            return meshopt.quaternion_values(values, fmt.bits)
+        if fmt.filter == "EXPONENTIAL":
+            return meshopt.exponential_values(values, fmt.bits)
         if fmt.component_type == FLOAT:
             return values.astype(np.float32).astype(np.float64)
         if path == "rotation":
             return quantize_rotations(values, fmt.component_type)
         return quantize_unit_range(values, fmt.component_type)
 
-    @staticmethod
-    def _cost(keys: int, tr: Track, fmt: OutputFormat, shared_times: bool = False) -> float:
+    def _cost(self, kept: NDArray[np.int64], tr: Track, fmt: OutputFormat,
+              values: FloatArray, share: int = 0) -> float:
+        """Bytes the track takes with keys ``kept``; its key times are shared by ``share``
+        tracks (0: a time accessor of its own). With meshopt, the real encoded size."""
+        keys = len(kept)
         per_value = _VALUE_BYTES[fmt.component_type] * tr.width
         if tr.path != "weights":
             per_value = (per_value + 3) & ~3  # accessor elements align to 4 bytes
-        return keys * per_value + (0 if shared_times else 4 * keys)
+        plain_values = keys * per_value
+        plain_times = 4 * keys
+        if self.options.meshopt and keys > 1 and tr.interpolation != "CUBICSPLINE":
+            kept_values = values[kept]
+            if fmt.filter == "QUATERNION":
+                rows = meshopt.quaternion_rows_for(kept_values, fmt.bits)
+            elif fmt.filter == "EXPONENTIAL":
+                rows = meshopt.exponential_rows(kept_values, fmt.bits)
+            else:
+                rows = None
+            if rows is not None:
+                plain_values = min(plain_values, len(meshopt.encode_rows(rows)))
+            times = tr.times[kept].astype("<f4").view(np.uint8).reshape(keys, 4)
+            plain_times = min(plain_times, len(meshopt.encode_rows(times)))
+        return plain_values + (plain_times / share if share else plain_times)
 
     def _rest_value(self, tr: Track) -> FloatArray | None:
         if tr.path == "weights":
