@@ -92,7 +92,8 @@ def test_quaternion_rows_for_breaks_two_cycles() -> None:
         rows = mo.quaternion_rows_for(values, bits)
         dec = mo._decoded_quaternions(rows)
         assert _same_up_to_sign(dec, values)
-        assert quat.angle(values, q).max() < 8.0 / (1 << bits)  # a few grid steps, radians
+        step = max(1.0 / (1 << bits), 1.0 / 32767)  # the filter grid, or SHORT storage
+        assert quat.angle(values, q).max() < 8.0 * step  # a few grid steps, radians
 
 
 def test_gltfpack_cc_output_loads_and_converts(tmp_path: Path) -> None:
