@@ -67,8 +67,8 @@ RANGE_TOL = 1e-3  # s: clip start/end differences below this are not reported
 REST_TOL = 1e-6  # rest TRS differences below this are not reported
 REPORTED_MM_HEIGHT = 1.8  # m: errors also shown as mm on a character this tall
 
-TOOLS = ("animtool", "gltfpack -af 0", "gltfpack -cc -af 0", "gltfpack (30 Hz)",
-         "gltf-transform resample", "gltf-transform resample+meshopt")
+TOOLS = ("animtool", "animtool --meshopt", "gltfpack -af 0", "gltfpack -cc -af 0",
+         "gltfpack (30 Hz)", "gltf-transform resample", "gltf-transform resample+meshopt")
 
 
 # ---------------------------------------------------------------------------- glTF JSON
@@ -577,6 +577,10 @@ def bench_asset(path: Path, repeat: int, use_cli: bool) -> dict[str, Any]:
         def out(name: str) -> Path:
             return work / f"{name}.glb"
 
+        animtool_exe = shutil.which("animtool") or "animtool"
+        runs["animtool --meshopt"] = run_peer(
+            [[animtool_exe, "compress", str(path), "-o", str(out("at_mo")), "--meshopt"]],
+            out("at_mo"), repeat, True, work)
         runs["gltfpack -af 0"] = run_peer(
             [[gp, "-i", str(path), "-o", str(out("gp_af0")), "-af", "0"]],
             out("gp_af0"), repeat, False, work)
