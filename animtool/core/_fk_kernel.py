@@ -9,15 +9,15 @@ when numba cannot be imported, and callers then use the numpy path.
 
 from __future__ import annotations
 
+import importlib.util
+from typing import Any
+
 import numpy as np
 
-try:
-    import numba
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - numba is a dependency; this keeps odd platforms working
-    numba = None
-    AVAILABLE = False
+# numba is imported (and the kernel compiled, or loaded from its cache) on the first FK call,
+# so commands that never run FK (info, convert) start ~0.15 s faster.
+AVAILABLE = importlib.util.find_spec("numba") is not None
+_compiled: Any = None
 
 
 def _fk_trs(parents, t, r, s, root, out):  # type: ignore[no-untyped-def]
@@ -60,15 +60,20 @@ def _fk_trs(parents, t, r, s, root, out):  # type: ignore[no-untyped-def]
             o[3, 3] = 1.0
 
 
-if AVAILABLE:
-    _fk_trs_compiled = numba.njit(cache=True, nogil=True)(_fk_trs)
+def _kernel() -> Any:
+    global _compiled
+    if _compiled is None:
+        import numba
+
+        _compiled = numba.njit(cache=True, nogil=True)(_fk_trs)
+    return _compiled
 
 
 def forward_kinematics_trs(parents: np.ndarray, t: np.ndarray, r: np.ndarray, s: np.ndarray,
                            root: np.ndarray) -> np.ndarray:
     """Run the compiled kernel; inputs float64 C-contiguous (copied here if not)."""
     out = np.zeros((t.shape[0], t.shape[1], 4, 4))
-    _fk_trs_compiled(
+    _kernel()(
         np.ascontiguousarray(parents, dtype=np.int64),
         np.ascontiguousarray(t, dtype=np.float64),
         np.ascontiguousarray(r, dtype=np.float64),
