@@ -132,4 +132,5 @@ def track_error_at_keys(
     approx = interpolate(mode, values[kept[i]], values[kept[i + 1]], u)
     exact = u == 0.0
     approx = np.where(exact[:, None], values[kept[i]], approx)
+    approx = np.where((times >= kt[-1])[:, None], values[kept[-1]], approx)  # clamped after
     return error(approx, reference)

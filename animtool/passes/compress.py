@@ -209,12 +209,12 @@ class _Context:
         self.shell = shell
         self.tree: Skeleton = asset.scene
         self._reach: dict[str, dict[str, FloatArray]] = {}
-        # per source track (by identity): continuous reference values, quantized values per
-        # format, and finished plans per (format, budget): attempts that leave a node's budget
-        # unchanged reuse its tracks instead of recomputing them
-        self._reference: dict[int, FloatArray] = {}
-        self._quantized: dict[tuple[int, OutputFormat], FloatArray] = {}
-        self._plans: dict[tuple[int, float], _TrackPlan] = {}
+        # per track (identity keys, which also keep the track alive): continuous reference
+        # values, quantized values per format, and finished plans per budget: attempts that
+        # leave a node's budget unchanged reuse its tracks instead of recomputing them
+        self._reference: dict[Track, FloatArray] = {}
+        self._quantized: dict[tuple[Track, OutputFormat], FloatArray] = {}
+        self._plans: dict[tuple[Track, float], _TrackPlan] = {}
         self._sharing: dict[bytes, int] = {}  # key-time arrays of the clip -> tracks using them
 
     # ------------------------------------------------------------------ clip level
@@ -272,7 +272,9 @@ class _Context:
                 best = None
             else:
                 best = (best[0], exact, best[2])
-        if best is None:  # could not meet the bound: keep the clip exactly as it came
+        if best is not None and clip_bytes(self.asset, best[0]) > before[2]:
+            best = None  # compressing did not pay (e.g. keys added to keep the clip's range)
+        if best is None:  # could not meet the bound, or did not pay: keep the clip as it came
             return clip, ClipReport(clip.name, before[0], before[0], before[1], before[1],
                                     before[2], before[2], 0.0, 0.0, 0.0, attempt, [],
                                     kept_original=True)
@@ -365,7 +367,7 @@ class _Context:
     def _track(self, tr: Track, budget: float, reach: dict[str, FloatArray],
                bone: int | None) -> _TrackPlan:
         """Compress one track within its budget (world units, or weights units); memoised."""
-        key = (id(tr), float(budget))
+        key = (tr, float(budget))
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = self._track_uncached(tr, budget, reach, bone)
@@ -396,12 +398,12 @@ class _Context:
             stages.add("cubic-to-linear")
         if tr.interpolation == "STEP":
             mode = "step"
-        reference = self._reference.get(id(tr))
+        reference = self._reference.get(tr)
         if reference is None:
             reference = tr.values
             if tr.path == "rotation":
                 reference = quat.make_continuous(reference)
-            self._reference[id(tr)] = reference
+            self._reference[tr] = reference
         if reference is not tr.values and not np.array_equal(reference, tr.values):
             stages.add("hemisphere")
         rest = self._rest_value(tr)
@@ -411,7 +413,7 @@ class _Context:
                 return _TrackPlan(None, stages)
         best: tuple[float, Track] | None = None
         for fmt in self._formats(tr, reference):
-            qkey = (id(tr), fmt)
+            qkey = (tr, fmt)
             values = self._quantized.get(qkey)
             if values is None:
                 values = self._quantized[qkey] = self._quantize(reference, fmt, tr.path)
@@ -536,31 +538,35 @@ class _Context:
 def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:
     """Make sure the compressed clip starts and ends when the original did.
 
-    When dropping and collapsing moved the first or last key, the longest remaining track (or a
-    dropped one, restored as a constant) gets a key at the original start and end.
+    When dropping and collapsing moved the first or last key, the longest remaining non-cubic
+    track gets a key at the original start and/or end (its own value there: exact, since it
+    is clamped). With no such track, a dropped track comes back as a constant over the range,
+    keeping its interpolation (a cubic one comes back LINEAR).
     """
     start, end = clip.start, clip.end
     cur_start = min((t.start for t in tracks), default=np.inf)
     cur_end = max((t.end for t in tracks), default=-np.inf)
     if cur_start <= start and cur_end >= end:
         return tracks
-    if tracks:
-        i = int(np.argmax([t.key_count for t in tracks]))
+    tracks = list(tracks)
+    movable = [i for i, t in enumerate(tracks) if t.interpolation != "CUBICSPLINE"]
+    if movable:
+        i = max(movable, key=lambda k: tracks[k].key_count)
         base = tracks[i]
     else:
-        orig = clip.tracks[0]
-        base = Track(orig.node, orig.path, orig.times[:1], orig.key_values[:1], "LINEAR",
-                     orig.output_format if orig.interpolation != "CUBICSPLINE" else OutputFormat())
+        kept = {(t.node, t.path) for t in tracks}
+        orig = next((t for t in clip.tracks if (t.node, t.path) not in kept), clip.tracks[0])
+        interp = "LINEAR" if orig.interpolation == "CUBICSPLINE" else orig.interpolation
+        fmt = orig.output_format if orig.interpolation != "CUBICSPLINE" else OutputFormat()
+        base = Track(orig.node, orig.path, orig.times[:1], orig.key_values[:1], interp, fmt)
         i = len(tracks)
-        tracks = [*tracks, base]
-    if base.interpolation == "CUBICSPLINE":
-        return tracks  # a cubic track covers the original range of its own
+        tracks.append(base)
     times = base.times
     values = base.values
-    if base.start > start:
+    if cur_start > start and base.start > start:
         times = np.concatenate([[start], times])
         values = np.concatenate([base.sample([start]), values])
-    if base.end < end:
+    if cur_end < end and base.end < end:
         times = np.concatenate([times, [end]])
         values = np.concatenate([values, base.sample([end])])
     tracks[i] = Track(base.node, base.path, times, values, base.interpolation,
