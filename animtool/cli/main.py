@@ -14,6 +14,7 @@ from animtool import __version__
 from animtool.cli.compress import compress
 from animtool.cli.convert import convert
 from animtool.cli.info import info
+from animtool.cli.root_motion import root_motion
 from animtool.errors import AnimtoolError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -28,7 +29,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
     \b
     Inspect:    info
-    Animation:  compress
+    Animation:  compress, root-motion
     Package:    convert
     """
     ctx.ensure_object(dict)
@@ -38,6 +39,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 cli.add_command(info)
 cli.add_command(convert)
 cli.add_command(compress)
+cli.add_command(root_motion)
 
 
 def _one_line(text: str) -> str:

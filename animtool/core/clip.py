@@ -15,8 +15,9 @@ Times are seconds; shapes are frames first, then bones, then components.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -220,10 +221,13 @@ class Clip:
     Attributes:
         name: the clip name (the glTF animation name; ``animation_<i>`` when unnamed).
         tracks: the tracks, in channel order.
+        extras: JSON-ready data the writer merges into the animation's ``extras`` when it
+            rebuilds the animation (over the source animation's extras, key by key).
     """
 
     name: str
     tracks: tuple[Track, ...]
+    extras: Mapping[str, Any] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tracks", tuple(self.tracks))
@@ -280,7 +284,7 @@ class Clip:
         return Pose(out["translation"], out["rotation"], out["scale"])
 
     def with_tracks(self, tracks: Iterable[Track], name: str | None = None) -> Clip:
-        return Clip(self.name if name is None else name, tuple(tracks))
+        return Clip(self.name if name is None else name, tuple(tracks), self.extras)
 
 
 def uniform_times(start: float, end: float, rate: float) -> FloatArray:

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from animtool.core import transform
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track
 from animtool.errors import InputError, OutputError
@@ -140,6 +141,7 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
         doc["animations"] = animations
     else:
         doc.pop("animations", None)
+    _animated_matrix_nodes_to_trs(doc, animations, asset)
 
     # 3. embed external images when the output will not sit beside them
     _embed_images(doc, src, out_dir, kind, blobs)
@@ -153,6 +155,41 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
     if not doc.get("bufferViews"):
         doc.pop("bufferViews", None)
     return doc, binary
+
+
+def _animated_matrix_nodes_to_trs(doc: dict[str, Any], animations: list[dict[str, Any]],
+                                  asset: Asset) -> None:
+    """Give every node that an animation channel targets TRS properties instead of ``matrix``.
+
+    glTF 2.0 (3.7.3.2): a node targeted by animation must not have ``matrix``. The loader has
+    decomposed each matrix into the rest TRS kept in ``asset.scene``; this writes it back in
+    TRS form, and refuses matrices that TRS cannot express (shear).
+    """
+    nodes = doc.get("nodes", [])
+    targets = {ch.get("target", {}).get("node") for anim in animations
+               for ch in anim.get("channels", [])}
+    for n in sorted(t for t in targets if isinstance(t, int) and 0 <= t < len(nodes)):
+        node = nodes[n]
+        if "matrix" not in node:
+            continue
+        b = asset.scene.bone_of_node(n)
+        if b is None:
+            continue
+        t = asset.scene.rest_translation[b]
+        r = asset.scene.rest_rotation[b]
+        s = asset.scene.rest_scale[b]
+        m = np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
+        back = transform.trs_to_matrix(t, r, s)
+        if not np.allclose(back, m, rtol=1e-6, atol=1e-6 * max(1.0, float(np.abs(m).max()))):
+            raise OutputError(f"Node {n} is animated but its matrix has shear, which TRS cannot "
+                              "express", f"/nodes/{n}/matrix")
+        del node["matrix"]
+        if np.any(t != 0):
+            node["translation"] = [float(v) for v in t]
+        if np.any(r != np.array([0.0, 0.0, 0.0, 1.0])):
+            node["rotation"] = [float(v) for v in r]
+        if np.any(s != 1):
+            node["scale"] = [float(v) for v in s]
 
 
 def _animation_accessors(animations: list[dict[str, Any]], which: set[int]) -> set[int]:
@@ -174,6 +211,10 @@ def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[di
         for key in ("extras", "extensions"):
             if key in source_animations[origin]:
                 anim[key] = copy.deepcopy(source_animations[origin][key])
+    if clip.extras:
+        extras = anim.get("extras")
+        anim["extras"] = {**(extras if isinstance(extras, dict) else {}),
+                          **copy.deepcopy(dict(clip.extras))}
     anim["name"] = clip.name
     samplers: list[dict[str, Any]] = []
     channels: list[dict[str, Any]] = []

@@ -1,0 +1,105 @@
+"""``animtool root-motion``: move the travel out of the hips into a root node."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import click
+
+from animtool.cli.options import check_output_path, echo_json, format_option, input_argument
+from animtool.io import load, save
+from animtool.io.container import atomic_write
+from animtool.passes import root_motion as rm
+
+
+@click.command("root-motion")
+@input_argument
+@click.option("-o", "--out", "output_path", required=True,
+              type=click.Path(dir_okay=False, path_type=Path), help="Output .glb or .gltf.")
+@click.option("--clip", "clips", multiple=True, metavar="NAME",
+              help="Clip to process; repeat for several [default: every clip whose hips move].")
+@click.option("--root", "source", metavar="BONE", default=None,
+              help="The hips bone the motion is taken from [default: found by name and shape: "
+                   "Hips, mixamorig:Hips, pelvis, b_Hip_01, the first bone with two legs ...].")
+@click.option("--position", type=click.Choice(rm.POSITION_MODES), default="xz",
+              show_default=True,
+              help="Axes of the hips' translation moved to the root (glTF +Y up: xz is the "
+                   "ground plane).")
+@click.option("--rotation", type=click.Choice(rm.ROTATION_MODES), default="yaw",
+              show_default=True,
+              help="Rotation moved to the root: yaw about +Y (swing-twist, unwrapped over "
+                   "time), the full rotation, or none.")
+@click.option("--reference", type=click.Choice(rm.REFERENCES), default="rest",
+              show_default=True,
+              help="Measure the motion against the hips' rest pose or the clip's first frame.")
+@click.option("--output", "output_mode", type=click.Choice(rm.OUTPUTS), default="node",
+              show_default=True,
+              help="node: animate the rig's top node (lossless); extras: clip in place, motion "
+                   "as per-frame arrays in the animation's extras.animtool_root_motion; none: "
+                   "clip in place, motion dropped.")
+@click.option("--loop", is_flag=True,
+              help="Make the in-place clip's last pose equal its first (lossy; the root keeps "
+                   "the full travel).")
+@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write the JSON report to this file.")
+@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@format_option
+def root_motion(input_path: Path, output_path: Path, clips: tuple[str, ...], source: str | None,
+                position: str, rotation: str, reference: str, output_mode: str, loop: bool,
+                report_path: Path | None, in_place: bool, output_format: str) -> None:
+    """Extract root motion: the hips' ground-plane travel and yaw move to a root node.
+
+    Unity's "Bake Into Pose" and ozz-animation's motion extractor, offline, on glTF: the rig's
+    top node (e.g. Armature) gets the travel and the turn, the hips keep only the in-place
+    remainder, and with --output node every joint stays where it was in world space. Exit 1
+    when the rig has no recognisable hips, its top node cannot carry the motion, or a named clip
+    does not move the hips; exit 2 for an unknown clip or bone. Nothing is written on error.
+    """
+    check_output_path(input_path, output_path, in_place)
+    options = rm.RootMotionOptions(
+        clips=tuple(clips), source=source, position=position, rotation=rotation,
+        reference=reference, output=output_mode, loop=loop,
+    )
+    asset = load(input_path)
+    result, report = rm.run(asset, options)
+    save(result, output_path, overwrite_input=in_place)
+    data = report.as_dict()
+    data["input"] = str(input_path)
+    data["output"] = str(output_path)
+    if report_path is not None:
+        atomic_write({report_path: (json.dumps(data, indent=2) + "\n").encode()})
+    if output_format == "json":
+        echo_json(data)
+        return
+    for line in _text(data):
+        click.echo(line)
+
+
+def _text(data: dict[str, Any]) -> list[str]:
+    o = data["options"]
+    lines = [
+        f"{data['input']} -> {data['output']}",
+        f"moved translation {o['position']}, rotation {o['rotation']} against the "
+        f"{o['reference']} pose, output {o['output']}{', looped' if o['loop'] else ''} "
+        f"(rig height {data['rig_height']:.4g} scene units)",
+    ]
+    clips = data["clips"]
+    width = max([4, *(len(c["name"]) for c in clips)])
+    lines.append(f"  {'clip':<{width}}  {'distance':>9}  {'path':>9}  {'speed/s':>9}  "
+                 f"{'turn deg':>8}  {'hips drift':>10}  {'world err':>9}  {'loop err':>9}  "
+                 f"{'keys':>12}  root")
+    for c in clips:
+        if c["status"] != "extracted":
+            lines.append(f"  {c['name']:<{width}}  skipped: {c['reason']}")
+            continue
+        err = "-" if c["max_world_error"] is None else f"{c['max_world_error']:.3g}"
+        keys = f"{c['keys_before']}->{c['keys_after']}"
+        where = c["root"] if c["root"] is not None else f"({c['output']})"
+        lines.append(
+            f"  {c['name']:<{width}}  {c['distance']:9.4g}  {c['path_length']:9.4g}  "
+            f"{c['average_speed']:9.4g}  {c['total_turn']:8.2f}  {c['hips_drift']:10.3g}  "
+            f"{err:>9}  {c['loop_error_after']:9.3g}  {keys:>12}  {where} <- {c['source']}"
+        )
+    return lines
