@@ -1,4 +1,4 @@
-"""``animtool info``: what a glTF file holds (skeletons, clips, morph targets, meshes)."""
+"""``animtool info``: what a glTF or BVH file holds (skeletons, clips, morph targets, meshes)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import click
 
 from animtool.cli.options import echo_json, format_option, input_argument
 from animtool.core.skeleton import Skeleton
-from animtool.io import load
+from animtool.io.anyformat import load_any
 from animtool.io.summary import summarize
 
 _PATH_LETTERS = (("translation", "T"), ("rotation", "R"), ("scale", "S"), ("weights", "W"))
@@ -26,7 +26,7 @@ def info(input_path: Path, output_format: str, tree: bool) -> None:
     clip: duration, channels by path, keys, interpolations and the bytes of animation data.
     Meshes are read through trimesh (vertices, faces, bounds).
     """
-    asset = load(input_path)
+    asset = load_any(input_path)
     data = summarize(asset)
     if tree:
         data["trees"] = [_tree_rows(sk) for sk in asset.skeletons]

@@ -15,6 +15,7 @@ from animtool.cli.compress import compress
 from animtool.cli.convert import convert
 from animtool.cli.info import info
 from animtool.cli.root_motion import root_motion
+from animtool.cli.validate import validate
 from animtool.errors import AnimtoolError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -28,7 +29,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """animtool: load, inspect, process and write rigged glTF animation.
 
     \b
-    Inspect:    info
+    Inspect:    info, validate
     Animation:  compress, root-motion
     Package:    convert
     """
@@ -40,6 +41,7 @@ cli.add_command(info)
 cli.add_command(convert)
 cli.add_command(compress)
 cli.add_command(root_motion)
+cli.add_command(validate)
 
 
 def _one_line(text: str) -> str:

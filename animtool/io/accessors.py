@@ -121,13 +121,15 @@ class AccessorReader:
         if not isinstance(acc, dict):
             raise InputError("Expected an accessor object", ptr)
         ctype = acc.get("componentType")
-        if ctype not in COMPONENT_DTYPES:
+        if isinstance(ctype, bool) or not isinstance(ctype, int) or (
+            ctype not in COMPONENT_DTYPES
+        ):
             raise InputError(
                 f"Expected componentType in {sorted(COMPONENT_DTYPES)}, got {ctype!r}",
                 f"{ptr}/componentType",
             )
         type_ = acc.get("type")
-        if type_ not in TYPE_SHAPES:
+        if not isinstance(type_, str) or type_ not in TYPE_SHAPES:
             raise InputError(f"Expected type in {list(TYPE_SHAPES)}, got {type_!r}", f"{ptr}/type")
         count = _int_field(acc, "count", ptr, minimum=1)
         if count > MAX_ACCESSOR_COUNT:

@@ -67,7 +67,9 @@ def parse_glb(data: bytes, source: str) -> tuple[dict[str, Any], bytes | None]:
 def parse_json(text: bytes, source: str) -> dict[str, Any]:
     try:
         doc = json.loads(text.decode("utf-8-sig"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except RecursionError:
+        raise InputError(f"{source}: not a usable glTF file: JSON nested too deeply") from None
+    except (UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError, >4300-digit integers
         raise InputError(f"{source}: not a glTF file: expected GLB or glTF JSON ({exc})") from None
     if not isinstance(doc, dict):
         raise InputError(f"{source}: not a glTF file: expected a JSON object at the top level")

@@ -105,7 +105,11 @@ def _build_asset(document: dict[str, Any], bin_chunk: bytes | None, base_dir: Pa
     for key in ("accessors", "bufferViews", "buffers", "nodes", "meshes", "skins", "animations",
                 "scenes"):
         _list(document, key)
-    required = set(document.get("extensionsRequired", []))
+    req = document.get("extensionsRequired", [])
+    if not isinstance(req, list) or not all(isinstance(e, str) for e in req):
+        raise InputError("Expected extensionsRequired to be an array of strings",
+                         "/extensionsRequired")
+    required = set(req)
     buffers, buffer_files = _load_buffers(document, bin_chunk, base_dir, kind)
     reader = AccessorReader(document, buffers)
     names, parents, children, trs = _node_hierarchy(document)
@@ -260,10 +264,20 @@ def _morph_info(document: dict[str, Any]) -> tuple[list[int], list[tuple[float, 
                              f"/nodes/{i}/mesh")
         mesh = meshes[mesh_index]
         prims = mesh.get("primitives", [])
-        k = max((len(p.get("targets", [])) for p in prims if isinstance(p, dict)), default=0)
+        if not isinstance(prims, list):
+            raise InputError("Expected 'primitives' to be an array",
+                             f"/meshes/{mesh_index}/primitives")
+        k = 0
+        for pi, p in enumerate(prims):
+            targets = p.get("targets", []) if isinstance(p, dict) else []
+            if not isinstance(targets, list):
+                raise InputError("Expected 'targets' to be an array",
+                                 f"/meshes/{mesh_index}/primitives/{pi}/targets")
+            k = max(k, len(targets))
         counts.append(k)
         weights = node.get("weights", mesh.get("weights"))
-        if k and isinstance(weights, list) and len(weights) == k:
+        if k and isinstance(weights, list) and len(weights) == k and all(
+                isinstance(w, int | float) and not isinstance(w, bool) for w in weights):
             defaults.append(tuple(float(w) for w in weights))
         else:
             defaults.append((0.0,) * k if k else None)

@@ -1,0 +1,77 @@
+"""Load any supported input by its extension: ``.glb``/``.gltf`` (glTF) or ``.bvh`` (BVH).
+
+``load_any`` is what commands call on their input so that every pass and ``info`` accept
+motion capture directly. BVH options (``scale``, ``units``, ``up``, ``fps``) are rejected for
+glTF input rather than ignored; ``None`` means "not given". ``.fbx`` is refused with a clear
+message until FBX import exists. A file with another extension is sniffed: text starting with
+``HIERARCHY`` is read as BVH, anything else goes to the glTF reader (which names the problem).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from animtool.core.asset import Asset
+from animtool.errors import InputError, UsageError
+
+BVH_SUFFIXES = (".bvh",)
+GLTF_SUFFIXES = (".glb", ".gltf")
+SUFFIXES = GLTF_SUFFIXES + BVH_SUFFIXES
+_BVH_OPTIONS = ("scale", "units", "up", "fps", "mesh")
+
+
+def input_kind(path: str | Path) -> str:
+    """``"bvh"``, ``"gltf"`` or ``"fbx"`` for ``path``, by extension, else by its first bytes."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in BVH_SUFFIXES:
+        return "bvh"
+    if suffix in GLTF_SUFFIXES:
+        return "gltf"
+    if suffix == ".fbx":
+        return "fbx"
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(64)
+    except OSError:
+        return "gltf"  # the glTF reader reports the missing or unreadable file
+    return "bvh" if head.lstrip(b"\xef\xbb\xbf \t\r\n").upper().startswith(b"HIERARCHY") else "gltf"
+
+
+def load_any(path: str | Path, *, log: Callable[[str], None] | None = None,
+             **options: Any) -> Asset:
+    """Load ``path`` as an Asset, whatever its format (see the module docstring).
+
+    Args:
+        path: a ``.glb``, ``.gltf`` or ``.bvh`` file.
+        log: for BVH, called with a one-line summary of the import (units chosen, height).
+        options: BVH import options, passed to :func:`animtool.io.bvh.load_bvh`: ``scale``
+            (m per file unit), ``units`` (``auto``, ``m``, ``cm``, ``mm``, ``in``, ``cmu``),
+            ``up`` (``y`` or ``z``), ``fps`` (Hz), ``mesh`` (bool). ``None`` values count as
+            not given.
+
+    Raises :class:`InputError` for unreadable input (exit code 2) and :class:`UsageError` for
+    options that do not apply.
+    """
+    given = {k: v for k, v in options.items() if v is not None}
+    unknown = sorted(set(given) - set(_BVH_OPTIONS))
+    if unknown:
+        raise UsageError(f"Unknown load option(s) {', '.join(unknown)}; expected "
+                         f"{', '.join(_BVH_OPTIONS)}")
+    kind = input_kind(path)
+    if kind == "bvh":
+        from animtool.io.bvh import load_bvh
+
+        return load_bvh(path, log=log, **given)
+    if kind == "fbx":
+        raise InputError(f"{path}: FBX input is not supported yet (expected .glb, .gltf or "
+                         ".bvh)")
+    if given:
+        names = ", ".join(f"--{k}" for k in sorted(given))
+        raise UsageError(f"{names} appl{'ies' if len(given) == 1 else 'y'} to BVH input only; "
+                         f"{Path(path).name} is glTF")
+    from animtool.io.gltf import load
+
+    return load(path)

@@ -1,0 +1,1195 @@
+"""Tests of ``animtool.validate``: every rule on a document broken in code, the clean shared
+assets, limits and hostile input, the config, and a property that the validator and the loader
+agree (a file the loader refuses always has a validation error).
+
+The broken corpus (:data:`CASES`) is generated here from one small valid rig (:func:`make_rig`);
+``tests/cli/test_cli_validate.py`` imports it to run the same corpus through the CLI and to
+compare verdicts with the Khronos glTF-Validator.
+"""
+
+from __future__ import annotations
+
+import base64
+import copy
+import json
+import math
+import os
+import struct
+import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+from animtool.errors import AnimtoolError, UsageError
+from animtool.io import load, load_bytes
+from animtool.validate import (
+    DEFAULT_LIMITS,
+    ERROR,
+    INFO,
+    RULES,
+    WARNING,
+    Config,
+    Issue,
+    Limits,
+    cap_issues,
+    counts,
+    load_config,
+    validate_asset,
+    validate_bytes,
+    validate_file,
+)
+
+TESTS = Path(__file__).resolve().parent
+SHARED_GLTF = TESTS.parent.parent / "shared" / "assets" / "gltf"
+SAMPLES = TESTS.parent / "sample_assets"
+
+BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
+_DTYPE = {BYTE: "<i1", UNSIGNED_BYTE: "<u1", SHORT: "<i2", UNSIGNED_SHORT: "<u2",
+          UNSIGNED_INT: "<u4", FLOAT: "<f4"}
+
+
+# ---------------------------------------------------------------------------- the rig
+@dataclass
+class Rig:
+    """A glTF document, its one binary buffer, and accessor indices by name."""
+
+    doc: dict[str, Any]
+    bin: bytearray
+    acc: dict[str, int] = field(default_factory=dict)
+
+    def add_view(self, data: bytes, **extra: Any) -> int:
+        self.bin += b"\0" * (-len(self.bin) % 4)
+        view = {"buffer": 0, "byteOffset": len(self.bin), "byteLength": len(data), **extra}
+        self.bin += data
+        self.doc.setdefault("bufferViews", []).append(view)
+        self.doc["buffers"][0]["byteLength"] = len(self.bin) + (-len(self.bin) % 4)
+        return len(self.doc["bufferViews"]) - 1
+
+    def add(self, name: str, values: Any, ctype: int = FLOAT, type_: str = "SCALAR",
+            min_max: bool = False, normalized: bool = False) -> int:
+        arr = np.asarray(values, dtype=np.float64)
+        arr = arr.reshape(len(arr), -1)
+        stored = arr.astype(_DTYPE[ctype])
+        view = self.add_view(stored.tobytes())
+        acc: dict[str, Any] = {"bufferView": view, "componentType": ctype, "count": len(arr),
+                               "type": type_}
+        if normalized:
+            acc["normalized"] = True
+        if min_max:
+            conv = float if ctype == FLOAT else int
+            acc["min"] = [conv(v) for v in stored.min(axis=0)]
+            acc["max"] = [conv(v) for v in stored.max(axis=0)]
+        self.doc.setdefault("accessors", []).append(acc)
+        self.acc[name] = len(self.doc["accessors"]) - 1
+        return self.acc[name]
+
+    def accessor(self, name: str) -> dict[str, Any]:
+        return self.doc["accessors"][self.acc[name]]
+
+    def view_of(self, name: str) -> dict[str, Any]:
+        return self.doc["bufferViews"][self.accessor(name)["bufferView"]]
+
+    def write_values(self, name: str, values: Any) -> None:
+        """Overwrite an accessor's data in place (same count, component type)."""
+        acc = self.accessor(name)
+        view = self.view_of(name)
+        arr = np.asarray(values, dtype=np.float64).astype(_DTYPE[acc["componentType"]])
+        data = arr.tobytes()
+        start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+        self.bin[start:start + len(data)] = data
+
+    def glb(self) -> bytes:
+        return glb_bytes(self.doc, bytes(self.bin))
+
+    def gltf_embedded(self) -> bytes:
+        doc = copy.deepcopy(self.doc)
+        doc["buffers"][0]["uri"] = ("data:application/octet-stream;base64,"
+                                    + base64.b64encode(self.padded()).decode("ascii"))
+        return json.dumps(doc).encode("utf-8")
+
+    def padded(self) -> bytes:
+        return bytes(self.bin) + b"\0" * (-len(self.bin) % 4)
+
+
+def glb_bytes(doc: dict[str, Any], binary: bytes | None) -> bytes:
+    text = json.dumps(doc).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), 0x4E4F534A) + text
+    if binary is not None:
+        binary = binary + b"\0" * (-len(binary) % 4)
+        body += struct.pack("<II", len(binary), 0x004E4942) + binary
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+def _rot_z(deg: float) -> list[float]:
+    h = math.radians(deg) / 2
+    return [0.0, 0.0, math.sin(h), math.cos(h)]
+
+
+def _ibm(translations: list[list[float]]) -> np.ndarray:
+    """Column-major inverse bind matrices of joints at world ``translations``."""
+    out = np.tile(np.eye(4), (len(translations), 1, 1))
+    out[:, :3, 3] = -np.asarray(translations, dtype=np.float64)
+    return out.transpose(0, 2, 1).reshape(len(translations), 16)
+
+
+def make_rig() -> Rig:
+    """A small valid rig with no issue at all (not even infos).
+
+    Nodes: 0 ``root`` -> 1 ``hip`` -> 2 ``leg``; 3 ``body`` (skinned mesh 0, skin 0);
+    4 ``face`` (mesh 1 with 2 morph targets). Animations: 0 ``Wave`` (LINEAR rotation of hip,
+    translation of root), 1 ``Hop`` (STEP scale of leg), 2 ``Blink`` (LINEAR weights of face),
+    3 ``Swing`` (CUBICSPLINE translation of leg).
+    """
+    r = Rig({"asset": {"version": "2.0", "generator": "animtool tests"},
+             "buffers": [{"byteLength": 0}]}, bytearray())
+    r.add("positions", [[0, 0, 0], [1, 0, 0], [0, 2, 0]], FLOAT, "VEC3", min_max=True)
+    r.add("joints", [[0, 0, 0, 0], [1, 2, 0, 0], [2, 0, 0, 0]], UNSIGNED_BYTE, "VEC4")
+    r.add("weights", [[1, 0, 0, 0], [0.5, 0.5, 0, 0], [1, 0, 0, 0]], FLOAT, "VEC4")
+    r.add("indices", [0, 1, 2], UNSIGNED_SHORT, "SCALAR")
+    r.add("ibm", _ibm([[0, 0, 0], [0, 1, 0], [0, 2, 0]]), FLOAT, "MAT4")
+    r.add("face_positions", [[0, 0, 0], [1, 0, 0], [0, 1, 0]], FLOAT, "VEC3", min_max=True)
+    r.add("morph0", [[0, 0, 1], [0, 0, 0], [0, 0, 0]], FLOAT, "VEC3", min_max=True)
+    r.add("morph1", [[0, 0, 0], [0, 0, 1], [0, 0, 0]], FLOAT, "VEC3", min_max=True)
+    r.add("wave_times", [0.0, 0.5, 1.0], min_max=True)
+    r.add("wave_rot", [_rot_z(0), _rot_z(30), _rot_z(60)], FLOAT, "VEC4")
+    r.add("wave_move", [[0, 0, 0], [0, 0.25, 0], [0, 0, 0.1]], FLOAT, "VEC3")
+    r.add("hop_times", [0.0, 0.25], min_max=True)
+    r.add("hop_scale", [[1, 1, 1], [1, 2, 1]], FLOAT, "VEC3")
+    r.add("blink_times", [0.0, 1.0], min_max=True)
+    r.add("blink_weights", [0, 0, 1, 0.5], FLOAT, "SCALAR")
+    r.add("swing_times", [0.0, 1.0], min_max=True)
+    r.add("swing_move", [[0, 0, 0], [0, 1, 0], [0.1, 0, 0],
+                         [0, 0, 0], [0, 1.2, 0.1], [0, 0, 0]], FLOAT, "VEC3")
+    a = r.acc
+    r.doc.update({
+        "scene": 0,
+        "scenes": [{"nodes": [0, 3, 4]}],
+        "nodes": [
+            {"name": "root", "children": [1]},
+            {"name": "hip", "translation": [0, 1, 0], "children": [2]},
+            {"name": "leg", "translation": [0, 1, 0]},
+            {"name": "body", "mesh": 0, "skin": 0},
+            {"name": "face", "mesh": 1},
+        ],
+        "meshes": [
+            {"name": "body", "primitives": [{"attributes": {
+                "POSITION": a["positions"], "JOINTS_0": a["joints"],
+                "WEIGHTS_0": a["weights"]}, "indices": a["indices"]}]},
+            {"name": "face", "primitives": [{"attributes": {"POSITION": a["face_positions"]},
+                                             "targets": [{"POSITION": a["morph0"]},
+                                                         {"POSITION": a["morph1"]}]}],
+             "weights": [0.0, 0.0]},
+        ],
+        "skins": [{"name": "rig", "joints": [0, 1, 2], "inverseBindMatrices": a["ibm"],
+                   "skeleton": 0}],
+        "animations": [
+            {"name": "Wave",
+             "samplers": [{"input": a["wave_times"], "output": a["wave_rot"]},
+                          {"input": a["wave_times"], "output": a["wave_move"]}],
+             "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}},
+                          {"sampler": 1, "target": {"node": 0, "path": "translation"}}]},
+            {"name": "Hop",
+             "samplers": [{"input": a["hop_times"], "output": a["hop_scale"],
+                           "interpolation": "STEP"}],
+             "channels": [{"sampler": 0, "target": {"node": 2, "path": "scale"}}]},
+            {"name": "Blink",
+             "samplers": [{"input": a["blink_times"], "output": a["blink_weights"]}],
+             "channels": [{"sampler": 0, "target": {"node": 4, "path": "weights"}}]},
+            {"name": "Swing",
+             "samplers": [{"input": a["swing_times"], "output": a["swing_move"],
+                           "interpolation": "CUBICSPLINE"}],
+             "channels": [{"sampler": 0, "target": {"node": 2, "path": "translation"}}]},
+        ],
+    })
+    return r
+
+
+# ---------------------------------------------------------------------------- the corpus
+@dataclass(frozen=True)
+class Case:
+    """One generated file: ``build(rig)`` edits the rig and returns the file bytes (or None for
+    the rig as GLB). ``code`` must be reported; ``broken`` cases must fail ``validate``."""
+
+    name: str
+    group: str
+    code: str | None
+    build: Callable[[Rig, Path], bytes | None]
+    broken: bool = True
+    suffix: str = ".glb"
+    khronos_differs: str = ""  # why the Khronos verdict (has errors) differs, when it does
+    loader_crash: str = ""  # a former io bug (the loader raised a non-AnimtoolError), now fixed
+
+
+def _edit(fn: Callable[[Rig], Any]) -> Callable[[Rig, Path], bytes | None]:
+    def build(rig: Rig, _folder: Path) -> bytes | None:
+        fn(rig)
+        return None
+    return build
+
+
+def _raw(data: Callable[[Rig], bytes]) -> Callable[[Rig, Path], bytes | None]:
+    return lambda rig, _folder: data(rig)
+
+
+def _anim(rig: Rig, i: int) -> dict[str, Any]:
+    return rig.doc["animations"][i]
+
+
+def _set(path: str, value: Any) -> Callable[[Rig], None]:
+    """Set a property by JSON pointer (``/nodes/1/translation``)."""
+    def fn(rig: Rig) -> None:
+        obj: Any = rig.doc
+        parts = path.strip("/").split("/")
+        for p in parts[:-1]:
+            obj = obj[int(p)] if isinstance(obj, list) else obj[p]
+        last = parts[-1]
+        if isinstance(obj, list):
+            obj[int(last)] = value
+        else:
+            obj[last] = value
+    return fn
+
+
+def _delete(path: str) -> Callable[[Rig], None]:
+    def fn(rig: Rig) -> None:
+        obj: Any = rig.doc
+        parts = path.strip("/").split("/")
+        for p in parts[:-1]:
+            obj = obj[int(p)] if isinstance(obj, list) else obj[p]
+        del obj[parts[-1]]
+    return fn
+
+
+def _external(uri: str, setup: Callable[[Path], None] | None = None
+              ) -> Callable[[Rig, Path], bytes | None]:
+    """A .gltf whose buffer has ``uri``; ``setup(folder)`` prepares files around it."""
+    def build(rig: Rig, folder: Path) -> bytes:
+        if setup is not None:
+            setup(folder)
+        doc = copy.deepcopy(rig.doc)
+        doc["buffers"][0]["uri"] = uri
+        return json.dumps(doc).encode("utf-8")
+    return build
+
+
+def _outside_bin(folder: Path) -> None:
+    (folder.parent / "secret.bin").write_bytes(b"\0" * 4096)
+
+
+def _symlink_out(folder: Path) -> None:
+    _outside_bin(folder)
+    (folder / "link.bin").symlink_to(folder.parent / "secret.bin")
+
+
+def _with_bin(rig_bytes: bytes) -> Callable[[Path], None]:
+    def setup(folder: Path) -> None:
+        (folder / "rig.bin").write_bytes(rig_bytes)
+    return setup
+
+
+def _external_ok(rig: Rig, folder: Path) -> bytes:
+    (folder / "rig.bin").write_bytes(rig.padded())
+    doc = copy.deepcopy(rig.doc)
+    doc["buffers"][0]["uri"] = "rig.bin"
+    return json.dumps(doc).encode("utf-8")
+
+
+def _short_bin(rig: Rig, folder: Path) -> bytes:
+    (folder / "rig.bin").write_bytes(rig.padded()[:100])
+    doc = copy.deepcopy(rig.doc)
+    doc["buffers"][0]["uri"] = "rig.bin"
+    return json.dumps(doc).encode("utf-8")
+
+
+def _add_channel(anim: int, channel: dict[str, Any]) -> Callable[[Rig], None]:
+    return lambda rig: _anim(rig, anim)["channels"].append(channel)
+
+
+def _rotations(values: list[list[float]]) -> Callable[[Rig], None]:
+    return lambda rig: rig.write_values("wave_rot", values)
+
+
+def _times(name: str, values: list[float], bounds: bool = True) -> Callable[[Rig], None]:
+    def fn(rig: Rig) -> None:
+        rig.write_values(name, values)
+        if bounds:
+            finite = [v for v in values if math.isfinite(v)]
+            rig.accessor(name)["min"] = [float(np.float32(min(finite)))]
+            rig.accessor(name)["max"] = [float(np.float32(max(finite)))]
+    return fn
+
+
+def _ibm_values(fn: Callable[[np.ndarray], None]) -> Callable[[Rig], None]:
+    def edit(rig: Rig) -> None:
+        m = _ibm([[0, 0, 0], [0, 1, 0], [0, 2, 0]]).reshape(3, 4, 4).transpose(0, 2, 1).copy()
+        fn(m)  # row-major (J, 4, 4)
+        rig.write_values("ibm", m.transpose(0, 2, 1).reshape(3, 16))
+    return edit
+
+
+def _sparse_bad(rig: Rig) -> None:
+    iv = rig.add_view(np.array([7], dtype="<u1").tobytes())
+    vv = rig.add_view(np.array([_rot_z(10)], dtype="<f4").tobytes())
+    rig.accessor("wave_rot")["sparse"] = {
+        "count": 1, "indices": {"bufferView": iv, "componentType": UNSIGNED_BYTE},
+        "values": {"bufferView": vv}}
+
+
+def _sparse_ok(rig: Rig) -> None:
+    iv = rig.add_view(np.array([1], dtype="<u1").tobytes())
+    vv = rig.add_view(np.array([_rot_z(10)], dtype="<f4").tobytes())
+    rig.accessor("wave_rot")["sparse"] = {
+        "count": 1, "indices": {"bufferView": iv, "componentType": UNSIGNED_BYTE},
+        "values": {"bufferView": vv}}
+
+
+def _quantized_rotations(ctype: int) -> Callable[[Rig], None]:
+    def fn(rig: Rig) -> None:
+        div = {SHORT: 32767, BYTE: 127}[ctype]
+        q = np.round(np.array([_rot_z(0), _rot_z(30), _rot_z(60)]) * div)
+        idx = rig.add("wave_rot_q", q, ctype, "VEC4", normalized=True)
+        _anim(rig, 0)["samplers"][0]["output"] = idx
+    return fn
+
+
+def _misaligned(rig: Rig) -> None:
+    view = rig.view_of("hop_scale")
+    acc = rig.accessor("hop_scale")
+    data = bytes(2) + rig.bin[view["byteOffset"]:view["byteOffset"] + view["byteLength"]]
+    nv = rig.add_view(data)
+    acc["bufferView"] = nv
+    acc["byteOffset"] = 2
+
+
+def _strided_times(rig: Rig) -> None:
+    rig.view_of("wave_times")["byteStride"] = 4
+
+
+def _strided_ibm(rig: Rig) -> None:
+    rig.view_of("ibm")["byteStride"] = 64
+
+
+def _one_key_clip(rig: Rig) -> None:
+    t = rig.add("pose_times", [0.5], min_max=True)
+    v = rig.add("pose_rot", [_rot_z(20)], FLOAT, "VEC4")
+    rig.doc["animations"].append({"name": "Pose", "samplers": [{"input": t, "output": v}],
+                                  "channels": [{"sampler": 0,
+                                                "target": {"node": 1, "path": "rotation"}}]})
+
+
+def _explode(rig: Rig) -> None:
+    rig.write_values("swing_move", [[0, 0, 0], [0, 1, 0], [0, 0, 0],
+                                    [0, 0, 0], [0, 80, 0], [0, 0, 0]])
+
+
+def _two_joints(rig: Rig) -> None:
+    rig.doc["skins"][0]["joints"] = [0, 1]
+    rig.write_values("joints", [[0, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]])
+    rig.write_values("weights", [[1, 0, 0, 0], [1, 0, 0, 0], [1, 0, 0, 0]])
+
+
+def _no_common_root(rig: Rig) -> None:
+    rig.doc["nodes"][1]["children"] = []
+    rig.doc["scenes"][0]["nodes"].append(2)
+
+
+def _loop(rig: Rig) -> None:
+    rig.doc["nodes"][2]["children"] = [0]
+
+
+def _meshopt(corrupt: bool) -> Callable[[Rig], None]:
+    """Move the Hop scale data into an EXT_meshopt_compression view (fallback buffer 1)."""
+    def fn(rig: Rig) -> None:
+        meshopt = pytest.importorskip("meshopt")
+        view = rig.view_of("hop_scale")
+        start = view["byteOffset"]
+        rows = np.frombuffer(bytes(rig.bin[start:start + 24]), dtype=np.uint8).reshape(2, 12)
+        packed = bytes(meshopt.encode_gltf_buffer(np.ascontiguousarray(rows), "ATTRIBUTES"))
+        if corrupt:
+            packed = packed[:1] + b"\xff" * (len(packed) - 1)
+        rig.bin += b"\0" * (-len(rig.bin) % 4)
+        offset = len(rig.bin)
+        rig.bin += packed
+        rig.doc["buffers"][0]["byteLength"] = len(rig.bin) + (-len(rig.bin) % 4)
+        rig.doc["buffers"].append({"byteLength": 24, "extensions": {
+            "EXT_meshopt_compression": {"fallback": True}}})
+        view.update(buffer=1, byteOffset=0, byteLength=24)
+        view["extensions"] = {"EXT_meshopt_compression": {
+            "buffer": 0, "byteOffset": offset, "byteLength": len(packed), "byteStride": 12,
+            "count": 2, "mode": "ATTRIBUTES"}}
+        rig.doc["extensionsUsed"] = ["EXT_meshopt_compression"]
+        rig.doc["extensionsRequired"] = ["EXT_meshopt_compression"]
+    return fn
+
+
+def _matrix_hip(rig: Rig) -> None:
+    node = rig.doc["nodes"][1]
+    del node["translation"]
+    node["matrix"] = [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 0, 1]
+
+
+def _pointer_channel(rig: Rig) -> None:
+    rig.doc["extensionsUsed"] = ["KHR_animation_pointer"]
+    _anim(rig, 1)["channels"].append({"sampler": 0, "target": {
+        "path": "pointer", "extensions": {"KHR_animation_pointer": {
+            "pointer": "/nodes/2/scale"}}}})
+
+
+def _json_deep(_rig: Rig) -> bytes:
+    return (b'{"asset":{"version":"2.0"},"extras":' + b"[" * 100_000 + b"]" * 100_000 + b"}")
+
+
+def _image(uri: str) -> Callable[[Rig], None]:
+    def fn(rig: Rig) -> None:
+        rig.doc["images"] = [{"uri": uri}]
+    return fn
+
+
+A = "/animations"
+CASES: list[Case] = [
+    # -- valid files: exit 0 (warnings and infos allowed)
+    Case("clean_glb", "valid", None, _edit(lambda r: None), broken=False),
+    Case("clean_gltf_embedded", "valid", None, _raw(lambda r: r.gltf_embedded()), broken=False,
+         suffix=".gltf"),
+    Case("clean_gltf_external_bin", "valid", None, _external_ok, broken=False, suffix=".gltf"),
+    Case("quantized_short_rotations", "valid", None, _edit(_quantized_rotations(SHORT)),
+         broken=False),
+    Case("quantized_byte_rotations", "valid", None, _edit(_quantized_rotations(BYTE)),
+         broken=False),
+    Case("sparse_output", "valid", None, _edit(_sparse_ok), broken=False),
+    Case("animation_pointer_channel", "valid", None, _edit(_pointer_channel), broken=False),
+    Case("step_rotation_sign_change", "valid", None, _edit(lambda r: (
+        _anim(r, 0)["samplers"][0].__setitem__("interpolation", "STEP"),
+        r.write_values("wave_rot", [_rot_z(0), _rot_z(30), [-v for v in _rot_z(60)]]))),
+        broken=False),
+    Case("hemisphere_flip", "animation", "ANIMATION_ROTATION_HEMISPHERE_FLIP",
+         _edit(_rotations([_rot_z(0), _rot_z(30), [-v for v in _rot_z(60)]])), broken=False),
+    Case("zero_length_clip", "animation", "ANIMATION_ZERO_LENGTH", _edit(_one_key_clip),
+         broken=False),
+    Case("constant_track", "animation", "ANIMATION_TRACK_CONSTANT",
+         _edit(lambda r: r.write_values("hop_scale", [[1, 2, 1], [1, 2, 1]])), broken=False),
+    Case("unnamed_clip", "animation", "ANIMATION_UNNAMED", _edit(_delete(f"{A}/1/name")),
+         broken=False),
+    Case("pose_explodes", "animation", "ANIMATION_POSE_EXPLODES", _edit(_explode),
+         broken=False),
+    Case("channel_on_skinned_mesh_node", "animation", "ANIMATION_CHANNEL_TARGET_NODE_SKIN",
+         _edit(_set(f"{A}/0/channels/1/target/node", 3)), broken=False),
+    Case("channel_without_node", "animation", "ANIMATION_CHANNEL_NO_NODE",
+         _edit(_delete(f"{A}/1/channels/0/target/node")), broken=False),
+    Case("ibm_extra_matrices", "skins", "SKIN_IBM_EXTRA_MATRICES",
+         _edit(_two_joints), broken=False),
+    Case("image_missing", "buffers", "IMAGE_FILE_MISSING", _edit(_image("missing.png")),
+         broken=False, suffix=".gltf",
+         khronos_differs="Khronos reports a missing image as IO_ERROR (error); animtool only "
+                         "warns, since the animation is unaffected"),
+    Case("bind_pose_explodes", "skins", "SKIN_BIND_POSE_EXPLODES",
+         _edit(_ibm_values(lambda m: m.__setitem__(slice(None), m @ np.diag([100, 100, 100, 1])))),
+         broken=False),
+    Case("meshopt_view", "valid", None, _edit(_meshopt(corrupt=False)), broken=False),
+    # -- container
+    Case("glb_truncated", "container", "GLB_INVALID", _raw(lambda r: r.glb()[:-40])),
+    Case("glb_version_1", "container", "GLB_INVALID",
+         _raw(lambda r: r.glb()[:4] + struct.pack("<I", 1) + r.glb()[8:])),
+    Case("glb_header_only", "container", "GLB_INVALID", _raw(lambda r: r.glb()[:12])),
+    Case("not_json", "container", "JSON_INVALID", _raw(lambda r: b"this is not glTF"),
+         suffix=".gltf"),
+    Case("json_top_array", "container", "JSON_INVALID", _raw(lambda r: b"[1, 2]"),
+         suffix=".gltf"),
+    Case("json_nan_literal", "container", "JSON_INVALID",
+         _raw(lambda r: b'{"asset": {"version": "2.0"}, "extras": NaN}'), suffix=".gltf"),
+    Case("json_too_deep", "container", "JSON_TOO_COMPLEX", _raw(_json_deep), suffix=".gltf",
+         loader_crash="RecursionError from json.loads in io/container.py parse_json"),
+    Case("json_huge_integer", "container", "JSON_INVALID",
+         _raw(lambda r: b'{"asset": {"version": "2.0"}, "scene": ' + b"9" * 5000 + b"}"),
+         suffix=".gltf",
+         loader_crash="ValueError (int of over 4300 digits) from json.loads in parse_json"),
+    Case("asset_version_1", "structure", "ASSET_VERSION", _edit(_set("/asset/version", "1.0"))),
+    # -- structure and references
+    Case("nodes_not_array", "structure", "TYPE_MISMATCH", _edit(_set("/nodes", {"a": 1}))),
+    Case("accessor_bad_component_type", "structure", "ACCESSOR_INVALID",
+         _edit(lambda r: r.accessor("wave_times").__setitem__("componentType", 5124))),
+    Case("accessor_huge_count", "buffers", "ACCESSOR_TOO_LONG",
+         _edit(lambda r: r.accessor("wave_rot").__setitem__("count", 1 << 27))),
+    Case("accessor_bufferview_oob", "references", "UNRESOLVED_REFERENCE",
+         _edit(lambda r: r.accessor("wave_move").__setitem__("bufferView", 999))),
+    Case("accessor_misaligned", "buffers", "ACCESSOR_TOTAL_OFFSET_ALIGNMENT", _edit(_misaligned)),
+    Case("sparse_index_out_of_range", "buffers", "ACCESSOR_SPARSE_INVALID", _edit(_sparse_bad)),
+    Case("meshopt_corrupt", "buffers", "MESHOPT_DECODE_FAILED", _edit(_meshopt(corrupt=True)),
+         khronos_differs="Khronos does not decode EXT_meshopt_compression streams"),
+    Case("bufferview_too_long", "buffers", "BUFFER_VIEW_TOO_LONG",
+         _edit(lambda r: r.view_of("swing_move").__setitem__("byteLength", 1 << 20))),
+    Case("bufferview_bad_stride", "buffers", "BUFFER_VIEW_INVALID_BYTE_STRIDE",
+         _edit(lambda r: r.view_of("positions").__setitem__("byteStride", 3))),
+    Case("node_child_oob", "references", "UNRESOLVED_REFERENCE",
+         _edit(_set("/nodes/1/children", [2, 42]))),
+    Case("node_two_parents", "structure", "NODE_PARENT_OVERRIDE",
+         _edit(_set("/nodes/4/children", [2]))),
+    Case("node_loop", "structure", "NODE_LOOP", _edit(_loop)),
+    Case("node_translation_short", "structure", "NODE_TRANSFORM_INVALID",
+         _edit(_set("/nodes/1/translation", [0, 1]))),
+    Case("node_matrix_and_trs", "structure", "NODE_MATRIX_TRS",
+         _edit(lambda r: r.doc["nodes"][4].update(
+             matrix=[1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], translation=[1, 0, 0]))),
+    Case("node_matrix_shear", "structure", "NODE_MATRIX_NON_TRS",
+         _edit(_set("/nodes/4/matrix", [1, 0, 0, 0, 0.5, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]))),
+    Case("node_rotation_non_unit", "structure", "ROTATION_NON_UNIT",
+         _edit(_set("/nodes/2/rotation", [0, 0, 0, 2]))),
+    Case("node_weights_count", "structure", "NODE_WEIGHTS_INVALID",
+         _edit(_set("/nodes/4/weights", [0, 0, 0]))),
+    Case("skin_on_unskinned_mesh", "skins", "NODE_SKIN_WITH_NON_SKINNED_MESH",
+         _edit(_set("/nodes/4/skin", 0))),
+    Case("scene_node_oob", "references", "UNRESOLVED_REFERENCE",
+         _edit(_set("/scenes/0/nodes", [0, 3, 4, 9]))),
+    Case("mesh_targets_not_array", "structure", "TYPE_MISMATCH",
+         _edit(_set("/meshes/1/primitives/0/targets", 5)),
+         loader_crash="TypeError in io/gltf.py _morph_info: len() of a non-list 'targets'"),
+    Case("extensions_required_objects", "structure", "TYPE_MISMATCH",
+         _edit(_set("/extensionsRequired", [{"a": 1}])),
+         loader_crash="TypeError in io/gltf.py _build_asset: set() of unhashable items"),
+    Case("accessor_type_list", "structure", "ACCESSOR_INVALID",
+         _edit(lambda r: r.accessor("wave_times").__setitem__("type", ["SCALAR"])),
+         loader_crash="TypeError in io/accessors.py header: 'type_ not in TYPE_SHAPES' with a "
+                      "list"),
+    Case("mesh_weights_strings", "structure", "TYPE_MISMATCH",
+         _edit(_set("/meshes/1/weights", ["a", "b"])),
+         loader_crash="ValueError in io/gltf.py _morph_info: float() of non-number weights"),
+    # -- buffers and security
+    Case("buffer_without_uri_in_gltf", "buffers", "BUFFER_MISSING_DATA",
+         _raw(lambda r: json.dumps(r.doc).encode()), suffix=".gltf",
+         khronos_differs="Khronos accepts a .gltf buffer with no uri (its bytes are simply "
+                         "undefined); every accessor in it is unreadable, so animtool errors"),
+    Case("joint_index_out_of_range", "skins", "ACCESSOR_JOINTS_INDEX_OOB",
+         _edit(lambda r: r.write_values("joints", [[0, 0, 0, 0], [1, 2, 0, 0], [5, 0, 0, 0]]))),
+    Case("buffer_file_missing", "buffers", "BUFFER_FILE_MISSING", _external("nothere.bin"),
+         suffix=".gltf"),
+    Case("buffer_file_short", "buffers", "BUFFER_BYTE_LENGTH_MISMATCH", _short_bin,
+         suffix=".gltf"),
+    Case("data_uri_not_base64", "buffers", "URI_INVALID",
+         _external("data:application/octet-stream;base64,@@@@"), suffix=".gltf"),
+    Case("uri_nul_byte", "security", "URI_INVALID", _external("rig.bin%00.png"),
+         suffix=".gltf"),
+    Case("uri_dotdot", "security", "URI_OUTSIDE_FOLDER", _external("../secret.bin",
+                                                                    _outside_bin),
+         suffix=".gltf"),
+    Case("uri_encoded_dotdot", "security", "URI_OUTSIDE_FOLDER",
+         _external("%2e%2e/secret.bin", _outside_bin), suffix=".gltf"),
+    Case("uri_absolute", "security", "URI_OUTSIDE_FOLDER", _external("/etc/passwd"),
+         suffix=".gltf"),
+    Case("uri_file_scheme", "security", "URI_OUTSIDE_FOLDER", _external("file:///etc/passwd"),
+         suffix=".gltf"),
+    Case("uri_http", "security", "URI_REMOTE", _external("http://127.0.0.1:9/rig.bin"),
+         suffix=".gltf"),
+    Case("uri_network_path", "security", "URI_REMOTE", _external("//127.0.0.1/share/rig.bin"),
+         suffix=".gltf"),
+    Case("uri_symlink_out", "security", "URI_OUTSIDE_FOLDER", _external("link.bin",
+                                                                         _symlink_out),
+         suffix=".gltf"),
+    Case("image_uri_remote", "security", "URI_REMOTE",
+         _edit(_image("https://127.0.0.1:9/skin.png")), suffix=".gltf"),
+    # -- animation structure
+    Case("interpolation_unknown", "animation", "ANIMATION_INTERPOLATION_INVALID",
+         _edit(_set(f"{A}/1/samplers/0/interpolation", "SMOOTH")),
+         khronos_differs="Khronos only warns (VALUE_NOT_IN_LIST: enums may grow); no player "
+                         "can sample an unknown interpolation, and the loader refuses it"),
+    Case("path_unknown", "animation", "ANIMATION_PATH_INVALID",
+         _edit(_set(f"{A}/1/channels/0/target/path", "color")),
+         khronos_differs="Khronos only warns (VALUE_NOT_IN_LIST); the channel cannot be "
+                         "applied, and the loader refuses it"),
+    Case("channel_sampler_oob", "references", "UNRESOLVED_REFERENCE",
+         _edit(_set(f"{A}/1/channels/0/sampler", 3))),
+    Case("channel_node_oob", "references", "UNRESOLVED_REFERENCE",
+         _edit(_set(f"{A}/1/channels/0/target/node", 99))),
+    Case("input_not_scalar", "animation", "ANIMATION_SAMPLER_INPUT_ACCESSOR_INVALID_FORMAT",
+         _edit(lambda r: _anim(r, 1)["samplers"][0].__setitem__("input", r.acc["hop_scale"]))),
+    Case("input_without_bounds", "animation", "ANIMATION_SAMPLER_INPUT_ACCESSOR_WITHOUT_BOUNDS",
+         _edit(lambda r: r.accessor("hop_times").pop("max"))),
+    Case("input_bounds_wrong", "animation", "ANIMATION_SAMPLER_INPUT_BOUNDS_MISMATCH",
+         _edit(lambda r: r.accessor("hop_times").__setitem__("max", [2.0]))),
+    Case("translation_output_vec4", "animation",
+         "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_FORMAT",
+         _edit(lambda r: _anim(r, 0)["samplers"][1].__setitem__("output", r.acc["wave_rot"]))),
+    Case("linear_output_count", "animation", "ANIMATION_SAMPLER_OUTPUT_ACCESSOR_INVALID_COUNT",
+         _edit(lambda r: _anim(r, 0)["samplers"][0].__setitem__("input", r.acc["hop_times"]))),
+    Case("cubicspline_count", "animation", "ANIMATION_CUBICSPLINE_KEYS",
+         _edit(lambda r: r.accessor("swing_move").__setitem__("count", 5))),
+    Case("cubicspline_one_key", "animation", "ANIMATION_CUBICSPLINE_KEYS",
+         _edit(lambda r: (r.accessor("swing_times").update(count=1, max=[0.0]),
+                          r.accessor("swing_move").__setitem__("count", 3)))),
+    Case("sampler_strided", "animation", "ANIMATION_SAMPLER_ACCESSOR_WITH_BYTESTRIDE",
+         _edit(_strided_times)),
+    Case("duplicate_targets", "animation", "ANIMATION_DUPLICATE_TARGETS",
+         _edit(_add_channel(0, {"sampler": 0, "target": {"node": 1, "path": "rotation"}}))),
+    Case("channel_on_matrix_node", "animation", "ANIMATION_CHANNEL_TARGET_NODE_MATRIX",
+         _edit(_matrix_hip)),
+    Case("weights_without_morphs", "animation", "ANIMATION_CHANNEL_TARGET_NODE_WEIGHTS_NO_MORPHS",
+         _edit(_set(f"{A}/2/channels/0/target/node", 1))),
+    Case("weights_count", "animation", "ANIMATION_WEIGHTS_COUNT",
+         _edit(lambda r: (r.doc["meshes"][1]["primitives"][0]["targets"].extend(
+             [{"POSITION": r.acc["morph0"]}, {"POSITION": r.acc["morph1"]}]),
+             r.doc["meshes"][1].pop("weights")))),
+    Case("animation_empty", "animation", "ANIMATION_EMPTY", _edit(_set(f"{A}/1/channels", []))),
+    # -- animation data
+    Case("rotation_nan", "animation", "VALUE_NON_FINITE",
+         _edit(_rotations([_rot_z(0), [0, 0, math.nan, 1], _rot_z(60)]))),
+    Case("time_infinite", "animation", "VALUE_NON_FINITE",
+         _edit(_times("hop_times", [0.0, math.inf]))),
+    Case("time_negative", "animation", "ANIMATION_INPUT_NEGATIVE",
+         _edit(_times("wave_times", [-0.5, 0.5, 1.0]))),
+    Case("time_repeated", "animation", "ANIMATION_INPUT_NON_INCREASING",
+         _edit(_times("wave_times", [0.0, 0.5, 0.5]))),
+    Case("time_decreasing", "animation", "ANIMATION_INPUT_NON_INCREASING",
+         _edit(_times("wave_times", [0.0, 1.0, 0.5]))),
+    Case("rotation_zero", "animation", "ANIMATION_ROTATION_ZERO",
+         _edit(_rotations([_rot_z(0), [0, 0, 0, 0], _rot_z(60)]))),
+    Case("rotation_non_unit", "animation", "ANIMATION_ROTATION_NON_UNIT",
+         _edit(_rotations([_rot_z(0), [0, 0, 0.3, 1.1], _rot_z(60)]))),
+    # -- skins
+    Case("skin_joints_empty", "skins", "SKIN_JOINTS_INVALID", _edit(_set("/skins/0/joints", []))),
+    Case("skin_joints_duplicate", "skins", "DUPLICATE_ELEMENTS",
+         _edit(_set("/skins/0/joints", [0, 1, 1]))),
+    Case("skin_joint_oob", "references", "UNRESOLVED_REFERENCE",
+         _edit(_set("/skins/0/joints", [0, 1, 77]))),
+    Case("ibm_not_mat4", "skins", "SKIN_IBM_INVALID_FORMAT",
+         _edit(lambda r: r.doc["skins"][0].__setitem__("inverseBindMatrices",
+                                                        r.acc["wave_rot"]))),
+    Case("ibm_too_few", "skins", "INVALID_IBM_ACCESSOR_COUNT",
+         _edit(lambda r: r.accessor("ibm").__setitem__("count", 2))),
+    Case("ibm_strided", "skins", "SKIN_IBM_ACCESSOR_WITH_BYTESTRIDE", _edit(_strided_ibm)),
+    Case("ibm_nan", "skins", "VALUE_NON_FINITE",
+         _edit(_ibm_values(lambda m: m.__setitem__((1, 0, 0), math.nan)))),
+    Case("ibm_last_row", "skins", "SKIN_IBM_NOT_AFFINE",
+         _edit(_ibm_values(lambda m: m.__setitem__((2, 3, 1), 0.5)))),
+    Case("ibm_singular", "skins", "SKIN_IBM_NON_INVERTIBLE",
+         _edit(_ibm_values(lambda m: m.__setitem__((1, slice(0, 3), slice(0, 3)), 0.0))),
+         khronos_differs="Khronos does not check that inverse bind matrices are invertible"),
+    Case("skin_no_common_root", "skins", "SKIN_NO_COMMON_ROOT", _edit(_no_common_root)),
+    Case("skin_skeleton_not_root", "skins", "SKIN_SKELETON_INVALID",
+         _edit(_set("/skins/0/skeleton", 2))),
+]
+CASE_BY_NAME = {c.name: c for c in CASES}
+VALID_CASES = [c for c in CASES if not c.broken]
+BROKEN_CASES = [c for c in CASES if c.broken]
+
+
+def build_case(case: Case, folder: Path) -> Path:
+    """Write ``case`` into ``folder`` (created) and return the file's path."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rig = make_rig()
+    data = case.build(rig, folder)
+    if data is None:
+        data = rig.gltf_embedded() if case.suffix == ".gltf" else rig.glb()
+    path = folder / f"{case.name}{case.suffix}"
+    path.write_bytes(data)
+    return path
+
+
+def codes(issues: list[Issue], max_severity: int = 3) -> set[str]:
+    return {i.code for i in issues if i.severity <= max_severity}
+
+
+def errors(issues: list[Issue]) -> list[Issue]:
+    return [i for i in issues if i.severity == ERROR]
+
+
+def show(issues: list[Issue]) -> str:
+    return "\n".join(f"{i.severity_name} {i.code} {i.pointer}: {i.message}" for i in issues)
+
+
+# ---------------------------------------------------------------------------- corpus tests
+def test_corpus_size_and_groups():
+    groups = {c.group for c in BROKEN_CASES}
+    assert len(BROKEN_CASES) >= 40
+    assert {"container", "structure", "references", "buffers", "animation", "skins",
+            "security"} <= groups
+
+
+def test_clean_rig_has_no_issue_at_all():
+    issues = validate_bytes(make_rig().glb())
+    assert issues == [], show(issues)
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: c.name)
+def test_case(case: Case, tmp_path: Path):
+    path = build_case(case, tmp_path / "asset")
+    issues = validate_file(path)
+    assert "INTERNAL_ERROR" not in codes(issues), show(issues)
+    if case.code is not None:
+        found = [i for i in issues if i.code == case.code]
+        assert found, f"expected {case.code}, got:\n{show(issues)}"
+        assert all(i.severity == RULES[case.code].severity for i in found)
+        assert all(i.message and "\n" not in i.message for i in found)
+    if case.broken:
+        assert errors(issues), show(issues)
+    else:
+        assert not errors(issues), show(issues)
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: c.name)
+def test_loader_refusal_implies_validation_error(case: Case, tmp_path: Path):
+    """A file the loader cannot load always has a validation error: validate passing means
+    every animtool command can read the file."""
+    path = build_case(case, tmp_path / "asset")
+    issues = validate_file(path)
+    try:
+        load(path)
+    except Exception:  # AnimtoolError, or a loader crash (see test_loader_raises_only_...)
+        assert errors(issues), "the loader refused the file, validate found no error"
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: c.name)
+def test_loader_raises_only_animtool_errors(case: Case, tmp_path: Path):
+    path = build_case(case, tmp_path / "asset")
+    try:
+        load(path)
+    except AnimtoolError:
+        pass
+
+
+def test_every_rule_has_a_test():
+    covered = {c.code for c in CASES if c.code}
+    covered |= set(TESTED_ELSEWHERE)
+    assert set(RULES) - covered == set()
+
+
+# rules tested by dedicated tests below (or in tests/cli/test_cli_validate.py)
+TESTED_ELSEWHERE = {
+    "IO_ERROR": "test_unreadable_paths",
+    "FILE_TOO_LARGE": "test_file_too_large",
+    "PATH_OUTSIDE": "tests/cli/test_cli_validate.py::test_directory_symlink_outside",
+    "INTERNAL_ERROR": "test_internal_error_is_an_issue",
+    "VALIDATION_LIMIT": "test_decode_budget",
+    "CHECK_SKIPPED": "test_pose_check_skipped_on_budget",
+    "JSON_TOO_COMPLEX": "test_json_value_limit",
+}
+
+
+# ---------------------------------------------------------------------------- specific rules
+def _issues_of(build: Callable[[Rig], Any], limits: Limits = DEFAULT_LIMITS) -> list[Issue]:
+    rig = make_rig()
+    build(rig)
+    return validate_bytes(rig.glb(), limits=limits)
+
+
+def test_pointers_and_messages_name_the_problem():
+    issues = _issues_of(_add_channel(0, {"sampler": 0, "target": {"node": 1,
+                                                                   "path": "rotation"}}))
+    (dup,) = [i for i in issues if i.code == "ANIMATION_DUPLICATE_TARGETS"]
+    assert dup.pointer == "/animations/0/channels/2"
+    assert "node 1 ('hip')" in dup.message and "channel 0" in dup.message
+    assert dup.hint == RULES["ANIMATION_DUPLICATE_TARGETS"].hint
+
+
+def test_hemisphere_flip_counts_every_flip_and_names_the_node():
+    issues = _issues_of(_rotations([_rot_z(0), [-v for v in _rot_z(30)], _rot_z(60)]))
+    (flip,) = [i for i in issues if i.code == "ANIMATION_ROTATION_HEMISPHERE_FLIP"]
+    assert "keys 0 and 1" in flip.message and "2 flips" in flip.message
+    assert "'hip'" in flip.message
+    assert flip.pointer == "/animations/0/samplers/0/output"
+
+
+def test_hemisphere_flip_not_reported_for_cubicspline_or_step():
+    def cubic(rig: Rig) -> None:
+        q = [_rot_z(0), _rot_z(0), [0, 0, 0, 0], [0, 0, 0, 0], [-v for v in _rot_z(40)],
+             [0, 0, 0, 0]]
+        idx = rig.add("cubic_rot", [q[2], q[0], q[3], q[5], q[4], q[5]], FLOAT, "VEC4")
+        _anim(rig, 3)["samplers"].append({"input": rig.acc["swing_times"], "output": idx,
+                                          "interpolation": "CUBICSPLINE"})
+        _anim(rig, 3)["channels"].append({"sampler": 1, "target": {"node": 1,
+                                                                    "path": "rotation"}})
+    issues = _issues_of(cubic)
+    assert "ANIMATION_ROTATION_HEMISPHERE_FLIP" not in codes(issues), show(issues)
+    assert not errors(issues), show(issues)
+
+
+def test_rotation_tolerance_matches_khronos_threshold():
+    slightly = [0, 0, 0, 1.005]  # |len - 1| = 0.005 < 0.00769: accepted, like Khronos
+    assert "ANIMATION_ROTATION_NON_UNIT" not in codes(
+        _issues_of(_rotations([_rot_z(0), slightly, _rot_z(60)])))
+    clearly = [0, 0, 0, 1.01]
+    assert "ANIMATION_ROTATION_NON_UNIT" in codes(
+        _issues_of(_rotations([_rot_z(0), clearly, _rot_z(60)])))
+
+
+def test_constant_track_says_whether_it_equals_rest():
+    def rest_scale(rig: Rig) -> None:
+        rig.write_values("hop_scale", [[1, 1, 1], [1, 1, 1]])
+
+    (same,) = [i for i in _issues_of(rest_scale) if i.code == "ANIMATION_TRACK_CONSTANT"]
+    assert "equals the rest pose" in same.message
+    (other,) = [i for i in _issues_of(lambda r: r.write_values("hop_scale", [[1, 2, 1]] * 2))
+                if i.code == "ANIMATION_TRACK_CONSTANT"]
+    assert "differs from the rest pose" in other.message
+
+
+def test_constant_rotation_is_double_cover_aware():
+    issues = _issues_of(_rotations([_rot_z(30), [-v for v in _rot_z(30)], _rot_z(30)]))
+    assert "ANIMATION_TRACK_CONSTANT" in codes(issues)
+
+
+def test_bind_pose_and_clip_explosion_give_factors():
+    (bind,) = [i for i in _issues_of(_ibm_values(
+        lambda m: m.__setitem__(slice(None), m @ np.diag([0.01, 0.01, 0.01, 1]))))
+        if i.code == "SKIN_BIND_POSE_EXPLODES"]
+    assert "scales the mesh" in bind.message and bind.pointer == "/skins/0"
+    (clip,) = [i for i in _issues_of(_explode) if i.code == "ANIMATION_POSE_EXPLODES"]
+    assert clip.pointer == "/animations/3" and "x)" in clip.message
+
+
+def test_root_motion_is_not_an_explosion():
+    def travel(rig: Rig) -> None:
+        rig.write_values("wave_move", [[0, 0, 0], [0, 0, 50], [0, 0, 100]])
+    assert "ANIMATION_POSE_EXPLODES" not in codes(_issues_of(travel))
+
+
+def test_min_max_compared_at_float32_precision():
+    def verbose_bounds(rig: Rig) -> None:
+        rig.accessor("wave_times")["max"] = [1.0000000001]
+        rig.write_values("hop_times", [0.0, 1 / 3])
+        rig.accessor("hop_times")["max"] = [0.3333333432674408]  # float32(1/3) printed long
+    issues = _issues_of(verbose_bounds)
+    assert "ANIMATION_SAMPLER_INPUT_BOUNDS_MISMATCH" not in codes(issues), show(issues)
+
+
+def test_structural_failure_stops_semantics_but_not_other_checks():
+    """A broken input accessor hides its sampler's data checks, not the rest of the file."""
+    def both(rig: Rig) -> None:
+        rig.accessor("wave_times")["count"] = 1 << 20
+        rig.write_values("hop_scale", [[1, 2, 1], [1, 2, 1]])
+        rig.doc["skins"][0]["skeleton"] = 2
+    found = codes(_issues_of(both))
+    assert {"ACCESSOR_TOO_LONG", "ANIMATION_TRACK_CONSTANT", "SKIN_SKELETON_INVALID"} <= found
+    assert "ANIMATION_ROTATION_HEMISPHERE_FLIP" not in found
+
+
+def test_many_problems_are_all_reported():
+    def many(rig: Rig) -> None:
+        _set("/nodes/1/translation", [0, 1])(rig)
+        _set(f"{A}/1/samplers/0/interpolation", "SMOOTH")(rig)
+        _set("/skins/0/joints", [0, 1, 1])(rig)
+        _rotations([_rot_z(0), [0, 0, 0, 0], _rot_z(60)])(rig)
+    found = codes(_issues_of(many))
+    assert {"NODE_TRANSFORM_INVALID", "ANIMATION_INTERPOLATION_INVALID", "DUPLICATE_ELEMENTS",
+            "ANIMATION_ROTATION_ZERO"} <= found
+
+
+def test_validate_asset_matches_validate_file():
+    rig = make_rig()
+    _rotations([_rot_z(0), _rot_z(30), [-v for v in _rot_z(60)]])(rig)
+    asset = load_bytes(rig.glb())
+    assert codes(validate_asset(asset)) == codes(validate_bytes(rig.glb())) == {
+        "ANIMATION_ROTATION_HEMISPHERE_FLIP"}
+
+
+# ---------------------------------------------------------------------------- files, limits
+def test_unreadable_paths(tmp_path: Path):
+    assert codes(validate_file(tmp_path / "missing.glb")) == {"IO_ERROR"}
+    assert codes(validate_file(tmp_path)) == {"IO_ERROR"}
+    fifo = tmp_path / "pipe.glb"
+    os.mkfifo(fifo)
+    (issue,) = validate_file(fifo)  # must not block on the FIFO
+    assert issue.code == "IO_ERROR" and "special file" in issue.message
+
+
+def test_file_too_large(tmp_path: Path):
+    path = tmp_path / "rig.glb"
+    path.write_bytes(make_rig().glb())
+    (issue,) = validate_file(path, limits=Limits(max_file_bytes=100))
+    assert issue.code == "FILE_TOO_LARGE"
+
+
+def test_json_value_limit():
+    (issue,) = validate_bytes(make_rig().glb(), limits=Limits(max_json_values=50))
+    assert issue.code == "JSON_TOO_COMPLEX"
+
+
+def test_decode_budget():
+    issues = validate_bytes(make_rig().glb(), limits=Limits(decode_budget=200, decode_factor=0))
+    assert [i.code for i in issues].count("VALIDATION_LIMIT") == 1
+
+
+def test_pose_check_skipped_on_budget():
+    issues = validate_bytes(make_rig().glb(), limits=Limits(max_pose_samples=4))
+    assert "CHECK_SKIPPED" in codes(issues)
+    assert not errors(issues)
+
+
+def test_internal_error_is_an_issue(monkeypatch: pytest.MonkeyPatch):
+    from animtool import validate as v
+
+    def boom(self: Any, *args: Any) -> None:
+        raise ZeroDivisionError("injected")
+
+    monkeypatch.setattr(v._Validator, "_check_skins", boom)
+    issues = validate_bytes(make_rig().glb())
+    assert [i.code for i in issues] == ["INTERNAL_ERROR"]
+    assert "ZeroDivisionError: injected" in issues[0].message
+
+
+def test_aliased_accessors_cannot_blow_the_memory_budget():
+    """10,000 accessors over one bufferView, all used: decoding stops at the budget."""
+    rig = make_rig()
+    n = 10_000
+    big = rig.add("big", np.linspace(0, 1, 50_000), FLOAT, "SCALAR", min_max=True)
+    rig.doc["accessors"].extend([copy.deepcopy(rig.doc["accessors"][big]) for _ in range(n)])
+    rig.doc["animations"].append({"name": "Alias", "samplers": [
+        {"input": big + 1 + k, "output": rig.acc["blink_weights"]} for k in range(n)],
+        "channels": []})
+    tracemalloc.start()
+    issues = validate_bytes(rig.glb())
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert "VALIDATION_LIMIT" in codes(issues)
+    assert peak < 200 << 20, f"peak {peak / 2**20:.0f} MiB"
+
+
+def test_hostile_counts_allocate_nothing_big():
+    def hostile(rig: Rig) -> None:
+        for name in ("wave_rot", "wave_times", "ibm"):
+            rig.accessor(name)["count"] = (1 << 28) - 1
+        rig.doc["accessors"].append({"componentType": FLOAT, "type": "MAT4",
+                                     "count": (1 << 28) - 1})  # no bufferView: zeros
+        rig.doc["skins"][0]["inverseBindMatrices"] = len(rig.doc["accessors"]) - 1
+    tracemalloc.start()
+    issues = _issues_of(hostile)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert errors(issues)
+    assert peak < 64 << 20, f"peak {peak / 2**20:.0f} MiB"
+
+
+def test_wide_node_tree_and_long_chain_are_fast():
+    """Linear-time checks: 20,000 nodes in one chain, all joints of one skin."""
+    import time
+
+    n = 20_000
+    rig = make_rig()
+    start = len(rig.doc["nodes"])
+    nodes = [{"name": f"j{i}", "translation": [0, 0.01, 0],
+              **({"children": [start + i + 1]} if i < n - 1 else {})} for i in range(n)]
+    rig.doc["nodes"].extend(nodes)
+    rig.doc["scenes"][0]["nodes"].append(start)
+    rig.doc["skins"].append({"joints": list(range(start, start + n)), "skeleton": start})
+    t = time.perf_counter()
+    issues = validate_bytes(rig.glb())
+    assert time.perf_counter() - t < 10
+    assert not errors(issues), show(issues)
+
+
+# ---------------------------------------------------------------------------- config and cap
+def test_config_apply_ignore_only_severity():
+    issues = [Issue("ANIMATION_UNNAMED", INFO, "m", "/animations/0"),
+              Issue("ANIMATION_ROTATION_HEMISPHERE_FLIP", WARNING, "m", "/p"),
+              Issue("GLB_INVALID", ERROR, "m")]
+    cfg = Config(ignore=frozenset({"ANIMATION_UNNAMED"}),
+                 severity={"ANIMATION_ROTATION_HEMISPHERE_FLIP": ERROR})
+    assert [(i.code, i.severity) for i in cfg.apply(issues)] == [
+        ("ANIMATION_ROTATION_HEMISPHERE_FLIP", ERROR), ("GLB_INVALID", ERROR)]
+    only = Config(only=frozenset({"ANIMATION_UNNAMED"}))
+    # a file that could not be read at all is never hidden by --only
+    assert [i.code for i in only.apply(issues)] == ["ANIMATION_UNNAMED", "GLB_INVALID"]
+    assert only.merged(ignore=["GLB_INVALID"]).apply(issues)[0].code == "ANIMATION_UNNAMED"
+
+
+def test_load_config(tmp_path: Path):
+    path = tmp_path / "v.toml"
+    path.write_text('ignore = ["animation_unnamed"]\nfail_on = "warning"\nmax_issues = 3\n'
+                    '[severity]\nANIMATION_TRACK_CONSTANT = "error"\n')
+    cfg, extras = load_config(path)
+    assert cfg.ignore == {"ANIMATION_UNNAMED"} and cfg.only is None
+    assert cfg.severity == {"ANIMATION_TRACK_CONSTANT": ERROR}
+    assert extras == {"fail_on": "warning", "max_issues": 3}
+
+
+@pytest.mark.parametrize("text, message", [
+    ("ignore = [\"NOPE\"]", "unknown issue code"),
+    ("ignore = \"ANIMATION_UNNAMED\"", "list of code strings"),
+    ("[severity]\nANIMATION_UNNAMED = \"fatal\"", "expected one of"),
+    ("colour = 1", "unknown key"),
+    ("fail_on = \"info\"", "fail_on"),
+    ("max_issues = -1", "max_issues"),
+    ("ignore = [", "invalid TOML"),
+])
+def test_load_config_rejects(tmp_path: Path, text: str, message: str):
+    path = tmp_path / "v.toml"
+    path.write_text(text)
+    with pytest.raises(UsageError, match=message):
+        load_config(path)
+
+
+def test_cap_never_hides_an_error_behind_warnings():
+    issues = [Issue("ANIMATION_UNNAMED", INFO, "i")] * 5 + \
+             [Issue("ANIMATION_ZERO_LENGTH", WARNING, "w")] * 5 + [Issue("GLB_INVALID", ERROR, "e")]
+    kept, truncated = cap_issues(issues, 3)
+    assert truncated and [i.severity for i in kept] == [ERROR, WARNING, WARNING]
+    assert counts(issues) == {"numErrors": 1, "numWarnings": 5, "numInfos": 5, "numHints": 0}
+    assert cap_issues(issues, None) == (sorted(issues, key=lambda i: i.severity), False)
+
+
+def test_every_rule_has_code_severity_and_one_line_hint():
+    for code, rule in RULES.items():
+        assert rule.code == code and code.isupper()
+        assert rule.severity in (0, 1, 2, 3)
+        assert rule.hint and "\n" not in rule.hint and len(rule.hint) < 120
+        assert rule.summary and "\n" not in rule.summary
+
+
+# ---------------------------------------------------------------------------- shared assets
+def _shared_files() -> list[Path]:
+    if not SHARED_GLTF.is_dir():
+        return []
+    return sorted(p for p in SHARED_GLTF.rglob("*") if p.suffix.lower() in (".glb", ".gltf"))
+
+
+# warnings the valid shared assets do have, and why
+EXPECTED_WARNINGS = {
+    "Wizard.glb": {"ANIMATION_ROTATION_HEMISPHERE_FLIP"},  # real sign flips in the leg/arm keys
+    "interpolation_test.gltf": {"IMAGE_FILE_MISSING"},  # the copy ships without l.jpg
+}
+
+
+@pytest.mark.parametrize("path", _shared_files() or [pytest.param(
+    None, marks=pytest.mark.skip(reason=f"shared assets not found at {SHARED_GLTF}"))],
+    ids=lambda p: p.name if p else "missing")
+def test_shared_assets_have_no_errors(path: Path):
+    issues = validate_file(path)
+    assert not errors(issues), show(issues)
+    warnings = codes(issues, WARNING) - codes(issues, ERROR)
+    assert warnings == EXPECTED_WARNINGS.get(path.name, set()), show(issues)
+
+
+@pytest.mark.parametrize("name", ["humanoid.glb", "humanoid.gltf"])
+def test_sample_assets_have_no_errors_or_warnings(name: str):
+    issues = validate_file(SAMPLES / name)
+    assert not codes(issues, WARNING), show(issues)
+
+
+def test_wizard_flips_are_real():
+    """The hemisphere warnings on Wizard.glb point at keys whose dot really is negative."""
+    path = SHARED_GLTF / "Wizard.glb"
+    if not path.is_file():
+        pytest.skip(f"shared asset missing: {path}")
+    from animtool.io import load
+
+    asset = load(path)
+    flips = [i for i in validate_file(path) if i.code == "ANIMATION_ROTATION_HEMISPHERE_FLIP"]
+    assert flips
+    doc = asset.source.document
+    for issue in flips:
+        _, _, ai, _, si, _ = issue.pointer.split("/")
+        sampler = doc["animations"][int(ai)]["samplers"][int(si)]
+        clip = asset.clips[int(ai)]
+        tracks = [tr for tr, ch in zip(clip.tracks, doc["animations"][int(ai)]["channels"],
+                                       strict=False)
+                  if ch["sampler"] == int(si)]
+        assert sampler.get("interpolation", "LINEAR") == "LINEAR"
+        q = tracks[0].values
+        assert (np.einsum("ij,ij->i", q[:-1], q[1:]) < 0).any()
+
+
+# ---------------------------------------------------------------------------- fuzzing
+def _fuzz_seed() -> bytes:
+    rig = make_rig()
+    return rig.glb()
+
+
+SEED_GLB = _fuzz_seed()
+SEED_GLTF = make_rig().gltf_embedded()
+_JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-3, 1 << 33) | st.floats(allow_nan=False)
+    | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner,
+                                                                  max_size=3),
+    max_leaves=6)
+
+
+def _json_paths(doc: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    out = [prefix]
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            out += _json_paths(v, (*prefix, k))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            out += _json_paths(v, (*prefix, i))
+    return out
+
+
+SEED_DOC = make_rig().doc
+SEED_PATHS = _json_paths(SEED_DOC)[1:]
+
+
+def _check_outcome(data: bytes, loader_strict: bool = False) -> None:
+    """validate never raises and never reports an internal error; whenever the loader fails,
+    validate reports an error. With ``loader_strict`` the loader may only raise
+    AnimtoolError (the issue's rule for every command)."""
+    issues = validate_bytes(data)
+    assert "INTERNAL_ERROR" not in codes(issues), show(issues)
+    try:
+        load_bytes(data)
+    except AnimtoolError:
+        assert errors(issues), "loader refused the file, validate found no error"
+    except Exception:
+        assert errors(issues), "loader crashed on the file, validate found no error"
+        if loader_strict:
+            raise
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_fuzz_bytes(data: st.DataObject):
+    seed = data.draw(st.sampled_from([SEED_GLB, SEED_GLTF]))
+    kind = data.draw(st.sampled_from(["truncate", "flip", "splice"]))
+    buf = bytearray(seed)
+    if kind == "truncate":
+        buf = buf[:data.draw(st.integers(0, len(buf)))]
+    elif kind == "flip":
+        for _ in range(data.draw(st.integers(1, 8))):
+            i = data.draw(st.integers(0, len(buf) - 1))
+            buf[i] = data.draw(st.integers(0, 255))
+    else:
+        i = data.draw(st.integers(0, len(buf)))
+        buf[i:i] = data.draw(st.binary(max_size=16))
+    _check_outcome(bytes(buf))
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_fuzz_json_edits(data: st.DataObject):
+    doc = copy.deepcopy(SEED_DOC)
+    for _ in range(data.draw(st.integers(1, 3))):
+        path = data.draw(st.sampled_from(SEED_PATHS))
+        parent: Any = doc
+        try:
+            for p in path[:-1]:
+                parent = parent[p]
+            action = data.draw(st.sampled_from(["replace", "delete", "number"]))
+            if action == "delete":
+                del parent[path[-1]]
+            elif action == "number":
+                parent[path[-1]] = data.draw(st.sampled_from(
+                    [-1, 0, 1, 2, 3, 7, 255, 1 << 31, 2 ** 64, 0.5, -0.0, 1e300, True]))
+            else:
+                parent[path[-1]] = data.draw(_JSON_VALUES)
+        except (KeyError, IndexError, TypeError):
+            continue
+    _check_outcome(glb_bytes(doc, bytes(make_rig().padded())))
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow],
+          phases=[Phase.generate])
+@given(st.data())
+def test_fuzz_loader_only_raises_animtool_errors(data: st.DataObject):
+    doc = copy.deepcopy(SEED_DOC)
+    path = data.draw(st.sampled_from(SEED_PATHS))
+    parent: Any = doc
+    for p in path[:-1]:
+        parent = parent[p]
+    parent[path[-1]] = data.draw(_JSON_VALUES)
+    _check_outcome(glb_bytes(doc, bytes(make_rig().padded())), loader_strict=True)
