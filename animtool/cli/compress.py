@@ -12,6 +12,7 @@ from animtool.cli.options import check_output_path, echo_json, format_option, in
 from animtool.core.asset import Asset
 from animtool.io import load, save
 from animtool.io import meshopt as meshopt_io
+from animtool.io.anyformat import load_any
 from animtool.io.container import atomic_write
 from animtool.io.summary import clip_bytes
 from animtool.metrics import clip_error
@@ -90,7 +91,7 @@ def compress(input_path: Path, output_path: Path, max_error: Length, shell: Leng
         rotation_bits=rotation_bits, keep_constant=keep_constant, meshopt=meshopt,
     )
     mode = ("fallback" if meshopt_fallback else "required") if meshopt else None
-    asset = load(input_path)
+    asset = load_any(input_path)
     result, report = compress_pass.run(asset, options)
     result, report = _write_verified(asset, result, report, output_path, in_place, mode)
     data = report.as_dict()

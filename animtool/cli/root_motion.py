@@ -9,7 +9,8 @@ from typing import Any
 import click
 
 from animtool.cli.options import check_output_path, echo_json, format_option, input_argument
-from animtool.io import load, save
+from animtool.io import save
+from animtool.io.anyformat import load_any
 from animtool.io.container import atomic_write
 from animtool.passes import root_motion as rm
 
@@ -62,7 +63,7 @@ def root_motion(input_path: Path, output_path: Path, clips: tuple[str, ...], sou
         clips=tuple(clips), source=source, position=position, rotation=rotation,
         reference=reference, output=output_mode, loop=loop,
     )
-    asset = load(input_path)
+    asset = load_any(input_path)
     result, report = rm.run(asset, options)
     save(result, output_path, overwrite_input=in_place)
     data = report.as_dict()

@@ -765,11 +765,18 @@ def _document(skeleton: Skeleton, clips: list[Clip], mesh: bool) -> Asset:
     from animtool.io.gltf import load_bytes
 
     base = new_asset(skeleton, (), generator="animtool (BVH import)")
-    geometry = _stick_mesh(skeleton) if mesh else None
-    if geometry is None:
-        return base.with_clips(clips) if clips else base
     doc = copy.deepcopy(base.source.document)
     binary = bytearray(base.source.buffers[0] or b"")
+    # an "Armature" node (not a joint) above the joints, appended so node i stays bone i: the
+    # place root motion goes, as in DCC and Mixamo exports
+    doc["nodes"].append({"name": _unique_name("Armature", skeleton.names),
+                         "children": [int(r) for r in skeleton.roots]})
+    doc["scenes"][0]["nodes"] = [len(doc["nodes"]) - 1]
+    geometry = _stick_mesh(skeleton) if mesh else None
+    if geometry is None:
+        asset = load_bytes(container.glb_bytes(doc, bytes(binary) or None),
+                           source_name="<bvh import>")
+        return asset.with_clips(clips) if clips else asset
     accessors = doc.setdefault("accessors", [])
     views = doc.setdefault("bufferViews", [])
 
@@ -821,6 +828,12 @@ def _document(skeleton: Skeleton, clips: list[Clip], mesh: bool) -> Asset:
     doc["scenes"][0]["nodes"].append(len(doc["nodes"]) - 1)
     asset = load_bytes(container.glb_bytes(doc, bytes(binary)), source_name="<bvh import>")
     return asset.with_clips(clips) if clips else asset
+
+
+def _unique_name(name: str, taken: tuple[str, ...]) -> str:
+    while name in taken:
+        name += "_"
+    return name
 
 
 def _stick_mesh(skeleton: Skeleton) -> tuple[FloatArray, FloatArray, IntArray,

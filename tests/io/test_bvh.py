@@ -14,6 +14,7 @@ import itertools
 import json
 import pickle
 from pathlib import Path
+from typing import Any
 
 import khronos
 import numpy as np
@@ -25,6 +26,7 @@ from scipy.spatial.transform import Rotation
 import animtool
 from animtool.cli.main import main as cli_main
 from animtool.core import quat
+from animtool.core.skeleton import Skeleton, SkinBinding
 from animtool.errors import InputError, UsageError
 from animtool.io import bvh as bvhmod
 from animtool.io.anyformat import input_kind, load_any
@@ -115,9 +117,24 @@ class _Ref:
             world = c @ world @ c.T
         return world
 
+def joint_skeleton(asset: Any) -> Skeleton:
+    """The imported joints alone: the asset's skeleton without the "Armature" node the importer
+    puts above them (an identity transform, so world matrices are unchanged)."""
+    sk = asset.skeletons[0]
+    assert sk.names[0].startswith("Armature") and sk.parents[0] == -1
+    assert np.array_equal(sk.rest_translation[0], [0, 0, 0])
+    skins = tuple(SkinBinding(b.index, b.name, b.joints - 1, b.inverse_bind, b.skeleton_node)
+                  for b in sk.skins)
+    return Skeleton(names=sk.names[1:], parents=np.where(sk.parents[1:] > 0,
+                                                         sk.parents[1:] - 1, -1),
+                    nodes=sk.nodes[1:], rest_translation=sk.rest_translation[1:],
+                    rest_rotation=sk.rest_rotation[1:], rest_scale=sk.rest_scale[1:],
+                    skins=skins)
+
+
 
 def _animtool_world(asset: animtool.Asset, times: np.ndarray | None = None) -> np.ndarray:
-    sk = asset.skeletons[0]
+    sk = joint_skeleton(asset)
     clip = asset.clips[0]
     t = clip.key_times() if times is None else times
     pose = clip.sample(sk, t)
@@ -140,7 +157,7 @@ def cmu_path(request: pytest.FixtureRequest) -> Path:
 def test_cmu_structure_parents_and_frame_times(cmu_path: Path) -> None:
     ref = _Ref(cmu_path.read_text())
     asset = load_bvh(cmu_path)
-    sk = asset.skeletons[0]
+    sk = joint_skeleton(asset)
     assert sk.names == tuple(ref.names)
     assert [sk.names[p] if p >= 0 else None for p in sk.parents] == [
         ref.names[p] if p >= 0 else None for p in ref.parents]
@@ -181,7 +198,7 @@ def test_cmu_world_positions_match_bvhio(cmu_path: Path) -> None:
     root = bvhio.readAsHierarchy(str(cmu_path))
     joints = [j for j, _, _ in root.layout()]  # bvhio has no End Site joints
     asset = load_bvh(cmu_path, scale=1.0)
-    sk = asset.skeletons[0]
+    sk = joint_skeleton(asset)
     cols = [sk.find(j.Name) for j in joints]
     got = _animtool_world(asset)[..., :3, 3][:, cols]
     height = sk.rig_height()
@@ -204,7 +221,7 @@ def test_cmu_default_units_make_a_human(cmu_path: Path) -> None:
     data = read_bvh(cmu_path)
     assert bvhmod.resolve_scale(data) == (pytest.approx(0.0254 / 0.45), "auto: cmu")
     asset = load_bvh(cmu_path)
-    sk = asset.skeletons[0]
+    sk = joint_skeleton(asset)
     assert 1.3 < sk.rig_height() < 1.5
     world = _animtool_world(asset)[..., :3, 3]
     hips = world[0, sk.find("Hips")]
@@ -220,9 +237,9 @@ def test_cmu_written_gltf_passes_khronos_and_round_trips(cmu_path: Path,
     out = tmp_path / "cmu.glb"
     animtool.save(asset, out)
     back = animtool.load(out)
-    sk = back.skeletons[0]
-    assert sk.names == asset.skeletons[0].names
-    assert np.array_equal(sk.parents, asset.skeletons[0].parents)
+    sk = joint_skeleton(back)
+    assert sk.names == joint_skeleton(asset).names
+    assert np.array_equal(sk.parents, joint_skeleton(asset).parents)
     want = _animtool_world(asset)[..., :3, 3]
     got = _animtool_world(back)[..., :3, 3]
     assert np.abs(got - want).max() <= F32_REL_TOL * sk.rig_height()
@@ -255,7 +272,7 @@ def test_cmu_stick_mesh_is_skinned_to_the_bones(cmu_path: Path, tmp_path: Path) 
     positions = doc["accessors"][prim["attributes"]["POSITION"]]
     assert positions["count"] % 24 == 0 and positions["count"] >= 24 * 25
     no_mesh = load_bvh(cmu_path, mesh=False)
-    assert no_mesh.skeletons[0].names == asset.skeletons[0].names
+    assert joint_skeleton(no_mesh).names == joint_skeleton(asset).names
 
 
 def test_cmu_fps_resamples_on_the_frames(cmu_path: Path) -> None:
@@ -396,7 +413,7 @@ def test_units_scale_and_up_are_baked_into_the_data(tmp_path: Path) -> None:
         nodes = json.loads(written.read_text())["nodes"]
         assert all("rotation" not in n and "scale" not in n and "matrix" not in n for n in nodes)
     # Z up in the file is +Y up in glTF: the figure stands along +Y
-    sk = load_bvh(path, up="z", units="m").skeletons[0]
+    sk = joint_skeleton(load_bvh(path, up="z", units="m"))
     assert sk.rest_world_matrices()[:, 1, 3].max() == pytest.approx(240.0)
     with pytest.raises(UsageError, match="either scale or units"):
         load_bvh(path, scale=1.0, units="cm")
@@ -423,7 +440,7 @@ def test_zero_frames_and_no_channels() -> None:
     data = parse_bvh(text)
     assert data.frame_count == 0 and data.channel_count == 0
     asset = bvhmod.to_asset(data, units="m")
-    assert asset.clips == () and asset.skeletons[0].bone_count == 2
+    assert asset.clips == () and joint_skeleton(asset).bone_count == 2
 
 
 def test_duplicate_names_and_multiple_roots() -> None:
@@ -434,7 +451,7 @@ def test_duplicate_names_and_multiple_roots() -> None:
     assert data.names == ("A", "A_2", "A_2_End", "Other Root")
     assert list(data.parents) == [-1, 0, 1, -1]
     asset = bvhmod.to_asset(data, units="m")
-    assert len(asset.skeletons[0].roots) == 2
+    assert len(joint_skeleton(asset).roots) == 2
 
 
 # ---------------------------------------------------------------------------- bad files
@@ -544,12 +561,12 @@ def test_load_any_dispatches_by_extension(tmp_path: Path) -> None:
     bvh_path.write_text(_GOOD)
     notes: list[str] = []
     asset = load_any(bvh_path, units="cm", up="y", fps=None, scale=None, log=notes.append)
-    assert asset.clips[0].name == "walk" and asset.skeletons[0].bone_count == 3
+    assert asset.clips[0].name == "walk" and joint_skeleton(asset).bone_count == 3
     assert len(notes) == 1 and "units cm" in notes[0] and "3 bones" in notes[0]
     glb = tmp_path / "walk.glb"
     animtool.save(asset, glb)
     again = load_any(glb, scale=None, units=None, up=None, fps=None)
-    assert again.skeletons[0].names == asset.skeletons[0].names
+    assert joint_skeleton(again).names == joint_skeleton(asset).names
     with pytest.raises(UsageError, match="apply to BVH input only"):
         load_any(glb, scale=2.0, up="z")
     with pytest.raises(UsageError, match="Unknown load option"):
@@ -557,7 +574,7 @@ def test_load_any_dispatches_by_extension(tmp_path: Path) -> None:
     sniffed = tmp_path / "walk.txt"
     sniffed.write_text(_GOOD)
     assert input_kind(sniffed) == "bvh" and input_kind(tmp_path / "x.fbx") == "fbx"
-    assert load_any(sniffed, units="m").skeletons[0].bone_count == 3
+    assert joint_skeleton(load_any(sniffed, units="m")).bone_count == 3
     with pytest.raises(InputError, match="FBX input is not supported yet"):
         load_any(tmp_path / "x.fbx")
 
@@ -602,3 +619,20 @@ def test_cli_convert_bvh(cmu_path: Path, tmp_path: Path,
     code, _, err = _cli(capsys, "convert", bad, "-o", tmp_path / "bad.glb")
     assert code == 2 and len(err.strip().splitlines()) == 1 and ": line 20: " in err
     assert not (tmp_path / "bad.glb").exists()
+
+
+def test_imported_figure_gets_a_root_for_root_motion(cmu_path: Path) -> None:
+    """The importer puts a non-joint "Armature" node above the hips, so root motion has a
+    node to carry the travel (as in DCC and Mixamo exports), and nothing moves in world space."""
+    from animtool.passes import root_motion as rm
+
+    asset = load_bvh(cmu_path)
+    sk = asset.skeletons[0]
+    armature = sk.find("Armature")
+    assert sk.parents[armature] == -1
+    assert armature not in {int(j) for j in sk.skins[0].joints}
+    out, report = rm.run(asset, rm.RootMotionOptions())
+    entry = report.clips[0]
+    assert entry.max_world_error is not None
+    assert entry.max_world_error < 1e-6 * report.rig_height
+    assert out.clips[0].track(int(sk.nodes[armature]), "translation") is not None
