@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import click
 
-from animtool.cli.options import check_output_path, echo_json, format_option, input_argument
+from animtool.cli.options import (
+    check_output_path,
+    emit_report,
+    format_option,
+    input_argument,
+)
 from animtool.core.asset import Asset
 from animtool.io import load, save
 from animtool.io import meshopt as meshopt_io
 from animtool.io.anyformat import load_any
-from animtool.io.container import atomic_write
 from animtool.io.summary import clip_bytes
 from animtool.metrics import clip_error
 from animtool.passes import compress as compress_pass
@@ -94,16 +97,7 @@ def compress(input_path: Path, output_path: Path, max_error: Length, shell: Leng
     asset = load_any(input_path)
     result, report = compress_pass.run(asset, options)
     result, report = _write_verified(asset, result, report, output_path, in_place, mode)
-    data = report.as_dict()
-    data["input"] = str(input_path)
-    data["output"] = str(output_path)
-    if report_path is not None:
-        atomic_write({report_path: (json.dumps(data, indent=2) + "\n").encode()})
-    if output_format == "json":
-        echo_json(data)
-        return
-    for line in _text(data):
-        click.echo(line)
+    emit_report(report.as_dict(), input_path, output_path, report_path, output_format, _text)
 
 
 def _write_verified(asset: Asset, result: Asset, report: compress_pass.CompressReport,

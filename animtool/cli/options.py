@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -41,3 +42,21 @@ def check_output_path(input_path: Path, output_path: Path, in_place: bool) -> No
             "refusing to overwrite the input; name another output or pass --in-place",
             param_hint="'-o' / '--output'",
         )
+
+
+def emit_report(data: dict[str, Any], input_path: Path, output_path: Path,
+                report_path: Path | None, output_format: str,
+                text: Callable[[dict[str, Any]], list[str]]) -> None:
+    """A pass command's result: the JSON report to ``--report`` (written atomically), then the
+    report on stdout as JSON or as the lines ``text`` makes of it."""
+    from animtool.io.container import atomic_write
+
+    data["input"] = str(input_path)
+    data["output"] = str(output_path)
+    if report_path is not None:
+        atomic_write({report_path: (json.dumps(data, indent=2) + "\n").encode()})
+    if output_format == "json":
+        echo_json(data)
+        return
+    for line in text(data):
+        click.echo(line)

@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import click
 
-from animtool.cli.options import check_output_path, echo_json, format_option, input_argument
+from animtool.cli.options import (
+    check_output_path,
+    emit_report,
+    format_option,
+    input_argument,
+)
 from animtool.io import save
 from animtool.io.anyformat import load_any
-from animtool.io.container import atomic_write
 from animtool.passes import root_motion as rm
 
 
@@ -66,16 +69,7 @@ def root_motion(input_path: Path, output_path: Path, clips: tuple[str, ...], sou
     asset = load_any(input_path)
     result, report = rm.run(asset, options)
     save(result, output_path, overwrite_input=in_place)
-    data = report.as_dict()
-    data["input"] = str(input_path)
-    data["output"] = str(output_path)
-    if report_path is not None:
-        atomic_write({report_path: (json.dumps(data, indent=2) + "\n").encode()})
-    if output_format == "json":
-        echo_json(data)
-        return
-    for line in _text(data):
-        click.echo(line)
+    emit_report(report.as_dict(), input_path, output_path, report_path, output_format, _text)
 
 
 def _text(data: dict[str, Any]) -> list[str]:
