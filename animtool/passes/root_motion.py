@@ -25,9 +25,10 @@ How, per clip (vectorised over frames; Python loops only over bones of the root 
 4. **Where it goes** (``output="node"``): the rig's top node ``T`` gets ``M . T`` and each of its
    children in the rig ``k`` gets ``T^-1 M^-1 T . k`` (the compensation), so ``M`` cancels below
    them and every joint keeps its world transform; the hips relative to the root keep only the
-   in-place remainder (ground-plane position exactly the reference one, no yaw). ``T`` must not
-   be a skin joint, and must be the hips' ancestor: inserting a new node is not possible with
-   this version's writer, and the pass says so. ``extras``/``none``: ``T`` stays as it was and
+   in-place remainder (ground-plane position exactly the reference one, no yaw). When the top
+   node is a skin joint (or the hips themselves), a new node ``Root`` is inserted above it
+   (:func:`animtool.io.gltf.insert_parent`: appended, so no index moves, the skin stays
+   valid) and carries the motion. ``extras``/``none``: ``T`` stays as it was and
    only the compensation is applied (the clip plays in place); ``extras`` writes the per-frame
    root translation, yaw, per-frame displacement, velocity and yaw rate into the animation's
    ``extras.animtool_root_motion`` at the clip's key times (until core's Clip carries extras,
@@ -63,10 +64,12 @@ from animtool.core.clip import Clip, Track, uniform_times
 from animtool.core.humanoid import find_hips, hips_candidates
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
+from animtool.io.gltf import insert_parent
 from animtool.metrics import DEFAULT_RATE
 from animtool.units import Length
 
 NAME = "root_motion"
+NEW_ROOT_NAME = "Root"  # the node inserted above a rig whose top node is a joint
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -260,6 +263,13 @@ def run(asset: Asset, options: RootMotionOptions | None = None
     if not found:
         raise PassError(f"{NAME}: no recognisable hips bone; candidates: "
                         f"{_candidates(rigs, None)} (name one with --root)")
+    if options.output == "node" and any(_needs_new_root(r) for r in found):
+        # the top node is a joint (or the hips themselves): a new root goes above it
+        for r in found:
+            if _needs_new_root(r):
+                asset = insert_parent(asset, int(r.skeleton.nodes[r.top]), NEW_ROOT_NAME)
+        rigs = tuple(asset.skeletons) or (asset.scene,)
+        found = _find_rigs(rigs, options.source)
     height = _rig_height(asset, found)
     tol = options.tolerance.resolve(height)
     selected = [c for c in asset.clips if not options.clips or c.name in options.clips]
@@ -372,16 +382,15 @@ def _is_joint(sk: Skeleton, bone: int) -> bool:
 def _carrier_problem(rig: _Rig, options: RootMotionOptions) -> str | None:
     if options.output != "node":
         return None
-    sk = rig.skeleton
-    if rig.carrier:
-        return ("the hips are the top node of the rig; carrying the motion needs a new root "
-                "node above them, which this version's writer cannot insert yet (use --output "
-                "extras or --output none)")
-    if _is_joint(sk, rig.top):
-        return ("the rig's top node is a skin joint; carrying the motion needs a new root node "
-                "above it, which this version's writer cannot insert yet (use --output extras "
-                "or --output none)")
+    if _needs_new_root(rig):
+        return ("the rig's top node is a skin joint even after inserting a root above it "
+                "(use --output extras or --output none)")
     return None
+
+
+def _needs_new_root(rig: _Rig) -> bool:
+    """True when the rig's top node cannot carry the motion: it is the hips or a skin joint."""
+    return bool(rig.carrier) or _is_joint(rig.skeleton, rig.top)
 
 
 def _moves_chain(clip: Clip, rig: _Rig) -> bool:

@@ -150,7 +150,7 @@ def test_clip_that_does_not_move_exit_1(run, tmp_path: Path) -> None:
     assert not out.exists()
 
 
-def test_top_joint_needs_a_new_node_exit_1(run, tmp_path: Path) -> None:
+def test_top_joint_gets_a_new_root_node(run, tmp_path: Path) -> None:
     asset = humanoid_asset()
     sk = asset.skeletons[0]
     bones = list(range(1, sk.bone_count))  # without the Armature: the Hips are the top joint
@@ -164,9 +164,8 @@ def test_top_joint_needs_a_new_node_exit_1(run, tmp_path: Path) -> None:
     animtool.save(new_asset(sub, [clip]), src)
     out = tmp_path / "out.glb"
     res = run("root-motion", src, "-o", out)
-    assert res.code == 1
-    line = _one_line(res.err)
-    assert "new root node" in line and "--output extras" in line
+    assert res.code == 0, res.err
+    assert animtool.load(out).node_names[-1] == "Root"
     res = run("root-motion", src, "-o", out, "--output", "none")
     assert res.code == 0, res.err
 

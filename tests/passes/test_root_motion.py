@@ -345,7 +345,10 @@ def test_rig_without_hips_lists_candidates() -> None:
     assert report.clips[0].status == "extracted" and report.clips[0].root == "Armature"
 
 
-def test_top_joint_cannot_carry_the_motion_in_node_mode(humanoid) -> None:
+def test_top_joint_gets_a_new_root_node(humanoid, tmp_path) -> None:
+    """When the hips are the top joint, a "Root" node is inserted above them (appended, so no
+    index moves) and carries the motion; the skin stays valid and nothing moves in world
+    space."""
     sk = humanoid.skeletons[0]
     bones = list(range(1, sk.bone_count))  # drop the Armature: Hips become the top joint
     sub = Skeleton(names=tuple(sk.names[b] for b in bones),
@@ -355,8 +358,26 @@ def test_top_joint_cannot_carry_the_motion_in_node_mode(humanoid) -> None:
     walk = humanoid.clip("Walk")
     clip = Clip("Walk", tuple(Track(t.node - 1, t.path, t.times, t.values) for t in walk.tracks))
     asset = new_asset(sub, [clip], skin=True)
-    with pytest.raises(PassError, match=r"new root node.*writer cannot insert"):
-        run(asset)
+    src = tmp_path / "bare.glb"
+    animtool.save(asset, src)
+    asset = animtool.load(src)
+    result, report = run(asset)
+    entry = report.clips[0]
+    assert entry.status == "extracted" and entry.root == "Root"
+    root = len(asset.node_names)
+    assert result.node_names[root] == "Root"
+    assert result.skeletons[0].names[0] == "Root"
+    assert entry.max_world_error is not None
+    assert entry.max_world_error < 1e-6 * report.rig_height
+    assert abs(entry.distance - 2.8) < 1e-3
+    out = tmp_path / "out.glb"
+    animtool.save(result, out)
+    if khronos.validator_available()[0]:
+        assert khronos.new_problems(khronos.validate(src), khronos.validate(out)) == []
+    back = animtool.load(out)
+    joints = result.skeletons[0].skins[0].joints.tolist()
+    assert back.skeletons[0].skins[0].joints.tolist() == joints
+    asset = new_asset(sub, [clip], skin=True)
     result, report = run(asset, RootMotionOptions(output="none"))  # in place works anyway
     assert report.clips[0].compensated == ["Hips"]
     hips_t = result.clip("Walk").track(0, "translation").values
