@@ -14,6 +14,7 @@ from animtool import __version__
 from animtool.cli.compress import compress
 from animtool.cli.convert import convert
 from animtool.cli.info import info
+from animtool.cli.look_at import look_at
 from animtool.cli.root_motion import root_motion
 from animtool.cli.validate import validate
 from animtool.errors import AnimtoolError
@@ -30,7 +31,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
     \b
     Inspect:    info, validate
-    Animation:  compress, root-motion
+    Animation:  compress, root-motion, look-at
     Package:    convert
     """
     ctx.ensure_object(dict)
@@ -41,6 +42,7 @@ cli.add_command(info)
 cli.add_command(convert)
 cli.add_command(compress)
 cli.add_command(root_motion)
+cli.add_command(look_at)
 cli.add_command(validate)
 
 
