@@ -206,3 +206,38 @@ def weights_error(
             cand = np.zeros(tr.width) if default is None else np.asarray(default, float)
         err = np.maximum(err, np.abs(cand - ref).max(axis=-1))
     return err
+
+
+# ---------------------------------------------------------------------------- motion quality
+def velocity_changes(positions: FloatArray, times: FloatArray) -> FloatArray:
+    """Per frame, the change of velocity ``(F, J, 3)`` of points ``(F, J, 3)`` sampled at
+    ``times`` ``(F,)``: ``v_k - v_{k-1}`` with ``v_k`` the velocity over ``[t_k, t_k+1]``;
+    zero at the first and last frames. Scene units/s."""
+    p = np.asarray(positions, dtype=np.float64)
+    t = np.asarray(times, dtype=np.float64)
+    out = np.zeros(p.shape)
+    if len(t) < 3:
+        return out
+    dt = np.diff(t)
+    v = np.diff(p, axis=0) / np.where(dt > 0, dt, 1.0)[:, None, None]
+    out[1:-1] = np.diff(v, axis=0)
+    return out
+
+
+def velocity_jumps(positions: FloatArray, times: FloatArray) -> FloatArray:
+    """``|velocity_changes|`` ``(F, J)``, scene units/s."""
+    return np.linalg.norm(velocity_changes(positions, times), axis=-1)
+
+
+def foot_skate(heights: FloatArray, ground_xz: FloatArray, threshold: FloatArray) -> float:
+    """Horizontal distance feet slide while near the ground.
+
+    ``heights`` ``(F, K)`` foot heights above their ground, ``ground_xz`` ``(F, K, 2)`` their
+    ground-plane positions, ``threshold`` ``(K,)``: a foot is in contact over a frame interval
+    when it is below the threshold at both ends. Sum over feet, scene units.
+    """
+    if len(heights) < 2:
+        return 0.0
+    contact = (heights[1:] < threshold) & (heights[:-1] < threshold)
+    step = np.linalg.norm(np.diff(ground_xz, axis=0), axis=-1)
+    return float(np.sum(step * contact))

@@ -16,6 +16,7 @@ from animtool.cli.convert import convert
 from animtool.cli.info import info
 from animtool.cli.look_at import look_at
 from animtool.cli.root_motion import root_motion
+from animtool.cli.transition import blend, transition
 from animtool.cli.validate import validate
 from animtool.errors import AnimtoolError
 
@@ -31,7 +32,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
     \b
     Inspect:    info, validate
-    Animation:  compress, root-motion, look-at
+    Animation:  compress, root-motion, look-at, transition, blend
     Package:    convert
     """
     ctx.ensure_object(dict)
@@ -43,6 +44,8 @@ cli.add_command(convert)
 cli.add_command(compress)
 cli.add_command(root_motion)
 cli.add_command(look_at)
+cli.add_command(transition)
+cli.add_command(blend)
 cli.add_command(validate)
 
 

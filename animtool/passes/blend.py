@@ -1,0 +1,361 @@
+"""blend: a weighted mix of clips, optionally limited to a bone mask, as a new clip.
+
+Result: ``animtool blend in.glb -o out.glb --clips Walk,Run --weights 0.7,0.3`` -> the asset
+gains a clip ``Walk_Run_blend`` that moves 70% like Walk and 30% like Run, over Walk's length.
+
+**Lossy by design** (a new motion); the source clips stay in the asset unchanged.
+
+How (vectorised over frames; Python loops only over clips and bones):
+
+1. **Weights** are normalised to sum to 1 (``0.7, 0.3``; ``7, 3`` is the same); they must be
+   finite, non-negative and not all zero.
+2. **Time warp** (as engines' sync groups do): the *leader* is the clip with the largest weight
+   (the first on ties); the new clip has its length and start. Each clip is played at the same
+   normalised time ``u`` in [0, 1], ``t_k = start_k + u * duration_k``, so clips of different
+   lengths (a 1 s walk cycle and a 0.7 s run cycle) stay in step. With ``sync="phase"`` each
+   clip is instead played so that its locomotion phase follows the leader's (the cycle period
+   and phase of :func:`animtool.passes.transition.locomotion_phase`), wrapping around its whole
+   cycles.
+3. **Mix**, per bone on local TRS: translation and scale are the weighted sums; rotations the
+   running slerp along the shortest path (``q = slerp(q, q_k, w_k / (w_1 + ... + w_k))``,
+   exact weighted slerp for two clips). Channels a clip does not animate take the rest value.
+4. **Mask** (bone names): only the subtrees of those bones are mixed; every other bone plays
+   the first clip (the base) as it is, e.g. ``--clips Walk,Wave --weights 0,1 --mask Spine``.
+5. **Bake**: LINEAR tracks at ``rate`` Hz (default: the clips' key rate, 30 Hz when they have
+   none) for every node and path a mixed clip animates (inside the mask) or the base clip
+   animates (outside it).
+
+The report gives the weights, leader, time scales, mask, keys, and the quality: the largest
+frame-to-frame world joint velocity change of the result against the sources' own, and the
+foot-skate distance of the result and of each source over its length.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from animtool.core import quat
+from animtool.core.asset import Asset
+from animtool.core.clip import Clip, Track, uniform_times
+from animtool.core.skeleton import Skeleton
+from animtool.errors import UsageError
+from animtool.passes import transition as tx
+
+NAME = "blend"
+
+FloatArray = NDArray[np.float64]
+
+SYNCS = ("none", "phase")
+
+
+@dataclass(frozen=True)
+class BlendOptions:
+    """Settings of the blend pass.
+
+    Attributes:
+        clips: names of the clips to mix (two or more; the first is the base outside the mask).
+        weights: one weight per clip, finite and >= 0, normalised to sum to 1.
+        mask: bone names whose subtrees are mixed (empty: every bone).
+        name: the new clip's name (default the clip names joined by ``_`` plus ``_blend``).
+        rate: Hz of the bake grid (default: the clips' key rate, 30 Hz when they have none).
+        sync: ``none`` (default: normalised time) or ``phase`` (locomotion phase of the leader).
+        verify: measure the quality figures for the report.
+    """
+
+    clips: tuple[str, ...] = ()
+    weights: tuple[float, ...] = ()
+    mask: tuple[str, ...] = ()
+    name: str | None = None
+    rate: float | None = None
+    sync: str = "none"
+    verify: bool = True
+
+    def __post_init__(self) -> None:
+        for key in ("clips", "weights", "mask"):
+            if isinstance(getattr(self, key), list):
+                object.__setattr__(self, key, tuple(getattr(self, key)))
+
+    def problems(self) -> list[str]:
+        """Every reason these options cannot be used (empty when they are fine)."""
+        out = []
+        clips = self.clips
+        if not isinstance(clips, tuple) or not all(isinstance(c, str) and c for c in clips):
+            out.append(f"clips: expected clip names, got {clips!r}")
+        elif len(clips) < 2:
+            out.append(f"clips: expected at least 2 clips to mix, got {len(clips)}")
+        elif len(set(clips)) != len(clips):
+            out.append(f"clips: expected distinct clips, got {', '.join(clips)}")
+        weights = self.weights
+        if not isinstance(weights, tuple) or not all(tx._is_number(w) for w in weights):
+            out.append(f"weights: expected finite numbers, got {weights!r}")
+        else:
+            if isinstance(clips, tuple) and len(weights) != len(clips):
+                out.append(f"weights: expected {len(clips)} weights (one per clip), got "
+                           f"{len(weights)}")
+            if any(w < 0 for w in weights):
+                out.append(f"weights: expected weights >= 0, got "
+                           f"{', '.join(f'{w:g}' for w in weights)}")
+            elif weights and sum(weights) <= 0:
+                out.append("weights: expected at least one weight above 0, got all 0")
+        if not isinstance(self.mask, tuple) or not all(isinstance(m, str) and m
+                                                       for m in self.mask):
+            out.append(f"mask: expected bone names, got {self.mask!r}")
+        if self.name is not None and not (isinstance(self.name, str) and self.name.strip()):
+            out.append(f"name: expected a clip name, got {self.name!r}")
+        if self.rate is not None and (not tx._is_number(self.rate)
+                                      or not tx.RATE_RANGE[0] <= self.rate <= tx.RATE_RANGE[1]):
+            out.append(f"rate: expected {tx.RATE_RANGE[0]:g}-{tx.RATE_RANGE[1]:g} Hz, got "
+                       f"{self.rate!r}")
+        if self.sync not in SYNCS:
+            out.append(f"sync: expected one of {', '.join(SYNCS)}, got {self.sync!r}")
+        return out
+
+    @property
+    def clip_name(self) -> str:
+        return self.name if self.name else "_".join(self.clips) + "_blend"
+
+
+@dataclass
+class BlendReport:
+    """What blend did. Times in seconds, velocities in scene units/s, lengths in scene units.
+
+    ``time_scales[k]`` is clip k's duration over the leader's (how fast it plays relative to
+    its own speed when the mix is played at normal speed: 1 / scale). ``max_jump`` is the
+    largest frame-to-frame change of any joint's world velocity in the result, and
+    ``source_max_jump`` the same over the sources (each at its own speed);
+    ``foot_skate`` is the distance the feet slide while near the ground over the result,
+    ``foot_skate_sources`` the same per source clip.
+    """
+
+    name: str
+    clips: list[str]
+    weights: list[float]
+    leader: str
+    sync: str
+    start: float
+    duration: float
+    rate: float
+    time_scales: list[float]
+    mask: list[str]
+    masked_bones: int
+    keys: int
+    tracks: int
+    rig_height: float
+    max_jump: float = 0.0
+    source_max_jump: float = 0.0
+    foot_skate: float | None = None
+    foot_skate_sources: list[float] | None = None
+    seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict[str, Any]:
+        out = dict(self.__dict__)
+        out["units"] = {"time": "s", "velocity": "scene units/s", "length": "scene units"}
+        return out
+
+
+def blend(asset: Asset, options: BlendOptions) -> Asset:
+    """The asset with the blended clip added (see :func:`run` for the report)."""
+    return run(asset, options)[0]
+
+
+def mix_rotations(rotations: list[FloatArray], weights: FloatArray) -> FloatArray:
+    """Running weighted slerp of rotations ``[(..., 4)]`` with normalised ``weights``."""
+    out = None
+    total = 0.0
+    for q, w in zip(rotations, weights, strict=True):
+        if w <= 0:
+            continue
+        total += float(w)
+        out = q.copy() if out is None else quat.slerp(out, q, float(w) / total)
+    if out is None:
+        raise ValueError("Expected at least one positive weight")
+    return out
+
+
+def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
+    """Mix ``options.clips`` with ``options.weights`` into a new clip.
+
+    Raises UsageError (unknown clip or bone, bad weights or options, a name already taken),
+    listing every reason, or PassError (the clips animate different skeletons).
+    """
+    started = time.perf_counter()
+    usage = list(options.problems())
+    names = [c.name for c in asset.clips]
+    have = ", ".join(repr(n) for n in names) or "none"
+    if isinstance(options.clips, tuple):
+        missing = [c for c in options.clips if isinstance(c, str) and c not in names]
+        if missing:
+            usage.append(f"clips: no clip named {', '.join(repr(m) for m in missing)}; the "
+                         f"asset has {have}")
+    if options.clip_name in names and isinstance(options.clips, tuple):
+        usage.append(f"name: the asset already has a clip named {options.clip_name!r} "
+                     "(choose another name)")
+    known = [asset.clip(n) for n in options.clips if isinstance(n, str) and n in names] \
+        if isinstance(options.clips, tuple) else []
+    empty = [c.name for c in known if not c.tracks]
+    if empty:
+        usage.append(f"clips: {', '.join(repr(e) for e in empty)} have no tracks")
+    sk = tx.common_skeleton(asset, known, NAME) if known else asset.scene
+    if isinstance(options.mask, tuple):
+        unknown = [m for m in options.mask if isinstance(m, str) and sk.get(m) is None]
+        if unknown:
+            hints = []
+            for m in unknown:
+                close = [n for n in sk.names if m.lower() in n.lower()][:5]
+                hints.append(f"{m!r}" + (f" (similar: {', '.join(close)})" if close else ""))
+            usage.append(f"mask: no bone named {', '.join(hints)}")
+    if usage:
+        raise UsageError(f"{NAME}: " + "; ".join(usage))
+    clips = known
+
+    weights = np.asarray(options.weights, dtype=np.float64)
+    weights = weights / weights.sum()
+    leader = clips[int(np.argmax(weights))]
+    rate = float(options.rate or tx.source_rate(clips) or tx.DEFAULT_RATE)
+    times = uniform_times(leader.start, leader.end, rate)
+    u = (times - leader.start) / leader.duration if leader.duration > 0 \
+        else np.zeros_like(times)
+    notes: list[str] = []
+    local_times = [c.start + u * c.duration for c in clips]
+    if options.sync == "phase":
+        local_times, note = _phase_times(asset, clips, leader, times, rate)
+        if note:
+            notes.append(note)
+
+    poses = [c.sample(sk, t) for c, t in zip(clips, local_times, strict=True)]
+    mixed_t = sum(w * p.translation for w, p in zip(weights, poses, strict=True))
+    mixed_s = sum(w * p.scale for w, p in zip(weights, poses, strict=True))
+    mixed_r = mix_rotations([p.rotation for p in poses], weights)
+    assert isinstance(mixed_t, np.ndarray) and isinstance(mixed_s, np.ndarray)
+    inside = np.zeros(sk.bone_count, dtype=bool)
+    for m in options.mask:
+        inside[sk.subtree(sk.find(m))] = True
+    if not options.mask:
+        inside[:] = True
+    base = poses[0]
+    t = np.where(inside[None, :, None], mixed_t, base.translation)
+    r = np.where(inside[None, :, None], mixed_r, base.rotation)
+    s = np.where(inside[None, :, None], mixed_s, base.scale)
+
+    animated = {}
+    for k, c in enumerate(clips):
+        for b, paths in tx._animated(sk, (c,)).items():
+            if inside[b] or k == 0:
+                animated.setdefault(b, set()).update(paths)
+    tracks = []
+    arrays = {"translation": t, "rotation": r, "scale": s}
+    for b in sorted(animated):
+        node = int(sk.nodes[b])
+        if node < 0:
+            continue
+        for path in ("translation", "rotation", "scale"):
+            if path in animated[b]:
+                values = arrays[path][:, b]
+                if path == "rotation":
+                    values = quat.make_continuous(values)
+                tracks.append(Track(node=node, path=path, times=times, values=values))
+    tracks += _weight_tracks(asset, clips, weights, times, local_times)
+    extras = {"animtool_blend": {"clips": list(options.clips),
+                                 "weights": [float(w) for w in weights],
+                                 "mask": list(options.mask)}}
+    clip = Clip(options.clip_name, tuple(tracks), extras)
+    out = asset.add_clip(clip)
+    height = sk.rig_height() or 1.0
+    report = BlendReport(
+        name=clip.name, clips=list(options.clips), weights=[float(w) for w in weights],
+        leader=leader.name, sync=options.sync, start=float(times[0]),
+        duration=float(times[-1] - times[0]), rate=rate,
+        time_scales=[float(c.duration / leader.duration) if leader.duration > 0 else 1.0
+                     for c in clips],
+        mask=list(options.mask), masked_bones=int(inside.sum()),
+        keys=sum(tr.key_count for tr in tracks), tracks=len(tracks), rig_height=float(height),
+        notes=notes)
+    if options.verify:
+        _measure(asset, sk, clips, clip, times, rate, report)
+    report.seconds = time.perf_counter() - started
+    return out, report
+
+
+def _phase_times(asset: Asset, clips: list[Clip], leader: Clip, times: FloatArray,
+                 rate: float) -> tuple[list[FloatArray], str]:
+    """Per clip, the times whose locomotion phase follows the leader's at ``times``."""
+    rig = tx._build_rig(asset, clips, None, "align", NAME)
+    lead = tx._phase(rig, leader, rate)
+    out = []
+    methods = {lead.method}
+    for c in clips:
+        if c is leader:
+            out.append(times.copy())
+            continue
+        ph = tx._phase(rig, c, rate)
+        methods.add(ph.method)
+        # the first time with the leader's phase, then on at the ratio of the periods
+        first = c.start + np.mod(lead.at(times[0]) - ph.at(c.start), 1.0) * ph.period
+        t = first + (times - times[0]) * (ph.period / lead.period)
+        span = max(1, math.floor(c.duration / ph.period + 1e-6)) * ph.period
+        t = c.start + np.mod(t - c.start, span)  # wrap around its whole cycles (keeps phase)
+        out.append(np.clip(t, c.start, c.end))
+    note = "" if methods <= {"contacts", "feet"} else \
+        "sync phase: some clips have no detectable gait; they follow normalised time"
+    return out, note
+
+
+def _weight_tracks(asset: Asset, clips: list[Clip], weights: FloatArray, times: FloatArray,
+                   local_times: list[FloatArray]) -> list[Track]:
+    nodes = sorted({tr.node for c in clips for tr in c.tracks if tr.path == "weights"})
+    out = []
+    for node in nodes:
+        parts = []
+        width = next(tr.width for c in clips for tr in c.tracks
+                     if tr.path == "weights" and tr.node == node)
+        for c, w, t in zip(clips, weights, local_times, strict=True):
+            tr = c.track(node, "weights")
+            if tr is not None:
+                parts.append(w * tr.sample(t))
+                continue
+            default = asset.default_weights[node] if node < len(asset.default_weights) \
+                else None
+            base = np.zeros(width) if default is None else np.asarray(default, float)
+            parts.append(w * np.repeat(base[None], len(t), axis=0))
+        out.append(Track(node=node, path="weights", times=times, values=sum(parts)))
+    return out
+
+
+def _measure(asset: Asset, sk: Skeleton, clips: list[Clip], clip: Clip, times: FloatArray,
+             rate: float, report: BlendReport) -> None:
+    joints = sk.joint_bones()
+
+    def world(c: Clip, t: FloatArray) -> FloatArray:
+        pose = c.sample(sk, t)
+        return sk.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
+
+    out = world(clip, times)
+    report.max_jump = float(tx.velocity_jumps(out[:, joints], times).max(initial=0.0))
+    rig = tx._build_rig(asset, clips, None, "none", NAME)
+    feet = rig.feet
+
+    def skate(points: FloatArray, ground: FloatArray) -> float:
+        p = points[:, feet]
+        return tx.foot_skate(p[..., 1], p[..., [0, 2]], ground + tx.CONTACT_HEIGHT * rig.height)
+
+    sources = []
+    for c in clips:
+        t = uniform_times(c.start, c.end, rate)
+        pts = world(c, t)
+        sources.append(pts)
+        report.source_max_jump = max(report.source_max_jump, float(
+            tx.velocity_jumps(pts[:, joints], t).max(initial=0.0)))
+    if len(feet):
+        ground = np.min([p[:, feet, 1].min(axis=0) for p in sources], axis=0)
+        report.foot_skate = skate(out, ground)
+        report.foot_skate_sources = [skate(p, ground) for p in sources]
+
+
+__all__ = ["NAME", "SYNCS", "BlendOptions", "BlendReport", "blend", "mix_rotations", "run"]

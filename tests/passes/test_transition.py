@@ -1,0 +1,420 @@
+"""transition and blend passes: seams without pops, exact outside the window, rest-pose channels,
+no overshoot, motion matching and phase sync, errors; on the synthetic humanoid (Walk travels
++Z at 1.4 m/s in 1 s cycles, Run at 3.5 m/s in 0.7 s cycles) and the shared Fox and Wizard.
+
+"No pop" threshold: the velocity jump the pass reports at a seam is how far the new clip's
+change of world joint velocity there is from what the sources themselves do at that frame. It
+must stay below the *median* per-frame velocity change of the calmer source (Walk: 0.93 m/s,
+the largest joint's change on a typical frame at 30 Hz): a seam then looks like an ordinary
+frame of the source clips, where a hard cut jumps 10-20 m/s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
+
+import animtool
+from animtool.core import quat
+from animtool.core.clip import Clip, Track, uniform_times
+from animtool.core.skeleton import Skeleton
+from animtool.errors import PassError, UsageError
+from animtool.metrics import velocity_jumps
+from animtool.passes import blend as bl
+from animtool.passes import transition as tx
+from animtool.synth import humanoid_asset
+
+SHARED_GLTF = Path(__file__).resolve().parents[2].parent / "shared" / "assets" / "gltf"
+EXACT = 1e-6  # x rig height: "samples as A / as B" in world space
+
+
+@pytest.fixture(scope="module")
+def asset() -> animtool.Asset:
+    return humanoid_asset()
+
+
+def _world(asset: animtool.Asset, clip: Clip, times: np.ndarray) -> np.ndarray:
+    sk = asset.skeletons[0]
+    pose = clip.sample(sk, times)
+    return sk.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
+
+
+def _typical_jump(asset: animtool.Asset, name: str) -> float:
+    """Median over frames of the largest joint's velocity change, at 30 Hz (m/s)."""
+    clip = asset.clip(name)
+    t = uniform_times(clip.start, clip.end, 30.0)
+    jumps = velocity_jumps(_world(asset, clip, t)[:, asset.skeletons[0].joint_bones()], t)
+    return float(np.median(jumps[1:-1].max(axis=1)))
+
+
+def _align(report: tx.TransitionReport) -> tuple[np.ndarray, np.ndarray]:
+    yaw = math.radians(report.alignment["yaw"])
+    rot = quat.to_matrix(quat.from_axis_angle([0.0, 1.0, 0.0], yaw))
+    return rot, np.asarray(report.alignment["translation"])
+
+
+def _run(asset: animtool.Asset, **kw: object) -> tuple[animtool.Asset, tx.TransitionReport]:
+    return tx.run(asset, tx.TransitionOptions(**kw))  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------------- no pop
+@pytest.mark.parametrize("method,decay", [("crossfade", "quintic"), ("inertialize", "quintic"),
+                                          ("dead-blend", "quintic")])
+@pytest.mark.parametrize("timing", [{"at": "auto"}, {"at": 0.5, "sync": "phase"}])
+def test_walk_to_run_has_no_pop(asset, method, decay, timing) -> None:
+    _, rep = _run(asset, from_clip="Walk", to_clip="Run", method=method, decay=decay, **timing)
+    q = rep.quality
+    limit = min(_typical_jump(asset, "Walk"), _typical_jump(asset, "Run"))
+    assert 0.5 < limit < 2.0  # m/s: the sources' own typical frame (sanity of the threshold)
+    assert q.start_jump is not None and q.end_jump is not None
+    if method != "dead-blend":  # dead blending fades from an extrapolation: larger end seam
+        assert q.max_jump < limit, (q.start_jump, q.end_jump, limit)
+    assert q.cut_jump > 8.0  # m/s: a hard cut at the same frames pops
+    assert q.reduction is not None and q.reduction >= 0.9, q
+    assert q.peak_acceleration <= q.source_peak_acceleration  # no harsher than the sources
+
+
+@pytest.mark.parametrize("curve", tx.CURVES)
+def test_crossfade_curves_all_beat_a_cut(asset, curve) -> None:
+    _, rep = _run(asset, from_clip="Walk", to_clip="Run", at=0.5, sync="phase", curve=curve)
+    if curve == "linear":  # the weight's slope jumps at the seams (by (B - A) / duration)
+        assert rep.quality.reduction >= 0.5
+        _, smooth = _run(asset, from_clip="Walk", to_clip="Run", at=0.5, sync="phase")
+        assert smooth.quality.max_jump < 0.5 * rep.quality.max_jump
+    else:  # zero slope at both ends
+        assert rep.quality.reduction >= 0.9
+
+
+def test_report_timing_and_frames(asset) -> None:
+    out, rep = _run(asset, from_clip="Walk", to_clip="Run", at=0.5, target_start=0.2,
+                    duration=0.4)
+    assert (rep.at, rep.target_start, rep.duration) == (0.5, 0.2, 0.4)
+    assert rep.at_frame == pytest.approx(15.0) and rep.target_frame == pytest.approx(6.0)
+    assert rep.window_frames == 13 and rep.rate == 30.0
+    clip = out.clip("Walk_to_Run")
+    assert clip.start == 0.0
+    assert clip.end == pytest.approx(0.5 + (2.1 - 0.2))  # after the window: B at t - at + ts
+    assert [c.name for c in out.clips] == ["Idle", "Walk", "Run", "TurnLeft", "Walk_to_Run"]
+    assert all(tr.interpolation == "LINEAR" for tr in clip.tracks)
+    steps = np.diff(clip.tracks[0].times)
+    assert np.allclose(steps, 1 / 30)  # uniform at the sources' 30 Hz
+    data = rep.as_dict()
+    assert data["quality"]["reduction"] == rep.quality.reduction
+    assert data["units"]["velocity"] == "scene units/s"
+    assert clip.extras["animtool_transition"]["from"] == "Walk"
+
+
+# ---------------------------------------------------------------------------- exact outside
+@pytest.mark.parametrize("method", tx.METHODS)
+def test_samples_as_a_before_and_aligned_b_after(asset, method) -> None:
+    a, b = asset.clip("Walk"), asset.clip("Run")
+    at, ts, dur = 0.9, 0.35, 0.3
+    out, rep = _run(asset, from_clip="Walk", to_clip="Run", at=at, target_start=ts,
+                    duration=dur, method=method)
+    clip = out.clip("Walk_to_Run")
+    h = asset.skeletons[0].rig_height()
+    pre = np.concatenate([np.linspace(0.0, at, 47), a.key_times()[a.key_times() <= at]])
+    assert np.abs(_world(asset, clip, pre) - _world(asset, a, pre)).max() <= EXACT * h
+    post = np.linspace(ts + dur, b.end, 53)
+    rot, move = _align(rep)
+    expect = _world(asset, b, post)
+    expect[:, 1:] = expect[:, 1:] @ rot.T + move  # Hips and below move; Armature stays
+    got = _world(asset, clip, post + at - ts)
+    assert np.abs(got - expect).max() <= EXACT * h
+    assert rep.quality.max_deviation_before <= EXACT * h
+    assert rep.quality.max_deviation_after <= EXACT * h
+    assert rep.exact_outside and rep.carrier == "Hips"
+
+
+def test_walk_to_run_does_not_teleport(asset) -> None:
+    out, rep = _run(asset, from_clip="Walk", to_clip="Run", at="auto", method="inertialize")
+    clip = out.clip("Walk_to_Run")
+    t = uniform_times(clip.start, clip.end, 30.0)
+    hips = _world(asset, clip, t)[:, 1]
+    step = np.linalg.norm(np.diff(hips[:, [0, 2]], axis=0), axis=-1) * 30.0  # m/s
+    run_t = uniform_times(0.0, 2.1, 30.0)
+    run_hips = _world(asset, asset.clip("Run"), run_t)[:, 1]
+    run_step = np.linalg.norm(np.diff(run_hips[:, [0, 2]], axis=0), axis=-1) * 30.0
+    assert step.max() <= run_step.max() + 0.05  # never faster than the run itself
+    assert hips[-1, 2] > hips[0, 2] + 2.0  # it keeps going forward (+Z)
+    assert abs(rep.alignment["yaw"]) < 10.0  # both go straight along +Z
+
+
+def test_turn_then_walk_continues_in_the_new_direction(asset) -> None:
+    _, rep = _run(asset, from_clip="TurnLeft", to_clip="Walk", duration=0.3)
+    assert rep.alignment["yaw"] == pytest.approx(90.0, abs=8.0)  # a left turn: +90 about +Y
+
+
+# ---------------------------------------------------------------------------- rest channels
+def _without(clip: Clip, node: int, path: str) -> Clip:
+    return clip.with_tracks([t for t in clip.tracks if not (t.node == node and t.path == path)],
+                            name=clip.name + "_no_" + path)
+
+
+@pytest.mark.parametrize("only_in", ["from", "to"])
+def test_channel_animated_by_one_clip_blends_against_rest(asset, only_in) -> None:
+    sk = asset.skeletons[0]
+    bone = sk.find("LeftForeArm")
+    node = int(sk.nodes[bone])
+    walk = asset.clip("Walk")
+    bare = _without(asset.clip("Run"), node, "rotation")
+    two = asset.add_clip(bare)
+    a, b = (walk, bare) if only_in == "from" else (bare, walk)
+    at, ts, dur = 0.6, 0.3, 0.3
+    out, _ = _run(two, from_clip=a.name, to_clip=b.name, at=at, target_start=ts, duration=dur)
+    clip = out.clip(f"{a.name}_to_{b.name}")
+    s = np.linspace(0.0, dur, 10)
+    got = clip.sample(sk, at + s).rotation[:, bone]
+    qa = a.sample(sk, at + s).rotation[:, bone]
+    qb = b.sample(sk, ts + s).rotation[:, bone]
+    rest = sk.rest_rotation[bone]
+    assert np.allclose(qa if only_in == "to" else qb, rest)  # the bare side is the rest pose
+    want = quat.slerp(qa, qb, tx.curve_weight("smoothstep", s / dur))
+    assert np.max(quat.angle(got, want)) < 1e-6  # rad
+    # no T-pose flash: halfway it is half-way to the rest pose, not at it
+    mid = quat.angle(got[5], rest)
+    assert 0.2 * quat.angle(qa[5] if only_in == "from" else qb[5], rest) < mid
+
+
+# ---------------------------------------------------------------------------- overshoot
+def test_inertialization_never_passes_b(asset) -> None:
+    """Bollo's no overshoot: each bone's rotation offset from B keeps its direction."""
+    sk = asset.skeletons[0]
+    a, b = asset.clip("Walk"), asset.clip("Run")
+    for timing in ({"at": "auto"}, {"at": 0.5, "sync": "phase"}, {"at": 1.0}):
+        out, rep = _run(asset, from_clip="Walk", to_clip="Run", method="inertialize", **timing)
+        clip = out.clip("Walk_to_Run")
+        keys = clip.tracks[0].times
+        s = keys[(keys >= rep.at - 1e-9) & (keys <= rep.at + rep.duration + 1e-9)] - rep.at
+        assert len(s) == rep.window_frames  # offsets are exact at the baked window keys
+        got = clip.sample(sk, rep.at + s).rotation
+        ref = b.sample(sk, rep.target_start + s).rotation
+        bones = [i for i in range(1, sk.bone_count) if i != 1]  # the hips move in root space
+        offset = tx.rotation_log(quat.mul(got[:, bones], quat.conj(ref[:, bones])))
+        along = np.sum(offset * offset[:1], axis=-1)
+        assert along.min() >= -1e-9, timing
+        assert np.abs(offset[-1]).max() < 1e-9  # zero at the window's end
+        assert np.abs(offset[0] - tx.rotation_log(quat.mul(
+            a.sample(sk, [rep.at]).rotation[0, bones], quat.conj(ref[0, bones])))).max() < 1e-9
+    # world space: joints stay within 2% of rig height of the box A's and B's poses span
+    _, rep = _run(asset, from_clip="Walk", to_clip="Run", method="inertialize", at="auto")
+    assert rep.quality.overshoot <= 0.02 * rep.rig_height
+
+
+@settings(max_examples=60, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate))
+@given(x0=st.floats(-2.0, 2.0), v0=st.floats(-30.0, 30.0), y0=st.floats(-2.0, 2.0),
+       w0=st.floats(-30.0, 30.0), duration=st.floats(0.05, 1.0))
+def test_quintic_and_damped_offsets_do_not_overshoot(x0, v0, y0, w0, duration) -> None:
+    x = np.array([x0, y0])
+    v = np.array([v0, w0])
+    s = np.linspace(0.0, duration, 201)
+    for off in (tx.quintic_offset(x, v, s, duration),
+                tx.damped_offset(x, v, s, 0.5 * duration, duration)):
+        assert np.allclose(off[0], x, atol=1e-12)
+        assert np.abs(off[-1]).max() < 1e-9  # gone at the end
+        assert np.sum(off * x, axis=-1).min() >= -1e-9 * (1 + np.abs(x).max())  # never past 0
+        bound = np.linalg.norm(x) + 0.2 * np.linalg.norm(v) * duration
+        assert np.linalg.norm(off, axis=-1).max() <= bound + 1e-9  # momentum, no more
+
+
+# ---------------------------------------------------------------------------- timing
+def test_at_auto_picks_matching_phases(asset) -> None:
+    _, rep = _run(asset, from_clip="Walk", to_clip="Run", at="auto")
+    assert rep.at_auto and rep.target_start_auto
+    diff = (rep.phase_to - rep.phase_from + 0.5) % 1.0 - 0.5
+    assert abs(diff) < 0.1, (rep.phase_from, rep.phase_to)
+    assert rep.period_from == pytest.approx(1.0) and rep.period_to == pytest.approx(0.7)
+
+
+def test_phases_follow_the_left_foot(asset) -> None:
+    walk = tx.locomotion_phase(asset, "Walk")
+    run = tx.locomotion_phase(asset, "Run")
+    assert walk.method == run.method == "contacts"
+    # synth: the left foot strikes at whole cycles (walk 1 s, run 0.7 s)
+    assert float(walk.at(1.0)) == pytest.approx(0.0, abs=0.05) or walk.at(1.0) > 0.95
+    assert float(run.at(0.7)) == pytest.approx(0.0, abs=0.05) or run.at(0.7) > 0.95
+    assert tx.locomotion_phase(asset, "Idle").method == "normalised"
+
+
+def test_sync_phase_matches_phase_exactly(asset) -> None:
+    _, rep = _run(asset, from_clip="Walk", to_clip="Run", at=1.25, sync="phase")
+    assert rep.phase_to == pytest.approx(rep.phase_from, abs=1e-6)
+    assert 0.0 <= rep.target_start <= 2.1 - rep.duration
+
+
+def test_at_auto_is_no_worse_than_20_manual_choices(asset) -> None:
+    opts = tx.TransitionOptions("Walk", "Run", at="auto")
+    _, rep = tx.run(asset, opts)
+    at = np.linspace(0.0, 2.0 - 0.3, 20)
+    ts = np.linspace(0.0, 2.1 - 0.3, 20)
+    grid_a, grid_b = (g.ravel() for g in np.meshgrid(at, ts))
+    manual = tx.pose_cost(asset, opts, grid_a, grid_b)
+    assert rep.cost <= manual.min() + 1e-12
+    assert rep.cost == pytest.approx(float(tx.pose_cost(asset, opts, rep.at,
+                                                        rep.target_start)[0]))
+
+
+# ---------------------------------------------------------------------------- identity
+@settings(max_examples=12, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate),
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(at=st.floats(0.0, 1.4), duration=st.floats(0.05, 0.6), curve=st.sampled_from(tx.CURVES),
+       root=st.sampled_from(tx.ROOT_MODES), name=st.sampled_from(["Walk", "TurnLeft"]))
+def test_crossfade_of_a_clip_with_itself_is_the_clip(asset, at, duration, curve, root,
+                                                     name) -> None:
+    clip = asset.clip(name)
+    at = min(at, clip.duration - duration)
+    out, _ = tx.run(asset, tx.TransitionOptions(name, name, at=at, target_start=at,
+                                                duration=duration, curve=curve, root=root,
+                                                verify=False))
+    new = out.clip(f"{name}_to_{name}")
+    assert new.start == clip.start and new.end == pytest.approx(clip.end)
+    t = np.concatenate([np.linspace(clip.start, clip.end, 41), at + duration * np.array(
+        [0.0, 0.13, 0.5, 0.77, 1.0])])
+    h = asset.skeletons[0].rig_height()
+    assert np.abs(_world(asset, new, t) - _world(asset, clip, t)).max() <= EXACT * h
+
+
+# ---------------------------------------------------------------------------- shared assets
+@pytest.mark.parametrize("path,a,b", [("Fox.glb", "Walk", "Run"), ("Wizard.glb", "Idle", "Walk")])
+@pytest.mark.parametrize("method", ["crossfade", "inertialize"])
+def test_shared_assets_cut_the_pop_by_90_percent(path, a, b, method) -> None:
+    if not (SHARED_GLTF / path).is_file():
+        pytest.skip(f"shared asset {path} not found")
+    asset = animtool.load(SHARED_GLTF / path)
+    _, rep = tx.run(asset, tx.TransitionOptions(a, b, at="auto", method=method))
+    q = rep.quality
+    assert q.reduction >= 0.9, q
+    assert q.max_deviation_before <= EXACT * rep.rig_height
+    assert q.max_deviation_after <= EXACT * rep.rig_height
+    assert rep.carrier is None  # in-place clips stay in place
+    assert any("in place" in n for n in rep.notes)
+
+
+# ---------------------------------------------------------------------------- errors
+@pytest.mark.parametrize("kw,message", [
+    ({"from_clip": "Nope", "to_clip": "Run"}, "from: no clip named 'Nope'"),
+    ({"from_clip": "Walk", "to_clip": "Run", "duration": 2.5}, "longer than clip 'Run'"),
+    ({"from_clip": "Walk", "to_clip": "Run", "at": 1.9}, "at: expected 0-1.7 s"),
+    ({"from_clip": "Walk", "to_clip": "Run", "at": -0.1}, "at: expected a time >= 0 s"),
+    ({"from_clip": "Walk", "to_clip": "Run", "duration": -0.3}, "duration: expected a positive"),
+    ({"from_clip": "Walk", "to_clip": "Run", "target_start": 1.95}, "target_start: expected"),
+    ({"from_clip": "Walk", "to_clip": "Run", "half_life": 0.0}, "half_life: expected"),
+    ({"from_clip": "Walk", "to_clip": "Run", "method": "morph"}, "method: expected one of"),
+    ({"from_clip": "Walk", "to_clip": "Run", "name": "Idle"}, "already has a clip named 'Idle'"),
+    ({"from_clip": "Walk", "to_clip": "Run", "sync": "phase", "target_start": 0.1},
+     "sync 'phase' chooses B's start"),
+    ({"from_clip": "Walk", "to_clip": "Run", "hips": "Pelvis"}, "hips: no bone named 'Pelvis'"),
+])
+def test_bad_input_is_one_usage_error(asset, kw, message) -> None:
+    with pytest.raises(UsageError) as err:
+        tx.run(asset, tx.TransitionOptions(**kw))
+    assert message in str(err.value) and str(err.value).startswith("transition: ")
+    assert "\n" not in str(err.value)
+
+
+def test_every_problem_is_listed_at_once(asset) -> None:
+    with pytest.raises(UsageError) as err:
+        tx.run(asset, tx.TransitionOptions("Nope", "Never", duration=-1, curve="sharp"))
+    text = str(err.value)
+    for part in ("no clip named 'Nope'", "no clip named 'Never'", "duration:", "curve:"):
+        assert part in text
+
+
+def _two_skeletons(asset: animtool.Asset) -> animtool.Asset:
+    b = 3
+    other = Skeleton(names=("p0", "p1", "p2"), parents=np.array([-1, 0, 1]),
+                     nodes=np.arange(100, 100 + b), rest_translation=np.zeros((b, 3)),
+                     rest_rotation=np.tile(quat.IDENTITY, (b, 1)), rest_scale=np.ones((b, 3)))
+    t = np.linspace(0.0, 1.0, 11)
+    prop = Clip("Prop", (Track(101, "rotation", t, quat.from_axis_angle(
+        np.tile([0.0, 0.0, 1.0], (11, 1)), t)),))
+    return dataclasses.replace(asset, skeletons=(*asset.skeletons, other),
+                               clips=(*asset.clips, prop))
+
+
+def test_clips_on_different_skeletons_fail(asset) -> None:
+    with pytest.raises(PassError, match="different skeletons"):
+        tx.run(_two_skeletons(asset), tx.TransitionOptions("Walk", "Prop", duration=0.2))
+    with pytest.raises(PassError, match=r"^blend: the clips animate different skeletons"):
+        bl.run(_two_skeletons(asset), bl.BlendOptions(("Walk", "Prop"), (1.0, 1.0)))
+
+
+def test_the_input_asset_is_not_changed(asset) -> None:
+    before = list(asset.clips)
+    out = tx.transition(asset, tx.TransitionOptions("Walk", "Run", at=0.5))
+    assert asset.clips == tuple(before) and len(out.clips) == len(before) + 1
+    assert all(x is y for x, y in zip(out.clips, before, strict=False))
+
+
+# ---------------------------------------------------------------------------- blend
+def test_blend_with_all_weight_on_one_clip_is_that_clip(asset) -> None:
+    out, rep = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (1.0, 0.0)))
+    clip = out.clip("Walk_Run_blend")
+    walk = asset.clip("Walk")
+    t = np.linspace(0.0, 2.0, 37)
+    h = asset.skeletons[0].rig_height()
+    assert np.abs(_world(asset, clip, t) - _world(asset, walk, t)).max() <= EXACT * h
+    assert rep.leader == "Walk" and rep.weights == [1.0, 0.0]
+
+
+def test_blend_weights_are_normalised_and_mixed(asset) -> None:
+    out1, rep = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (0.7, 0.3)))
+    out2, _ = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (7.0, 3.0), name="b"))
+    sk = asset.skeletons[0]
+    t = np.linspace(0.0, 2.0, 21)
+    p1, p2 = out1.clip("Walk_Run_blend").sample(sk, t), out2.clip("b").sample(sk, t)
+    assert np.allclose(p1.translation, p2.translation) and np.allclose(p1.rotation, p2.rotation)
+    walk = asset.clip("Walk").sample(sk, t)
+    run = asset.clip("Run").sample(sk, t / 2.0 * 2.1)  # time-warped to the leader's length
+    assert np.allclose(p1.translation[:, 1], 0.7 * walk.translation[:, 1]
+                       + 0.3 * run.translation[:, 1])
+    want = quat.slerp(walk.rotation, run.rotation, 0.3)
+    assert np.max(quat.angle(p1.rotation, want)) < 1e-6
+    assert rep.time_scales == pytest.approx([1.0, 1.05])
+    # the hips travel at the mixed speed: 0.7 x 1.4 + 0.3 x 3.5 m/s
+    hips = _world(asset, out1.clip("Walk_Run_blend"), np.array([0.0, 2.0]))[:, 1]
+    assert (hips[1, 2] - hips[0, 2]) / 2.0 == pytest.approx(0.7 * 1.4 + 0.3 * 3.5 * 1.05,
+                                                            rel=0.02)
+
+
+def test_blend_mask_limits_the_mix_to_subtrees(asset) -> None:
+    sk = asset.skeletons[0]
+    out, rep = bl.run(asset, bl.BlendOptions(("Walk", "Idle"), (0.0, 1.0), mask=("Spine",)))
+    clip = out.clip("Walk_Idle_blend")
+    t = np.linspace(0.0, 2.0, 25)
+    got = clip.sample(sk, t)
+    walk, idle = asset.clip("Walk").sample(sk, t), asset.clip("Idle").sample(sk, t)
+    upper = sk.subtree(sk.find("Spine"))
+    lower = [sk.find(n) for n in ("Hips", "LeftUpLeg", "LeftLeg", "RightFoot")]
+    assert np.max(quat.angle(got.rotation[:, upper], idle.rotation[:, upper])) < 1e-6
+    assert np.max(quat.angle(got.rotation[:, lower], walk.rotation[:, lower])) < 1e-6
+    assert np.allclose(got.translation[:, lower], walk.translation[:, lower])
+    assert rep.masked_bones == upper.stop - upper.start
+
+
+def test_blend_phase_sync_keeps_the_feet_planted(asset) -> None:
+    _, plain = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (0.5, 0.5)))
+    _, synced = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (0.5, 0.5), sync="phase"))
+    assert synced.foot_skate < 0.5 * plain.foot_skate  # out-of-step feet slide
+
+
+@pytest.mark.parametrize("kw,message", [
+    ({"clips": ("Walk",), "weights": (1.0,)}, "at least 2 clips"),
+    ({"clips": ("Walk", "Nope"), "weights": (1.0, 1.0)}, "no clip named 'Nope'"),
+    ({"clips": ("Walk", "Run"), "weights": (1.0,)}, "expected 2 weights"),
+    ({"clips": ("Walk", "Run"), "weights": (1.0, -0.5)}, "weights >= 0"),
+    ({"clips": ("Walk", "Run"), "weights": (0.0, 0.0)}, "at least one weight above 0"),
+    ({"clips": ("Walk", "Run"), "weights": (1.0, 1.0), "mask": ("Spin",)},
+     "no bone named 'Spin' (similar: Spine"),
+    ({"clips": ("Walk", "Run"), "weights": (1.0, 1.0), "name": "Run"}, "already has a clip"),
+])
+def test_blend_bad_input(asset, kw, message) -> None:
+    with pytest.raises(UsageError) as err:
+        bl.run(asset, bl.BlendOptions(**kw))
+    assert message in str(err.value) and str(err.value).startswith("blend: ")
