@@ -1,0 +1,146 @@
+"""batch: files per second for compress over N copies of the shared assets, --jobs 1 vs 2.
+
+Run: ``python benchmarks/bench_batch.py [--copies 20] [--jobs 1 2] [--dask] [--pipeline FILE]``
+
+Builds a library of ``copies`` x (every asset under ``../shared/assets/gltf`` and the sample
+humanoid), plus one corrupted file (``--no-corrupt`` leaves it out), and runs
+``animtool batch`` on it once per ``--jobs`` value, each in a fresh process (so pool start-up,
+imports and JIT loading are in the time), and with ``--dask`` on a local two-worker Dask cluster
+(processes, one thread each). Prints wall time, CPU time, files per second, the speed-up over
+the first ``--jobs`` value, whether every mode wrote byte-identical outputs, and the load
+average (the machine may be shared: other work slows the parallel modes most).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "assets" / "gltf"
+SAMPLE = REPO / "sample_assets" / "humanoid.glb"
+
+
+def build_library(root: Path, copies: int, corrupt: bool) -> int:
+    sources = sorted(p for p in SHARED.rglob("*") if p.suffix in (".glb", ".gltf")) \
+        if SHARED.is_dir() else []
+    sources.append(SAMPLE)
+    count = 0
+    for i in range(copies):
+        folder = root / f"set{i:03d}"
+        for src in sources:
+            dst = folder / (src.relative_to(SHARED) if SHARED in src.parents else src.name)
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(src, dst)
+            if src.suffix == ".gltf":  # with its buffer
+                for extra in src.parent.glob(src.stem + ".bin"):
+                    shutil.copy(extra, dst.parent / extra.name)
+            count += 1
+    if corrupt:
+        (root / "corrupt.glb").write_bytes(SAMPLE.read_bytes()[:4096])
+        count += 1
+    return count
+
+
+def child(argv: list[str]) -> None:
+    """Run ``animtool batch`` with the pipeline commands registered (not yet in main.py)."""
+    from animtool.cli.main import cli, main
+    from animtool.cli.pipeline import COMMANDS
+
+    for command in COMMANDS:
+        if command.name not in cli.commands:
+            cli.add_command(command)
+    main(argv)
+
+
+def run_mode(args: list[str], report: Path) -> tuple[float, float, dict]:
+    """Wall seconds, CPU seconds of the batch process and its workers, and the JSON report."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, __file__, "--child", *args, "--format", "json",
+                           "--report", str(report), "-q"], capture_output=True, text=True,
+                          timeout=3600)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    if proc.returncode not in (0, 1):
+        raise SystemExit(f"batch failed ({proc.returncode}): {proc.stderr}")
+    return wall, cpu, json.loads(report.read_text())
+
+
+def digest(root: Path) -> str:
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        if p.is_file():
+            h.update(str(p.relative_to(root)).encode() + b"\0" + p.read_bytes())
+    return h.hexdigest()
+
+
+def main() -> None:
+    if sys.argv[1:2] == ["--child"]:
+        child(sys.argv[2:])
+        return
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--copies", type=int, default=20)
+    parser.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--dask", action="store_true", help="also run on a local Dask cluster")
+    parser.add_argument("--pipeline", type=Path, help="pipeline TOML (default: compress)")
+    parser.add_argument("--no-corrupt", action="store_true")
+    opts = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bench_batch_") as tmp:
+        tmp_path = Path(tmp)
+        lib = tmp_path / "lib"
+        files = build_library(lib, opts.copies, not opts.no_corrupt)
+        toml = opts.pipeline or tmp_path / "compress.toml"
+        if opts.pipeline is None:
+            toml.write_text('[[pass]]\nname = "compress"\n')
+        print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
+              f"{platform.python_version()}; {files} files ({opts.copies} copies of "
+              f"{'the shared assets + ' if SHARED.is_dir() else ''}the sample humanoid"
+              f"{', 1 corrupt' if not opts.no_corrupt else ''}); pipeline {toml.name}")
+        print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (the "
+              "machine is shared: other work on it slows the parallel modes most)")
+        print(f"{'mode':<12} {'files':>6} {'ok':>5} {'failed':>6} {'wall s':>8} {'cpu s':>8} "
+              f"{'files/s':>8} {'speed-up':>8}  outputs")
+        modes: list[tuple[str, list[str]]] = [(f"jobs {j}", ["--jobs", str(j)])
+                                              for j in opts.jobs]
+        cluster = None
+        if opts.dask:
+            from distributed import LocalCluster
+
+            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            modes.append(("dask 2x1", ["--scheduler", cluster.scheduler_address]))
+        base_wall, base_digest = None, None
+        try:
+            for i, (name, extra) in enumerate(modes):
+                out = tmp_path / f"out{i}"
+                wall, cpu, data = run_mode(["batch", str(toml), str(lib), "--out-dir", str(out),
+                                       *extra], tmp_path / f"report{i}.json")
+                s = data["summary"]
+                d = digest(out)
+                base_wall = base_wall or wall
+                base_digest = base_digest or d
+                same = "identical" if d == base_digest else "DIFFERENT"
+                cpu_text = f"{cpu:8.2f}" if cluster is None or "--jobs" in extra else f"{'-':>8}"
+                print(f"{name:<12} {s['files']:>6} {s['ok']:>5} {s['failed']:>6} {wall:8.2f} "
+                      f"{cpu_text} {s['files'] / wall:8.2f} {base_wall / wall:7.2f}x  {same}")
+        finally:
+            if cluster is not None:
+                cluster.close()
+        print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; cpu s: "
+              "the batch process and its pool workers (Dask workers are not counted)")
+
+
+if __name__ == "__main__":
+    main()
