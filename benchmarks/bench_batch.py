@@ -6,9 +6,14 @@ Builds a library of ``copies`` x (every asset under ``../shared/assets/gltf`` an
 humanoid), plus one corrupted file (``--no-corrupt`` leaves it out), and runs
 ``animtool batch`` on it once per ``--jobs`` value, each in a fresh process (so pool start-up,
 imports and JIT loading are in the time), and with ``--dask`` on a local two-worker Dask cluster
-(processes, one thread each). Prints wall time, CPU time, files per second, the speed-up over
-the first ``--jobs`` value, whether every mode wrote byte-identical outputs, and the load
-average (the machine may be shared: other work slows the parallel modes most).
+(processes, one thread each). Prints wall time, the files' own times added up, files per
+second, the speed-up over the first ``--jobs`` value, whether every mode wrote byte-identical
+outputs, and the load average (the machine may be shared: other work slows the parallel modes
+most).
+
+Measured (2 cores, load average 0.7 before, 201 files): jobs 1 51.3 s (3.92 files/s), jobs 2
+26.6 s (7.56 files/s, 1.93x), Dask 2 workers x 1 thread 30.2 s (6.65 files/s, 1.70x); outputs
+byte-identical in all three modes.
 """
 
 from __future__ import annotations
@@ -18,7 +23,6 @@ import hashlib
 import json
 import os
 import platform
-import resource
 import shutil
 import subprocess
 import sys
@@ -63,19 +67,16 @@ def child(argv: list[str]) -> None:
     main(argv)
 
 
-def run_mode(args: list[str], report: Path) -> tuple[float, float, dict]:
-    """Wall seconds, CPU seconds of the batch process and its workers, and the JSON report."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+def run_mode(args: list[str], report: Path) -> tuple[float, dict]:
+    """Wall seconds and the JSON report."""
     start = time.perf_counter()
     proc = subprocess.run([sys.executable, __file__, "--child", *args, "--format", "json",
                            "--report", str(report), "-q"], capture_output=True, text=True,
                           timeout=3600)
     wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if proc.returncode not in (0, 1):
         raise SystemExit(f"batch failed ({proc.returncode}): {proc.stderr}")
-    return wall, cpu, json.loads(report.read_text())
+    return wall, json.loads(report.read_text())
 
 
 def digest(root: Path) -> str:
@@ -110,7 +111,7 @@ def main() -> None:
               f"{', 1 corrupt' if not opts.no_corrupt else ''}); pipeline {toml.name}")
         print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (the "
               "machine is shared: other work on it slows the parallel modes most)")
-        print(f"{'mode':<12} {'files':>6} {'ok':>5} {'failed':>6} {'wall s':>8} {'cpu s':>8} "
+        print(f"{'mode':<12} {'files':>6} {'ok':>5} {'failed':>6} {'wall s':>8} {'file s':>8} "
               f"{'files/s':>8} {'speed-up':>8}  outputs")
         modes: list[tuple[str, list[str]]] = [(f"jobs {j}", ["--jobs", str(j)])
                                               for j in opts.jobs]
@@ -125,21 +126,21 @@ def main() -> None:
         try:
             for i, (name, extra) in enumerate(modes):
                 out = tmp_path / f"out{i}"
-                wall, cpu, data = run_mode(["batch", str(toml), str(lib), "--out-dir", str(out),
+                wall, data = run_mode(["batch", str(toml), str(lib), "--out-dir", str(out),
                                        *extra], tmp_path / f"report{i}.json")
                 s = data["summary"]
                 d = digest(out)
                 base_wall = base_wall or wall
                 base_digest = base_digest or d
                 same = "identical" if d == base_digest else "DIFFERENT"
-                cpu_text = f"{cpu:8.2f}" if cluster is None or "--jobs" in extra else f"{'-':>8}"
+                file_s = sum(f["seconds"] for f in data["files"])
                 print(f"{name:<12} {s['files']:>6} {s['ok']:>5} {s['failed']:>6} {wall:8.2f} "
-                      f"{cpu_text} {s['files'] / wall:8.2f} {base_wall / wall:7.2f}x  {same}")
+                      f"{file_s:8.2f} {s['files'] / wall:8.2f} {base_wall / wall:7.2f}x  {same}")
         finally:
             if cluster is not None:
                 cluster.close()
-        print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; cpu s: "
-              "the batch process and its pool workers (Dask workers are not counted)")
+        print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}; file s: "
+              "the files' own times added up (grows when workers compete for the cores)")
 
 
 if __name__ == "__main__":

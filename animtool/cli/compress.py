@@ -109,7 +109,7 @@ def _write_verified(asset: Asset, result: Asset, report: compress_pass.CompressR
     (which the pass's own check makes unexpected) is replaced by the input clip, exactly as it
     came, and the file is written again.
     """
-    for _ in range(2):
+    for _ in range(len(asset.clips) + 1):  # each round keeps at least one more clip as it came
         save(result, output_path, overwrite_input=in_place, meshopt=mode)
         written = load(output_path)
         failed = []
@@ -134,7 +134,7 @@ def _write_verified(asset: Asset, result: Asset, report: compress_pass.CompressR
             report.clips[i].bytes_after = report.clips[i].bytes_before
             report.clips[i].max_error = report.clips[i].p99_error = 0.0
         result = result.with_clips(clips)
-    return result, report
+    raise AssertionError("unreachable: every clip kept as it came passes the check")
 
 
 def _text(data: dict[str, Any]) -> list[str]:

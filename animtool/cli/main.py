@@ -15,6 +15,7 @@ from animtool.cli.compress import compress
 from animtool.cli.convert import convert
 from animtool.cli.info import info
 from animtool.cli.look_at import look_at
+from animtool.cli.pipeline import batch, passes, run
 from animtool.cli.root_motion import root_motion
 from animtool.cli.transition import blend, transition
 from animtool.cli.validate import validate
@@ -33,6 +34,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     \b
     Inspect:    info, validate
     Animation:  compress, root-motion, look-at, transition, blend
+    Pipelines:  run, batch, passes
     Package:    convert
     """
     ctx.ensure_object(dict)
@@ -47,6 +49,9 @@ cli.add_command(look_at)
 cli.add_command(transition)
 cli.add_command(blend)
 cli.add_command(validate)
+cli.add_command(run)
+cli.add_command(batch)
+cli.add_command(passes)
 
 
 def _one_line(text: str) -> str:
@@ -61,9 +66,9 @@ def main(argv: list[str] | None = None) -> None:
         cli.main(args=args, prog_name="animtool", standalone_mode=False)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
-    except click.Abort:
-        click.echo("animtool: aborted", err=True)
-        sys.exit(EXIT_FAILED)
+    except click.Abort:  # click's form of Ctrl-C (and of an aborted prompt)
+        click.echo("animtool: interrupted", err=True)
+        sys.exit(130)
     except click.UsageError as exc:
         if debug:
             raise

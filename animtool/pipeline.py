@@ -1,0 +1,1164 @@
+"""pipeline: the pass registry, pipeline files (TOML), and a pipeline run on one asset or file.
+
+A pipeline is an ordered list of passes with their options, written as TOML::
+
+    [[pass]]
+    name = "root-motion"
+    position = "xz"
+
+    [[pass]]
+    name = "compress"
+    max_error = "0.1mm"
+
+Option keys are the pass's CLI options with dashes as underscores (``--max-error`` ->
+``max_error``), with the same defaults; ``animtool passes --reference`` prints every one.
+
+**Registry.** Each pass is one :class:`PassEntry` in ``ENTRIES``: its name, its module (which has
+``NAME``, an options dataclass, ``run(asset, options) -> (Asset, report)`` and the report's
+``as_dict()``), and optionally hand-written :class:`OptionSpec` s (type, default, unit, range,
+help) plus hooks (cross-option checks, the writer mode, post-write verification, a summary of
+the report). Without specs the options are derived from the dataclass: field names, type hints,
+defaults and the docstring's ``Attributes:`` section (a field ``name`` is set with ``new_name``:
+``name`` names the pass). Entries marked ``optional`` are registered only when their module
+exists (``importlib.util.find_spec``); modules are imported when their pass is first used or
+listed, and one that exists but fails to import raises :class:`RegistryError` then, never
+skipped.
+
+**Validation.** :func:`parse_pipeline` checks the whole pipeline before any file is read:
+unknown passes and options (with the valid ones listed), wrong types and out-of-range values,
+and the pass's own ``problems()``. Every message carries its TOML path
+(``pass[1].max_error: expected a length like '0.1mm', ... got 'fast'``); all are reported at once
+in one :class:`PipelineError`.
+
+**Running.** :func:`run_pipeline` runs the passes in order. Between passes the asset goes through
+the writer and back (in memory), so each pass sees exactly what a file written by the previous
+one would hold: ``animtool run`` on a pipeline gives the bytes that running the same passes one
+by one through the CLI gives. compress's post-write check (the written data is decoded and
+measured against the pass's input; a clip over the bound is kept as it came) runs after its
+pass, as in ``animtool compress``. The file is written in the writer mode of the last pass
+(compress with ``meshopt`` writes EXT_meshopt_compression); a pass asking for a writer mode must
+therefore be the last one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import importlib
+import importlib.util
+import math
+import re
+import textwrap
+import time
+import tomllib
+import types
+import typing
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from animtool.core.asset import Asset
+from animtool.errors import AnimtoolError, OutputError, UsageError
+from animtool.units import Length, parse_length
+
+__all__ = [
+    "ENTRIES",
+    "FileRun",
+    "OptionSpec",
+    "PassEntry",
+    "PassSpec",
+    "Pipeline",
+    "PipelineError",
+    "Registry",
+    "RegistryError",
+    "StageFailed",
+    "Step",
+    "StepFailed",
+    "StepReport",
+    "from_passes",
+    "load_pipeline",
+    "loads_pipeline",
+    "parse_pipeline",
+    "reference_toml",
+    "registry",
+    "run_file",
+    "run_pipeline",
+]
+
+KINDS = ("length", "number", "integer", "bool", "choice", "string", "strings", "numbers", "value")
+_KIND_TEXT = {
+    "length": "length", "number": "number", "integer": "integer", "bool": "true/false",
+    "choice": "string", "string": "string", "strings": "array of strings",
+    "numbers": "array of numbers", "value": "any TOML value",
+}
+LENGTH_HELP = "'0.1mm', '3cm', '0.03' (scene units, metres) or '0.01%' (of rig height)"
+
+
+class PipelineError(UsageError):
+    """A pipeline that cannot run: every problem, each with its TOML path (exit 2)."""
+
+    def __init__(self, problems: Sequence[str], source: str = "<pipeline>") -> None:
+        self.problems = list(problems)
+        self.source = source
+        count = len(self.problems)
+        head = f"{source}: " + ("" if count == 1 else f"{count} problems: ")
+        super().__init__(head + "; ".join(self.problems))
+
+
+class RegistryError(AnimtoolError):
+    """A registered pass module is present but unusable (import error, no options class)."""
+
+    exit_code = 1
+
+
+class StepFailed(AnimtoolError):
+    """A pass of a pipeline failed on an asset; ``index`` and ``pass_name`` say which."""
+
+    def __init__(self, index: int, pass_name: str, cause: BaseException) -> None:
+        if isinstance(cause, AnimtoolError):
+            detail = str(cause)
+            self.exit_code = cause.exit_code
+        else:
+            detail = f"internal error: {type(cause).__name__}: {cause}"
+            self.exit_code = 1
+        super().__init__(f"pass[{index}] {pass_name}: {detail}")
+        self.index = index
+        self.pass_name = pass_name
+        self.detail = detail
+
+
+class _Bad(Exception):
+    """One option value that cannot be used (message without the TOML path)."""
+
+
+# ---------------------------------------------------------------------------- option specs
+_UNSET: Any = object()
+
+
+@dataclass(frozen=True)
+class OptionSpec:
+    """One option of a pass, as written in a pipeline file.
+
+    Attributes:
+        key: the TOML key: the CLI option name with dashes as underscores (``max_error``).
+        kind: one of ``KINDS``: ``length`` (``'0.1mm'``, ``'0.01%'``, a number in scene units),
+            ``number``, ``integer``, ``bool``, ``choice`` (a string of ``choices``), ``string``,
+            ``strings`` / ``numbers`` (arrays), ``value`` (passed on as given; the pass checks).
+        default: the default as it would be written in TOML (``"0.01%"``); ``None``: unset (the
+            pass decides, as ``default_text`` describes).
+        help: what the option does.
+        field: the options dataclass field it sets; ``None`` for options used by a hook only
+            (compress's ``meshopt_fallback`` chooses the writer mode).
+        unit: of numbers (``Hz``, ``scene units``); ``length`` for lengths.
+        choices: allowed values (``choice``, or a short list of integers).
+        minimum, maximum, min_open, max_open: the range of a number or integer.
+        default_text: how an unset default is chosen.
+        example: a valid value, shown (commented out) in the reference for unset options.
+        size: the length of a ``numbers`` array (``None``: any).
+        range_note: the range in words, when the numbers above do not say it all.
+    """
+
+    key: str
+    kind: str
+    default: Any
+    help: str
+    field: str | None = _UNSET
+    unit: str = ""
+    choices: tuple[Any, ...] = ()
+    minimum: float | None = None
+    maximum: float | None = None
+    min_open: bool = False
+    max_open: bool = False
+    default_text: str = ""
+    example: Any = None
+    size: int | None = None
+    range_note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"OptionSpec {self.key}: expected kind in {KINDS}, got {self.kind!r}")
+        if self.field is _UNSET:
+            object.__setattr__(self, "field", self.key)
+
+    @property
+    def cli_name(self) -> str:
+        return "--" + self.key.replace("_", "-")
+
+    @property
+    def type_text(self) -> str:
+        if self.kind == "choice":
+            return "one of " + ", ".join(str(c) for c in self.choices)
+        if self.kind == "numbers" and self.size:
+            return f"array of {self.size} numbers"
+        return _KIND_TEXT[self.kind]
+
+    @property
+    def range_text(self) -> str:
+        if self.range_note:
+            return self.range_note
+        if self.kind == "length":
+            return "> 0"
+        if self.choices and self.kind != "choice":
+            return " or ".join(str(c) for c in self.choices)
+        parts = []
+        if self.minimum is not None:
+            parts.append(f"{'>' if self.min_open else '>='} {self.minimum:g}")
+        if self.maximum is not None:
+            parts.append(f"{'<' if self.max_open else '<='} {self.maximum:g}")
+        return ", ".join(parts)
+
+    @property
+    def default_description(self) -> str:
+        if self.default is None:
+            return f"unset ({self.default_text})" if self.default_text else "unset"
+        return toml_value(self.default)
+
+    def convert(self, value: Any) -> Any:
+        """The Python value for the TOML ``value``; ``_Bad`` with the reason when it is not one."""
+        kind = self.kind
+        if kind == "value":
+            return value
+        if kind == "length":
+            if isinstance(value, bool) or not isinstance(value, str | int | float):
+                raise _Bad(f"expected a length like '0.1mm', '3cm', '0.03' or '0.01%', got "
+                           f"{show(value)}")
+            try:
+                return parse_length(value)
+            except ValueError as exc:
+                raise _Bad(str(exc)) from None
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise _Bad(f"expected true or false, got {show(value)}")
+            return value
+        if kind in ("number", "integer"):
+            return self._number(value)
+        if kind == "choice":
+            if not isinstance(value, str) or value not in self.choices:
+                raise _Bad(f"expected one of {', '.join(map(str, self.choices))}, got "
+                           f"{show(value)}")
+            return value
+        if kind == "string":
+            if not isinstance(value, str):
+                raise _Bad(f"expected a string, got {show(value)}")
+            return value
+        if kind == "strings":
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                raise _Bad(f"expected an array of strings like [\"Walk\"], got {show(value)}")
+            return tuple(value)
+        # numbers
+        if not isinstance(value, list) or not all(_is_number(v) for v in value):
+            raise _Bad(f"expected an array of numbers like [0.0, 1.6, 2.0], got {show(value)}")
+        if self.size is not None and len(value) != self.size:
+            raise _Bad(f"expected an array of {self.size} numbers, got {len(value)}")
+        if not all(math.isfinite(v) for v in value):
+            raise _Bad(f"expected finite numbers, got {show(value)}")
+        return tuple(float(v) for v in value)
+
+    def _number(self, value: Any) -> Any:
+        if self.kind == "integer":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise _Bad(f"expected an integer, got {show(value)}")
+        elif not _is_number(value):
+            raise _Bad(f"expected a number, got {show(value)}")
+        elif not math.isfinite(value):
+            raise _Bad(f"expected a finite number, got {show(value)}")
+        if self.choices and value not in self.choices:
+            raise _Bad(f"expected {' or '.join(map(str, self.choices))}, got {show(value)}")
+        low, high = self.minimum, self.maximum
+        if (low is not None and (value < low or (self.min_open and value == low))) or \
+                (high is not None and (value > high or (self.max_open and value == high))):
+            unit = f" {self.unit}" if self.unit else ""
+            raise _Bad(f"expected {self.range_text}{unit}, got {show(value)}")
+        return value if self.kind == "integer" else float(value)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def show(value: Any) -> str:
+    """A value as the user wrote it: strings quoted, booleans as TOML writes them."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(show(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "a table"
+    if _is_number(value):
+        return repr(value)
+    return f"a {type(value).__name__}"
+
+
+def toml_value(value: Any) -> str:
+    """``value`` as TOML text (strings, numbers, booleans and arrays of them)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        out = value.replace("\\", "\\\\").replace('"', '\\"')
+        return f'"{out}"'
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        text = repr(value)
+        return text if any(c in text for c in ".en") else text + ".0"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        items = ", ".join(f"{_toml_key(k)} = {toml_value(v)}" for k, v in value.items())
+        return "{" + (f" {items} " if items else "") + "}"
+    if isinstance(value, Length):
+        return toml_value(length_text(value))
+    raise TypeError(f"cannot write {value!r} as TOML")
+
+
+def _toml_key(key: Any) -> str:
+    key = str(key)
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else toml_value(key)
+
+
+def length_text(value: Length) -> str:
+    """The text :func:`animtool.units.parse_length` reads back as ``value``."""
+    if value.relative:
+        return f"{value.value * 100:.12g}%"
+    return f"{value.value:.12g}"
+
+
+# ---------------------------------------------------------------------------- pass specs
+@dataclass(frozen=True)
+class PassSpec:
+    """A registered pass, resolved: what the pipeline needs to validate and run it.
+
+    ``check(settings)`` returns extra problems (``"key: message"``) from the converted values
+    (``settings``: key -> value, defaults filled); ``write_mode(settings)`` the writer's meshopt
+    mode after this pass (``None``: plain); ``finish(before, after, report, mode)`` verifies the
+    pass through the writer and returns ``(after, report, written)`` where ``written`` is the
+    asset as read back; ``summarize(report_dict)`` the few figures a batch report keeps.
+    """
+
+    name: str
+    module: str
+    options_class: type
+    run: Callable[[Asset, Any], tuple[Asset, Any]]
+    options: tuple[OptionSpec, ...]
+    summary: str = ""
+    aliases: tuple[str, ...] = ()
+    check: Callable[[Mapping[str, Any]], list[str]] | None = None
+    write_mode: Callable[[Mapping[str, Any]], str | None] | None = None
+    finish: Callable[[Asset, Asset, Any, str | None], tuple[Asset, Any, Asset]] | None = None
+    summarize: Callable[[dict[str, Any]], dict[str, Any]] | None = None
+    describe: Callable[[dict[str, Any]], str] | None = None
+
+    def option(self, key: str) -> OptionSpec | None:
+        return next((o for o in self.options if o.key == key), None)
+
+    @property
+    def keys(self) -> list[str]:
+        return [o.key for o in self.options]
+
+
+@dataclass(frozen=True)
+class PassEntry:
+    """One line of the registry: a pass name, its module, and what is not derived.
+
+    Attributes:
+        name: the pipeline and CLI name (``root-motion``).
+        module: the pass module's import path.
+        options: hand-written option specs; ``None`` derives them from the options dataclass.
+        options_class: the dataclass's name; ``None`` finds the one dataclass whose name ends
+            in ``Options`` defined in the module.
+        optional: register only when the module exists (a pass still being written).
+        aliases: other names accepted in pipelines (default: the name with underscores, as the
+            module's ``NAME`` spells it: ``root_motion``).
+        hooks: ``check``, ``write_mode``, ``finish``, ``summarize``, ``describe`` (see
+            :class:`PassSpec`).
+    """
+
+    name: str
+    module: str
+    options: tuple[OptionSpec, ...] | None = None
+    options_class: str | None = None
+    optional: bool = False
+    hooks: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
+    aliases: tuple[str, ...] = _UNSET
+
+    def __post_init__(self) -> None:
+        if self.aliases is _UNSET:
+            alias = self.name.replace("-", "_")
+            object.__setattr__(self, "aliases", (alias,) if alias != self.name else ())
+
+    def resolve(self) -> PassSpec:
+        try:
+            mod = importlib.import_module(self.module)
+        except Exception as exc:
+            raise RegistryError(f"pass {self.name}: module {self.module} failed to import: "
+                                f"{type(exc).__name__}: {exc}") from exc
+        cls = self._options_class(mod)
+        run = getattr(mod, "run", None)
+        if not callable(run):
+            raise RegistryError(f"pass {self.name}: {self.module} has no run(asset, options)")
+        options = self.options if self.options is not None else options_from_dataclass(cls)
+        fields = {f.name for f in dataclasses.fields(cls)}
+        keys = [o.key for o in options]
+        clash = sorted({k for k in keys if keys.count(k) > 1 or k in RESERVED_KEYS})
+        if clash:
+            raise RegistryError(f"pass {self.name}: option key(s) {', '.join(clash)} are "
+                                "reserved or repeated")
+        bad = [o.key for o in options if o.field is not None and o.field not in fields]
+        if bad:
+            raise RegistryError(f"pass {self.name}: option(s) {', '.join(bad)} name no field "
+                                f"of {cls.__name__}")
+        doc = (mod.__doc__ or "").strip().splitlines()
+        summary = doc[0].split(":", 1)[-1].strip() if doc else ""
+        unknown = set(self.hooks) - {"check", "write_mode", "finish", "summarize", "describe"}
+        if unknown:
+            raise RegistryError(f"pass {self.name}: unknown hook(s) {', '.join(sorted(unknown))}")
+        return PassSpec(self.name, self.module, cls, run, tuple(options), summary,
+                        self.aliases, **self.hooks)
+
+    def _options_class(self, mod: types.ModuleType) -> type:
+        if self.options_class is not None:
+            cls = getattr(mod, self.options_class, None)
+            if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+                raise RegistryError(f"pass {self.name}: {self.module}.{self.options_class} "
+                                    "is not an options dataclass")
+            return cls
+        found = [v for k, v in vars(mod).items() if k.endswith("Options") and
+                 isinstance(v, type) and dataclasses.is_dataclass(v) and
+                 v.__module__ == mod.__name__]
+        if len(found) != 1:
+            names = ", ".join(c.__name__ for c in found) or "none"
+            raise RegistryError(f"pass {self.name}: expected one options dataclass (a name "
+                                f"ending in 'Options') in {self.module}, found {names}")
+        return found[0]
+
+
+# TOML keys a pass option cannot have, and the key a field of that name gets instead:
+# ``name`` names the pass in a [[pass]] table (a new clip's name is ``new_name``, as in look-at)
+RESERVED_KEYS = {"name": "new_name"}
+
+
+def options_from_dataclass(cls: type) -> tuple[OptionSpec, ...]:
+    """Option specs from an options dataclass: field names, type hints, defaults, docstring.
+
+    The TOML key is the field name, except for the reserved keys (:data:`RESERVED_KEYS`:
+    a field ``name`` is set with ``new_name``).
+
+    ``Length`` fields become lengths, ``bool``/``int``/``float``/``str`` the matching kinds,
+    ``tuple[str, ...]`` an array of strings, ``tuple[float, ...]`` an array of numbers,
+    ``Literal[...]`` a choice; ``X | None`` with a ``None`` default is unset by default. Other
+    types are passed on as given (``value``) for the pass's ``problems()`` to check.
+    """
+    hints = typing.get_type_hints(cls)
+    helps = _attribute_docs(cls.__doc__ or "")
+    out = []
+    for f in dataclasses.fields(cls):
+        if not f.init or f.name.startswith("_"):
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = None
+        kind, choices, size = _kind_of(hints.get(f.name, Any))
+        if isinstance(default, Length):
+            default = length_text(default)
+        elif isinstance(default, tuple):
+            default = list(default)
+        elif default is not None and kind != "value" and not isinstance(
+                default, str | int | float | bool | list | dict):
+            kind = "value"
+        if kind == "value" and default is not None:
+            try:
+                toml_value(default)
+            except TypeError:
+                default = None
+        key = RESERVED_KEYS.get(f.name, f.name)
+        out.append(OptionSpec(key, kind, default, helps.get(f.name, ""), field=f.name,
+                              choices=choices, size=size,
+                              unit="length" if kind == "length" else ""))
+    return tuple(out)
+
+
+def _kind_of(hint: Any) -> tuple[str, tuple[Any, ...], int | None]:
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType) and len(args) == 1:
+        return _kind_of(args[0])
+    if hint is Length:
+        return "length", (), None
+    if hint is bool:
+        return "bool", (), None
+    if hint is int:
+        return "integer", (), None
+    if hint is float:
+        return "number", (), None
+    if hint is str:
+        return "string", (), None
+    if origin is typing.Literal and all(isinstance(a, str) for a in args):
+        return "choice", tuple(args), None
+    if origin in (tuple, list):
+        items = typing.get_args(hint)
+        variadic = len(items) == 2 and items[1] is Ellipsis
+        inner = set(items[:1] if variadic else items)
+        if inner == {str}:
+            return "strings", (), None
+        if inner and inner <= {float, int}:
+            return "numbers", (), None if variadic or origin is list else len(items)
+    return "value", (), None
+
+
+def _attribute_docs(doc: str) -> dict[str, str]:
+    """``name: text`` entries of a Google-style ``Attributes:`` section."""
+    lines = textwrap.dedent("\n".join(doc.splitlines()[1:])).splitlines()
+    out: dict[str, str] = {}
+    inside, indent = False, 0
+    current: list[str] | None = None
+    for line in lines:
+        if line.strip() == "Attributes:":
+            inside, indent = True, len(line) - len(line.lstrip())
+            continue
+        if not inside:
+            continue
+        if line.strip() and len(line) - len(line.lstrip()) <= indent:
+            break
+        match = re.match(r"^\s+(\w+(?:,\s*\w+)*):\s*(.*)$", line)
+        if match and (current is None or len(line) - len(line.lstrip()) <= indent + 4):
+            current = [n.strip() for n in match.group(1).split(",")]
+            for name in current:
+                out[name] = match.group(2)
+        elif current is not None and line.strip():
+            for name in current:
+                out[name] += " " + line.strip()
+    return out
+
+
+# ---------------------------------------------------------------------------- the passes
+def _compress_check(settings: Mapping[str, Any]) -> list[str]:
+    from animtool.io import meshopt as meshopt_io
+
+    out = []
+    bits = settings.get("rotation_bits")
+    if settings.get("meshopt"):
+        if not meshopt_io.AVAILABLE:
+            out.append(f"meshopt: needs the meshopt package; {meshopt_io.INSTALL_HINT}")
+        if bits is not None and not 4 <= bits <= 16:
+            out.append(f"rotation_bits: expected 4-16 (the meshopt quaternion filter), got "
+                       f"{bits}")
+    elif bits is not None and bits not in (8, 16):
+        out.append(f"rotation_bits: expected 8 or 16 (glTF stores rotations as normalized BYTE "
+                   f"or SHORT), got {bits}")
+    if settings.get("meshopt_fallback") and not settings.get("meshopt"):
+        out.append("meshopt_fallback: needs meshopt = true")
+    return out
+
+
+def _compress_write_mode(settings: Mapping[str, Any]) -> str | None:
+    if not settings.get("meshopt"):
+        return None
+    return "fallback" if settings.get("meshopt_fallback") else "required"
+
+
+def _compress_finish(before: Asset, after: Asset, report: Any,
+                     mode: str | None) -> tuple[Asset, Any, Asset]:
+    """compress's post-write check, in memory (``animtool compress`` does it on the file).
+
+    The result is written and read back; each clip's errors and bytes become those of the
+    written data, and a clip over the bound is replaced by the input clip, as it came.
+    """
+    from animtool.io import load_bytes, to_bytes
+    from animtool.io.summary import clip_bytes
+    from animtool.metrics import clip_error
+
+    written = after
+    for attempt in range(3):
+        written = load_bytes(to_bytes(after, meshopt=mode), source_name="<compress output>")
+        if attempt == 2:  # the clips replaced on the second try are as they came: done
+            break
+        failed = []
+        for i, (original, clip) in enumerate(zip(before.clips, written.clips, strict=True)):
+            entry = report.clips[i]
+            if entry.kept_original:
+                continue
+            err = clip_error(before.scene, original, clip, report.shell,
+                             default_weights=before.default_weights)
+            entry.max_error, entry.p99_error = err.max, err.percentile(99)
+            entry.max_weights_error = err.max_weights
+            entry.bytes_after = clip_bytes(written, clip)
+            if err.max > report.max_error or err.max_weights > report.weights_tolerance:
+                failed.append(i)
+        if not failed:
+            break
+        clips = list(after.clips)
+        for i in failed:
+            clips[i] = before.clips[i]
+            entry = report.clips[i]
+            entry.kept_original = True
+            entry.stages = []
+            entry.bytes_after = entry.bytes_before
+            entry.max_error = entry.p99_error = 0.0
+        after = after.with_clips(clips)
+    return after, report, written
+
+
+def _compress_summary(d: dict[str, Any]) -> dict[str, Any]:
+    clips = d.get("clips", [])
+    return {
+        "clips": len(clips),
+        "bytes_before": d.get("bytes_before", 0),
+        "bytes_after": d.get("bytes_after", 0),
+        "max_error": max((c["max_error"] for c in clips), default=0.0),
+        "bound": d.get("max_error"),
+        "kept_original": sum(bool(c.get("kept_original")) for c in clips),
+    }
+
+
+def _compress_describe(s: dict[str, Any]) -> str:
+    before, after = s["bytes_before"], s["bytes_after"]
+    ratio = f" ({after / before:.1%})" if before else ""
+    kept = f", {s['kept_original']} kept as they came" if s["kept_original"] else ""
+    return (f"bytes {before} -> {after}{ratio}, max error {s['max_error']:.3g} <= "
+            f"{s['bound']:.3g}{kept}")
+
+
+def _root_motion_summary(d: dict[str, Any]) -> dict[str, Any]:
+    clips = d.get("clips", [])
+    done = [c for c in clips if c.get("status") == "extracted"]
+    errors = [c["max_world_error"] for c in done if c.get("max_world_error") is not None]
+    return {
+        "clips": len(clips),
+        "extracted": len(done),
+        "skipped": len(clips) - len(done),
+        "distance": max((c["distance"] for c in done), default=0.0),
+        "max_world_error": max(errors, default=None),
+    }
+
+
+def _root_motion_describe(s: dict[str, Any]) -> str:
+    err = "" if s["max_world_error"] is None else f", world error {s['max_world_error']:.3g}"
+    return (f"{s['extracted']} of {s['clips']} clips extracted, longest travel "
+            f"{s['distance']:.4g}{err}")
+
+
+def default_summary(d: dict[str, Any]) -> dict[str, Any]:
+    """The top-level numbers of a report, and how many clips it lists."""
+    out: dict[str, Any] = {k: v for k, v in d.items() if _is_number(v)}
+    if isinstance(d.get("clips"), list):
+        out["clips"] = len(d["clips"])
+    return out
+
+
+def _default_describe(s: dict[str, Any]) -> str:
+    return ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                     for k, v in s.items()) or "done"
+
+
+ROOT_MOTION_OPTIONS = (
+    OptionSpec("clip", "strings", [], "Clips to process, by name [default: every clip whose "
+               "hips move].", field="clips", example=["Walk"]),
+    OptionSpec("root", "string", None, "The hips bone the motion is taken from.",
+               field="source", default_text="found by name and shape: Hips, mixamorig:Hips, "
+               "pelvis, b_Hip_01, the first bone with two legs ...", example="Hips"),
+    OptionSpec("position", "choice", "xz", "Axes of the hips' translation moved to the root "
+               "(glTF +Y up: xz is the ground plane).", choices=("xz", "xyz", "y", "none")),
+    OptionSpec("rotation", "choice", "yaw", "Rotation moved to the root: yaw about +Y "
+               "(swing-twist, unwrapped over time), the full rotation, or none.",
+               choices=("yaw", "full", "none")),
+    OptionSpec("reference", "choice", "rest", "Measure the motion against the hips' rest pose "
+               "or the clip's first frame.", choices=("rest", "first")),
+    OptionSpec("output", "choice", "node", "node: animate the rig's top node (lossless); "
+               "extras: clip in place, motion as per-frame arrays in the animation's "
+               "extras.animtool_root_motion; none: clip in place, motion dropped.",
+               choices=("node", "extras", "none")),
+    OptionSpec("loop", "bool", False, "Make the in-place clip's last pose equal its first "
+               "(lossy; the root keeps the full travel)."),
+)
+
+COMPRESS_OPTIONS = (
+    OptionSpec("max_error", "length", "0.01%", "Bound on world-space vertex error per clip "
+               "(0.01% = 1e-4 x rig height, 0.18 mm on a 1.8 m character).", unit="length"),
+    OptionSpec("shell", "length", None, "Virtual vertex distance from each joint.",
+               unit="length", default_text="max(0.03 scene units, 1.67% of rig height)",
+               example="3cm"),
+    OptionSpec("weights_tolerance", "number", 1e-3, "Bound on morph weight error (absolute, "
+               "weights are unitless).", minimum=0.0, min_open=True),
+    OptionSpec("rotation_bits", "integer", None, "Rotation storage: 16 (normalized SHORT), 8 "
+               "(BYTE where it fits, else SHORT); 4-16 with meshopt.", minimum=4,
+               maximum=16, range_note="8 or 16 (4-16 with meshopt)",
+               default_text="chosen per track", example=16),
+    OptionSpec("keep_constant", "bool", False, "Keep tracks that equal the rest pose (as one "
+               "key) instead of dropping them."),
+    OptionSpec("meshopt", "bool", False, "Write EXT_meshopt_compression buffer views "
+               "(needs animtool[meshopt]; the extension is required). Only on the last pass."),
+    OptionSpec("meshopt_fallback", "bool", False, "With meshopt: keep plain data beside the "
+               "compressed streams, so readers without the extension still load the file.",
+               field=None),
+)
+
+ENTRIES: tuple[PassEntry, ...] = (
+    PassEntry("transition", "animtool.passes.transition", optional=True),
+    PassEntry("blend", "animtool.passes.blend", optional=True),
+    PassEntry("look-at", "animtool.passes.look_at", optional=True),
+    PassEntry("root-motion", "animtool.passes.root_motion", ROOT_MOTION_OPTIONS,
+              "RootMotionOptions",
+              hooks={"summarize": _root_motion_summary, "describe": _root_motion_describe}),
+    PassEntry("compress", "animtool.passes.compress", COMPRESS_OPTIONS, "CompressOptions",
+              hooks={"check": _compress_check, "write_mode": _compress_write_mode,
+                     "finish": _compress_finish, "summarize": _compress_summary,
+                     "describe": _compress_describe}),
+)
+
+
+class Registry:
+    """Passes by name, in pipeline order (the order ``animtool passes`` lists them).
+
+    An entry is registered when its module exists (``importlib.util.find_spec``; optional
+    entries whose module is absent are listed in ``absent``). Modules are imported when a pass
+    is first used or listed, so a pipeline does not import passes it does not name; a module
+    that exists but does not import cleanly raises :class:`RegistryError` whenever it is used
+    or listed, never skipped.
+    """
+
+    def __init__(self, entries: Iterable[PassEntry]) -> None:
+        self.entries: dict[str, PassEntry] = {}
+        self.absent: list[PassEntry] = []
+        self._aliases: dict[str, str] = {}
+        self._specs: dict[str, PassSpec] = {}
+        for entry in entries:
+            if entry.optional and importlib.util.find_spec(entry.module) is None:
+                self.absent.append(entry)
+                continue
+            if entry.name in self.entries:
+                raise RegistryError(f"pass {entry.name} is registered twice")
+            self.entries[entry.name] = entry
+            for alias in entry.aliases:
+                self._aliases[alias] = entry.name
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.entries)
+
+    def get(self, name: str) -> PassSpec | None:
+        """The pass called ``name`` (or an alias), imported on first use; ``None`` if unknown."""
+        name = self._aliases.get(name, name)
+        entry = self.entries.get(name)
+        if entry is None:
+            return None
+        if name not in self._specs:
+            self._specs[name] = entry.resolve()
+        return self._specs[name]
+
+    def __iter__(self) -> Iterator[PassSpec]:
+        return iter([self.get(name) for name in self.entries])  # type: ignore[misc]
+
+
+@cache
+def registry() -> Registry:
+    """The registry of every pass in this installation (built once)."""
+    return Registry(ENTRIES)
+
+
+# ---------------------------------------------------------------------------- pipelines
+@dataclass(frozen=True)
+class Step:
+    """One pass of a pipeline: its spec, the options as given, and the options object.
+
+    ``given``: the TOML values the pipeline set (in its order); ``settings``: every option's
+    converted value, defaults filled; ``options``: the pass's options dataclass.
+    """
+
+    index: int
+    spec: PassSpec
+    given: Mapping[str, Any]
+    settings: Mapping[str, Any]
+    options: Any
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def write_mode(self) -> str | None:
+        return self.spec.write_mode(self.settings) if self.spec.write_mode else None
+
+    def data(self) -> dict[str, Any]:
+        return {"name": self.spec.name, **self.given}
+
+
+@dataclass(frozen=True)
+class Pipeline:
+    """An ordered, validated list of passes (from :func:`parse_pipeline` and friends)."""
+
+    steps: tuple[Step, ...]
+    source: str = "<pipeline>"
+
+    @property
+    def write_mode(self) -> str | None:
+        """The writer's meshopt mode for the output: the last pass's."""
+        return self.steps[-1].write_mode if self.steps else None
+
+    def data(self) -> dict[str, Any]:
+        """The pipeline as TOML data (``{"pass": [...]}``); parsing it gives this pipeline."""
+        return {"pass": [s.data() for s in self.steps]}
+
+    def to_toml(self) -> str:
+        lines = []
+        for step in self.steps:
+            lines += ["[[pass]]", f"name = {toml_value(step.spec.name)}"]
+            lines += [f"{k} = {toml_value(v)}" for k, v in step.given.items()]
+            lines.append("")
+        return "\n".join(lines)
+
+
+def load_pipeline(path: str | Path, registry_: Registry | None = None) -> Pipeline:
+    """Read and validate a pipeline file (:class:`PipelineError` on any problem)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PipelineError(["no such file"], str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PipelineError([f"cannot read: {exc}"], str(path)) from None
+    return loads_pipeline(text, str(path), registry_)
+
+
+def loads_pipeline(text: str, source: str = "<pipeline>",
+                   registry_: Registry | None = None) -> Pipeline:
+    """Parse and validate pipeline TOML text."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise PipelineError([f"not valid TOML: {exc}"], source) from None
+    return parse_pipeline(data, source, registry_)
+
+
+def from_passes(passes: Iterable[tuple[str, Mapping[str, Any]] | str],
+                registry_: Registry | None = None) -> Pipeline:
+    """A pipeline in Python: ``from_passes([("root-motion", {}), ("compress", {...})])``.
+
+    Options take the TOML values (``{"max_error": "0.1mm"}``) and are validated the same way.
+    """
+    tables = []
+    for item in passes:
+        name, options = (item, {}) if isinstance(item, str) else item
+        tables.append({"name": name, **options})
+    return parse_pipeline({"pass": tables}, "<python>", registry_)
+
+
+def parse_pipeline(data: Mapping[str, Any], source: str = "<pipeline>",
+                   registry_: Registry | None = None) -> Pipeline:
+    """Validate pipeline data (parsed TOML); every problem at once, with its TOML path."""
+    reg = registry_ or registry()
+    problems: list[str] = []
+    for key in data:
+        if key != "pass":
+            problems.append(f"{key}: unknown top-level key; a pipeline is a list of [[pass]] "
+                            "tables")
+    tables = data.get("pass")
+    if tables is None:
+        problems.append("pass: expected at least one [[pass]] table, got none")
+        raise PipelineError(problems, source)
+    if isinstance(tables, dict):
+        problems.append("pass: expected [[pass]] tables (an array of tables), got one [pass] "
+                        "table; write [[pass]]")
+        raise PipelineError(problems, source)
+    if not isinstance(tables, list) or not tables:
+        problems.append(f"pass: expected at least one [[pass]] table, got {show(tables)}")
+        raise PipelineError(problems, source)
+    steps = []
+    for i, table in enumerate(tables):
+        where = f"pass[{i}]"
+        if not isinstance(table, dict):
+            problems.append(f"{where}: expected a table with a name, got {show(table)}")
+            continue
+        step = _parse_step(i, table, reg, problems)
+        if step is not None:
+            steps.append(step)
+    for step in steps[:-1]:
+        if step.write_mode is not None:
+            later = steps[-1]
+            problems.append(f"pass[{step.index}]: writes {step.spec.name} output in "
+                            f"'{step.write_mode}' meshopt mode, which only the last pass "
+                            f"decides (pass[{later.index}] {later.spec.name} follows); move "
+                            "it to the end or turn meshopt off")
+    if problems:
+        raise PipelineError(problems, source)
+    return Pipeline(tuple(steps), source)
+
+
+def _parse_step(i: int, table: dict[str, Any], reg: Registry,
+                problems: list[str]) -> Step | None:
+    where = f"pass[{i}]"
+    valid = ", ".join(reg.names) or "none registered"
+    name = table.get("name")
+    if name is None:
+        problems.append(f"{where}.name: missing; expected one of {valid}")
+        return None
+    if not isinstance(name, str):
+        problems.append(f"{where}.name: expected a pass name (one of {valid}), got {show(name)}")
+        return None
+    spec = reg.get(name)
+    if spec is None:
+        absent = any(e.name == name or name in e.aliases for e in reg.absent)
+        why = " (not in this version of animtool)" if absent else ""
+        hint = "" if absent else _did_you_mean(
+            name, reg.names + [a for e in reg.entries.values() for a in e.aliases])
+        problems.append(f"{where}.name: unknown pass {name!r}{why}{hint}; expected one of "
+                        f"{valid}")
+        return None
+    start = len(problems)
+    settings: dict[str, Any] = {}
+    given: dict[str, Any] = {}
+    bad: set[str] = set()
+    for key, value in table.items():
+        if key == "name":
+            continue
+        option = spec.option(key)
+        if option is None:
+            hint = _did_you_mean(key.replace("-", "_"), spec.keys)
+            problems.append(f"{where}.{key}: unknown option of {spec.name}{hint}; expected one "
+                            f"of {', '.join(spec.keys) or 'none'}")
+            continue
+        try:
+            settings[key] = option.convert(value)
+            given[key] = value
+        except _Bad as exc:
+            problems.append(f"{where}.{key}: {exc}")
+            bad.add(key)
+    for option in spec.options:
+        if option.key not in settings:
+            settings[option.key] = _default(option)
+    to_key = {o.field: o.key for o in spec.options if o.field is not None}
+    pass_problems = list(spec.check(settings)) if spec.check else []
+    # only the options given go to the dataclass: the rest take the pass's own defaults
+    kwargs = {o.field: settings[o.key] for o in spec.options
+              if o.field is not None and o.key in given}
+    options = None
+    try:
+        options = spec.options_class(**kwargs)
+    except (AnimtoolError, TypeError, ValueError) as exc:
+        pass_problems.append(str(exc))
+    if options is not None and callable(getattr(options, "problems", None)):
+        pass_problems += list(options.problems())
+    seen = set(problems[start:])
+    for message in pass_problems:
+        match = re.match(r"^(\w+): ", message)
+        key = match.group(1) if match else None
+        key = to_key.get(key, key) if key is not None else None
+        if key is not None and spec.option(key) is not None:
+            if key in bad:
+                continue  # one problem per option: the first said (checks before problems())
+            bad.add(key)
+            text = f"{where}.{key}: {message[match.end():]}"
+        else:
+            text = f"{where}: {message}"
+        if text not in seen:
+            seen.add(text)
+            problems.append(text)
+    if len(problems) > start or options is None:
+        return None
+    return Step(i, spec, given, settings, options)
+
+
+def _default(option: OptionSpec) -> Any:
+    if option.default is None:
+        return None
+    try:
+        return option.convert(option.default)
+    except _Bad:
+        return option.default
+
+
+def _did_you_mean(word: str, choices: Sequence[str]) -> str:
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+# ---------------------------------------------------------------------------- running
+@dataclass
+class StepReport:
+    """What one pass of a pipeline did: its report, its figures, and how long it took."""
+
+    index: int
+    name: str
+    seconds: float
+    report: Any
+    spec: PassSpec | None = field(default=None, repr=False)
+
+    def report_dict(self) -> dict[str, Any]:
+        as_dict = getattr(self.report, "as_dict", None)
+        return as_dict() if callable(as_dict) else dict(self.report or {})
+
+    def summary(self, spec: PassSpec | None = None) -> dict[str, Any]:
+        spec = spec or self.spec or registry().get(self.name)
+        d = self.report_dict()
+        return (spec.summarize if spec and spec.summarize else default_summary)(d)
+
+    def describe(self, spec: PassSpec | None = None) -> str:
+        spec = spec or self.spec or registry().get(self.name)
+        describe = spec.describe if spec and spec.describe else _default_describe
+        return describe(self.summary(spec))
+
+    def as_dict(self, full: bool = True) -> dict[str, Any]:
+        out = {"pass": self.name, "index": self.index, "seconds": self.seconds,
+               "summary": self.summary()}
+        if full:
+            out["report"] = self.report_dict()
+        return out
+
+
+def _reload(asset: Asset, mode: str | None, name: str) -> Asset:
+    from animtool.io import load_bytes, to_bytes
+
+    return load_bytes(to_bytes(asset, meshopt=mode), source_name=name)
+
+
+def run_pipeline(asset: Asset, pipeline: Pipeline) -> tuple[Asset, list[StepReport]]:
+    """Run every pass of ``pipeline`` on ``asset``; returns the result and a report per pass.
+
+    Between passes the asset goes through the writer and back, as a file would (see the module
+    docstring). A failing pass raises :class:`StepFailed` (its ``exit_code`` is the cause's).
+    """
+    reports: list[StepReport] = []
+    current = asset
+    last = len(pipeline.steps) - 1
+    for step in pipeline.steps:
+        start = time.perf_counter()
+        try:
+            result, report = step.spec.run(current, step.options)
+            mode = step.write_mode
+            written = None
+            if step.spec.finish is not None:
+                result, report, written = step.spec.finish(current, result, report, mode)
+            if step.index < last:
+                result = written if written is not None else _reload(
+                    result, mode, f"<after pass[{step.index}] {step.name}>")
+        except Exception as exc:
+            raise StepFailed(step.index, step.name, exc) from exc
+        reports.append(StepReport(step.index, step.name, time.perf_counter() - start, report,
+                                  step.spec))
+        current = result
+    return current, reports
+
+
+@dataclass
+class FileRun:
+    """One file through a pipeline: the step reports, files written, sizes and time."""
+
+    input: Path
+    output: Path
+    steps: list[StepReport]
+    written: list[Path]
+    bytes_in: int
+    bytes_out: int
+    seconds: float
+
+
+def output_files(output: Path) -> list[Path]:
+    """The files saving to ``output`` writes (``.gltf`` also writes a ``.bin`` beside it)."""
+    output = Path(output)
+    return [output, output.with_suffix(".bin")] if output.suffix.lower() == ".gltf" else [output]
+
+
+def check_output(output: Path) -> None:
+    if Path(output).suffix.lower() not in (".glb", ".gltf"):
+        raise OutputError(f"Expected an output path ending in .glb or .gltf, got "
+                          f"{Path(output).name!r}")
+
+
+class StageFailed(AnimtoolError):
+    """Loading or saving failed (``stage`` is ``load`` or ``save``)."""
+
+    def __init__(self, stage: str, cause: AnimtoolError) -> None:
+        super().__init__(str(cause))
+        self.stage = stage
+        self.exit_code = cause.exit_code
+
+
+def run_file(pipeline: Pipeline, input_path: str | Path, output_path: str | Path, *,
+             overwrite_input: bool = False, make_dirs: bool = False) -> FileRun:
+    """Load ``input_path`` (.glb, .gltf, .bvh), run ``pipeline``, save to ``output_path``.
+
+    Nothing is written unless every pass succeeds; the output never replaces the input or one
+    of its buffer files unless ``overwrite_input``. Errors: :class:`StageFailed` (load, save)
+    and :class:`StepFailed` (a pass).
+    """
+    from animtool.io import save
+    from animtool.io.anyformat import load_any
+
+    start = time.perf_counter()
+    input_path, output_path = Path(input_path), Path(output_path)
+    check_output(output_path)
+    try:
+        asset = load_any(input_path)
+    except AnimtoolError as exc:
+        raise StageFailed("load", exc) from exc
+    src = asset.source
+    inputs = [input_path, *(getattr(src, "buffer_files", None) or [])]
+    bytes_in = sum(p.stat().st_size for p in inputs if p.is_file())
+    if not overwrite_input:
+        taken = {p.resolve() for p in inputs}
+        clash = [p for p in output_files(output_path) if p.resolve() in taken]
+        if clash:
+            raise StageFailed("save", OutputError(
+                f"Refusing to overwrite the input {clash[0]}: name another output"))
+    result, steps = run_pipeline(asset, pipeline)
+    try:
+        if make_dirs:
+            output_path.parent.mkdir(parents=True, exist_ok=True)
+        written = save(result, output_path, overwrite_input=overwrite_input,
+                       meshopt=pipeline.write_mode)
+    except AnimtoolError as exc:
+        raise StageFailed("save", exc) from exc
+    except OSError as exc:
+        raise StageFailed("save", OutputError(f"Cannot write {output_path}: {exc}")) from exc
+    bytes_out = sum(p.stat().st_size for p in written)
+    return FileRun(input_path, output_path, steps, written, bytes_in, bytes_out,
+                   time.perf_counter() - start)
+
+
+# ---------------------------------------------------------------------------- reference
+def reference_toml(registry_: Registry | None = None, width: int = 96) -> str:
+    """A complete, commented pipeline: every registered pass with every option at its default.
+
+    Options that are unset by default are written commented out, with an example value. The
+    text parses as a valid pipeline (each pass once, in registry order).
+    """
+    reg = registry_ or registry()
+    wrap = textwrap.TextWrapper(width=width, initial_indent="# ", subsequent_indent="# ")
+    lines = [
+        "# animtool pipeline reference: every pass and every option, at its default.",
+        "# A pipeline is an ordered list of [[pass]] tables; an option left out takes its",
+        "# default. Keys are the pass's CLI options with dashes as underscores",
+        "# (--max-error -> max_error).",
+        f"# Lengths: {LENGTH_HELP}.",
+        "# Run: animtool run PIPELINE.toml IN -o OUT; animtool batch PIPELINE.toml INPUTS... "
+        "--out-dir DIR",
+    ]
+    if reg.absent:
+        lines.append("# Not in this version: " + ", ".join(e.name for e in reg.absent) + ".")
+    for spec in reg:
+        lines += ["", wrap.fill(f"{spec.name}: {spec.summary}"), "[[pass]]",
+                  f"name = {toml_value(spec.name)}"]
+        for o in spec.options:
+            lines.append("")
+            if o.help:
+                lines.append(wrap.fill(o.help))
+            facts = [o.type_text]
+            if o.unit and o.unit != "length":
+                facts.append(f"unit: {o.unit}")
+            if o.range_text:
+                facts.append(f"range: {o.range_text}")
+            facts.append(f"default: {o.default_description}")
+            lines.append(wrap.fill("; ".join(facts)))
+            if o.default is not None:
+                lines.append(f"{o.key} = {toml_value(o.default)}")
+            elif o.example is not None:
+                lines.append(f"# {o.key} = {toml_value(o.example)}")
+            else:
+                lines.append(f"# {o.key} =")
+    return "\n".join(lines) + "\n"
