@@ -571,37 +571,14 @@ def _compress_finish(before: Asset, after: Asset, report: Any,
     written data, and a clip over the bound is replaced by the input clip, as it came.
     """
     from animtool.io import load_bytes, to_bytes
-    from animtool.io.summary import clip_bytes
-    from animtool.metrics import clip_error
+    from animtool.passes.compress import check_written, keep_as_they_came
 
-    written = after
-    for attempt in range(3):
+    for _ in range(len(before.clips) + 1):  # each round keeps at least one more clip as it came
         written = load_bytes(to_bytes(after, meshopt=mode), source_name="<compress output>")
-        if attempt == 2:  # the clips replaced on the second try are as they came: done
-            break
-        failed = []
-        for i, (original, clip) in enumerate(zip(before.clips, written.clips, strict=True)):
-            entry = report.clips[i]
-            if entry.kept_original:
-                continue
-            err = clip_error(before.scene, original, clip, report.shell,
-                             default_weights=before.default_weights)
-            entry.max_error, entry.p99_error = err.max, err.percentile(99)
-            entry.max_weights_error = err.max_weights
-            entry.bytes_after = clip_bytes(written, clip)
-            if err.max > report.max_error or err.max_weights > report.weights_tolerance:
-                failed.append(i)
+        failed = check_written(before, written, report)
         if not failed:
             break
-        clips = list(after.clips)
-        for i in failed:
-            clips[i] = before.clips[i]
-            entry = report.clips[i]
-            entry.kept_original = True
-            entry.stages = []
-            entry.bytes_after = entry.bytes_before
-            entry.max_error = entry.p99_error = 0.0
-        after = after.with_clips(clips)
+        after = keep_as_they_came(after, before, report, failed)
     return after, report, written
 
 

@@ -17,8 +17,6 @@ from animtool.core.asset import Asset
 from animtool.io import load, save
 from animtool.io import meshopt as meshopt_io
 from animtool.io.anyformat import load_any
-from animtool.io.summary import clip_bytes
-from animtool.metrics import clip_error
 from animtool.passes import compress as compress_pass
 from animtool.units import Length, parse_length
 
@@ -111,29 +109,10 @@ def _write_verified(asset: Asset, result: Asset, report: compress_pass.CompressR
     """
     for _ in range(len(asset.clips) + 1):  # each round keeps at least one more clip as it came
         save(result, output_path, overwrite_input=in_place, meshopt=mode)
-        written = load(output_path)
-        failed = []
-        for i, (original, clip) in enumerate(zip(asset.clips, written.clips, strict=True)):
-            entry = report.clips[i]
-            if entry.kept_original:
-                continue
-            err = clip_error(asset.scene, original, clip, report.shell,
-                             default_weights=asset.default_weights)
-            entry.max_error, entry.p99_error = err.max, err.percentile(99)
-            entry.max_weights_error = err.max_weights
-            entry.bytes_after = clip_bytes(written, clip)
-            if err.max > report.max_error or err.max_weights > report.weights_tolerance:
-                failed.append(i)
+        failed = compress_pass.check_written(asset, load(output_path), report)
         if not failed:
             return result, report
-        clips = list(result.clips)
-        for i in failed:
-            clips[i] = asset.clips[i]
-            report.clips[i].kept_original = True
-            report.clips[i].stages = []
-            report.clips[i].bytes_after = report.clips[i].bytes_before
-            report.clips[i].max_error = report.clips[i].p99_error = 0.0
-        result = result.with_clips(clips)
+        result = compress_pass.keep_as_they_came(result, asset, report, failed)
     raise AssertionError("unreachable: every clip kept as it came passes the check")
 
 

@@ -45,7 +45,7 @@ from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.io import meshopt
 from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
-from animtool.metrics import DEFAULT_RATE, ClipError, ShellReference, measure_times
+from animtool.metrics import DEFAULT_RATE, ClipError, ShellReference, clip_error, measure_times
 from animtool.units import Length
 
 NAME = "compress"
@@ -190,6 +190,43 @@ def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, Co
         reports.append(report)
     report = CompressReport(height, bound, shell, options.weights_tolerance, reports)
     return asset.with_clips(clips), report
+
+
+def check_written(before: Asset, written: Asset, report: CompressReport) -> list[int]:
+    """Measure the compressed clips as a reader decodes them; returns those over the bound.
+
+    ``written`` is the output loaded back from its file (or bytes). Each compressed clip's
+    report entry gets the errors and bytes of the written data.
+    """
+    from animtool.io.summary import clip_bytes as written_bytes
+
+    failed = []
+    for i, (original, clip) in enumerate(zip(before.clips, written.clips, strict=True)):
+        entry = report.clips[i]
+        if entry.kept_original:
+            continue
+        err = clip_error(before.scene, original, clip, report.shell,
+                         default_weights=before.default_weights)
+        entry.max_error, entry.p99_error = err.max, err.percentile(99)
+        entry.max_weights_error = err.max_weights
+        entry.bytes_after = written_bytes(written, clip)
+        if err.max > report.max_error or err.max_weights > report.weights_tolerance:
+            failed.append(i)
+    return failed
+
+
+def keep_as_they_came(after: Asset, before: Asset, report: CompressReport,
+                      indices: list[int]) -> Asset:
+    """``after`` with the clips at ``indices`` replaced by the input's, exactly as they came."""
+    clips = list(after.clips)
+    for i in indices:
+        clips[i] = before.clips[i]
+        entry = report.clips[i]
+        entry.kept_original = True
+        entry.stages = []
+        entry.bytes_after = entry.bytes_before
+        entry.max_error = entry.p99_error = 0.0
+    return after.with_clips(clips)
 
 
 # ---------------------------------------------------------------------------- internals
