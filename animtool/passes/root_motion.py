@@ -31,8 +31,7 @@ How, per clip (vectorised over frames; Python loops only over bones of the root 
    valid) and carries the motion. ``extras``/``none``: ``T`` stays as it was and
    only the compensation is applied (the clip plays in place); ``extras`` writes the per-frame
    root translation, yaw, per-frame displacement, velocity and yaw rate into the animation's
-   ``extras.animtool_root_motion`` at the clip's key times (until core's Clip carries extras,
-   only for clips read from a file: see _attach_extras).
+   ``extras.animtool_root_motion`` at the clip's key times (through ``Clip.extras``).
 5. **Baking**: the changed channels are baked to LINEAR keys (STEP when every source track is
    STEP) at the source key times. Where interpolating the products differs from the product of
    the interpolations (turning clips), key intervals are subdivided until the world-space error
@@ -49,7 +48,6 @@ world-space change of every joint on every key and a 120 Hz grid.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import time
 from dataclasses import dataclass, field
@@ -93,9 +91,6 @@ STILL_FRACTION = 1e-9  # of rig height: motion below this everywhere counts as "
 FULL_BLEND = (0.25, 0.5)  # determinant range where a tilting root blends to the pivot
 _TWIST_EPS = 1e-9  # twist undefined (swing of 180 degrees) below this quaternion length
 _BLOCK = 2048  # times per block when measuring whole skeletons
-# whether core's Clip carries ``extras`` for the writer; until it does, extras go through the
-# source document (see _attach_extras)
-_CLIP_EXTRAS = any(f.name == "extras" for f in dataclasses.fields(Clip))
 
 
 @dataclass(frozen=True)
@@ -275,11 +270,6 @@ def run(asset: Asset, options: RootMotionOptions | None = None
     selected = [c for c in asset.clips if not options.clips or c.name in options.clips]
     failures = [f"{r.skeleton.names[r.top]!r}: {why}" for r in found
                 if (why := _carrier_problem(r, options)) is not None]
-    if options.output == "extras" and not _CLIP_EXTRAS:
-        for c in selected:
-            if not any(s.name == c.name for s in asset.source_clips):
-                failures.append(f"clip {c.name!r}: extras can only be written for clips read "
-                                "from a file in this version (save and load the asset first)")
     if failures:
         raise PassError(f"{NAME}: " + "; ".join(dict.fromkeys(failures)))
 
@@ -313,14 +303,11 @@ def run(asset: Asset, options: RootMotionOptions | None = None
         raise PassError(f"{NAME}: " + "; ".join(
             f"clip {r.name!r}: {r.reason}" for r in reports if r.name in still))
     extras = {r.name: r.extras for r in reports if r.extras is not None}
-    if _CLIP_EXTRAS:  # Clip carries extras: the writer merges them into the animation
-        for name, data in extras.items():
-            clip = new_clips[name]
-            merged = {**dict(getattr(clip, "extras", None) or {}), EXTRAS_KEY: data}
-            new_clips[name] = dataclasses.replace(clip, extras=merged)  # type: ignore[call-arg]
+    for name, data in extras.items():  # the writer merges Clip.extras into the animation
+        clip = new_clips[name]
+        merged = {**dict(clip.extras or {}), EXTRAS_KEY: data}
+        new_clips[name] = dataclasses.replace(clip, extras=merged)
     out = asset.with_clips([new_clips.get(c.name, c) for c in asset.clips])
-    if extras and not _CLIP_EXTRAS:
-        out = _attach_extras(out, extras)
     opts = {k: getattr(options, k) for k in ("clips", "source", "position", "rotation",
                                             "reference", "output", "loop")}
     opts["clips"] = list(opts["clips"])
@@ -883,30 +870,6 @@ def _spread_drift(tr: Track) -> Track:
         else:
             values = tr.values - diff * u[:, None]
     return Track(tr.node, tr.path, tr.times, values, tr.interpolation, tr.output_format)
-
-
-# ---------------------------------------------------------------------------- extras
-def _attach_extras(asset: Asset, extras: dict[str, dict[str, Any]]) -> Asset:
-    """Put ``extras[clip name]`` under ``extras.animtool_root_motion`` of each animation.
-
-    Stop-gap until Clip carries extras: the writer copies a rebuilt animation's ``extras`` from
-    the source animation of the same name, so this sets them on a copy of the source document
-    (the input is not changed). Only clips read from the file can carry them (checked in run).
-    """
-    if not extras or asset.source is None:
-        return asset
-    document = copy.copy(asset.source.document)
-    animations = [dict(a) for a in document.get("animations", [])]
-    for i, c in enumerate(asset.source_clips):
-        if c.name in extras and i < len(animations):
-            merged = copy.deepcopy(animations[i].get("extras", {}))
-            if not isinstance(merged, dict):
-                merged = {"value": merged}
-            merged[EXTRAS_KEY] = extras[c.name]
-            animations[i]["extras"] = merged
-    document["animations"] = animations
-    source = dataclasses.replace(asset.source, document=document)
-    return dataclasses.replace(asset, source=source)
 
 
 __all__ = [

@@ -395,11 +395,16 @@ def test_named_clip_that_does_not_move_fails_and_all_clips_skip_it(humanoid) -> 
     assert by_name["Walk"].status == "extracted"
 
 
-def test_extras_need_clips_from_a_file_until_clip_carries_extras(humanoid) -> None:
-    if rm._CLIP_EXTRAS:
-        pytest.skip("Clip carries extras: any clip can have them")
-    with pytest.raises(PassError, match="extras can only be written for clips read from a file"):
-        run(humanoid, RootMotionOptions(output="extras"))
+def test_extras_on_a_clip_built_in_memory(humanoid, tmp_path) -> None:
+    """``--output extras`` works on clips that never came from a file: the motion rides on
+    ``Clip.extras`` and the writer puts it in the animation's extras."""
+    result, _ = run(humanoid, RootMotionOptions(clips=("Walk",), output="extras"))
+    data = result.clip("Walk").extras[rm.EXTRAS_KEY]
+    out = tmp_path / "extras.glb"
+    animtool.save(result, out)
+    doc = animtool.load(out).source.document
+    walk = next(a for a in doc["animations"] if a["name"] == "Walk")
+    assert walk["extras"][rm.EXTRAS_KEY].keys() == data.keys()
 
 
 # ---------------------------------------------------------------------------- written files
