@@ -13,6 +13,7 @@ import click
 from animtool import __version__
 from animtool.cli.compress import compress
 from animtool.cli.convert import convert
+from animtool.cli.ik import foot_lock, ik
 from animtool.cli.info import info
 from animtool.cli.look_at import look_at
 from animtool.cli.pipeline import batch, passes, run
@@ -33,7 +34,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
 
     \b
     Inspect:    info, validate
-    Animation:  compress, root-motion, look-at, transition, blend
+    Animation:  compress, root-motion, look-at, transition, blend, ik, foot-lock
     Pipelines:  run, batch, passes
     Package:    convert
     """
@@ -48,6 +49,8 @@ cli.add_command(root_motion)
 cli.add_command(look_at)
 cli.add_command(transition)
 cli.add_command(blend)
+cli.add_command(ik)
+cli.add_command(foot_lock)
 cli.add_command(validate)
 cli.add_command(run)
 cli.add_command(batch)

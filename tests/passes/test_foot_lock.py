@@ -1,0 +1,200 @@
+"""The foot_lock pass: contacts, skate cut on travelling and in-place clips (synthetic, BVH,
+Fox, Wizard's foot controllers, a baked transition), nothing above the hips moves, untouched
+frames outside the blends, continuous knees, validator-clean output, refusals."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import khronos
+import numpy as np
+import pytest
+
+import animtool
+from animtool.core import quat
+from animtool.core.clip import Clip, Track, uniform_times
+from animtool.errors import PassError, UsageError
+from animtool.passes import root_motion
+from animtool.passes.foot_lock import FootLockOptions, run
+from animtool.synth import chain_rig, humanoid_asset
+from animtool.units import Length
+
+SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "assets"
+CUT = 0.9  # the issue: foot-lock removes at least 90% of the skate during contacts
+
+
+@pytest.fixture(scope="module")
+def asset():
+    return humanoid_asset()
+
+
+def _sliding(asset, factor: float):
+    """Walk and Run with the hips travelling ``factor`` x as far: the planted feet slide."""
+    hips = int(asset.scene.nodes[asset.scene.find("Hips")])
+    clips = []
+    for c in asset.clips:
+        tracks = []
+        for t in c.tracks:
+            if t.node == hips and t.path == "translation" and c.name in ("Walk", "Run"):
+                v = t.values.copy()
+                v[:, 2] *= factor
+                t = Track(t.node, t.path, t.times, v, t.interpolation)
+            tracks.append(t)
+        clips.append(c.with_tracks(tracks))
+    return asset.with_clips(clips)
+
+
+def _world(asset, clip: Clip, times: np.ndarray) -> np.ndarray:
+    pose = clip.sample(asset.scene, times)
+    return asset.scene.world_matrices(pose.translation, pose.rotation, pose.scale)
+
+
+def test_sample_walk_and_run_travel_and_hold_planted_feet(asset):
+    _out, report = run(asset, FootLockOptions(clips=("Walk", "Run")))
+    walk, run_ = report.clips
+    assert walk.mode == run_.mode == "travel"
+    assert len(walk.contacts) == 4 and len(run_.contacts) == 6  # 2 and 3 steps per foot
+    for c in (walk, run_):
+        assert c.skate_before > 0 and c.skate_cut >= CUT
+        assert {x.foot for x in c.contacts} == {"LeftFoot", "RightFoot"}
+        assert all(x.end > x.start for x in c.contacts)
+    assert report.feet[0] == {"foot": "LeftFoot", "leg": ["LeftUpLeg", "LeftLeg"],
+                              "controller": False}
+
+
+def test_sliding_feet_are_held_still(asset):
+    _out, report = run(_sliding(asset, 1.08), FootLockOptions(clips=("Walk", "Run")))
+    for c in report.clips:
+        assert c.skate_before > 0.1  # m: the hips run ahead, the feet slide with them
+        assert c.skate_cut >= CUT, (c.name, c.skate_before, c.skate_after)
+
+
+def test_in_place_clips_glide_at_the_ground_speed(asset):
+    inplace, _ = root_motion.run(asset, root_motion.RootMotionOptions(
+        clips=("Walk", "Run"), output="none"))
+    _out, report = run(inplace, FootLockOptions(clips=("Walk", "Run")))
+    for c, speed in zip(report.clips, (1.4, 3.5), strict=True):
+        assert c.mode == "in-place"
+        assert c.ground_speed == pytest.approx(speed, rel=0.15)
+        np.testing.assert_allclose(c.ground_direction, [0.0, 0.0, -1.0], atol=0.05)
+        assert c.skate_cut >= CUT
+    _, given = run(inplace, FootLockOptions(clips=("Walk",), speed=Length(1.4)))
+    assert given.clips[0].ground_speed == pytest.approx(1.4)
+    assert given.clips[0].skate_cut >= CUT
+
+
+def test_a_baked_transition(asset):
+    from animtool.passes import transition
+
+    mixed, _ = transition.run(asset, transition.TransitionOptions(
+        from_clip="Walk", to_clip="Run", at=1.0, duration=0.5))
+    _out, report = run(mixed, FootLockOptions(clips=("Walk_to_Run",)))
+    c = report.clips[0]
+    assert c.contacts and c.skate_cut >= CUT
+
+
+def test_nothing_above_the_hips_moves_and_frames_outside_blends_are_kept(asset):
+    src = _sliding(asset, 1.08)
+    options = FootLockOptions(clips=("Walk",))
+    out, report = run(src, options)
+    old, new = src.clip("Walk"), out.clip("Walk")
+    legs = {"LeftUpLeg", "LeftLeg", "LeftFoot", "RightUpLeg", "RightLeg", "RightFoot"}
+    sk = src.scene
+    changed = {sk.names[sk.bone_of_node(t.node)] for t in new.tracks
+               if t is not old.track(t.node, t.path)}
+    assert changed <= legs and report.clips[0].changed
+    times = uniform_times(old.start, old.end, 120.0)
+    a, b = _world(src, old, times), _world(out, new, times)
+    moved = np.linalg.norm(a[..., :3, 3] - b[..., :3, 3], axis=-1)  # (T, B)
+    upper = [i for i, n in enumerate(sk.names) if n not in legs | {"LeftToeBase",
+                                                                    "RightToeBase"}]
+    assert moved[:, upper].max() == 0.0
+    height = report.rig_height
+    for side in ("Left", "Right"):  # each leg: untouched outside its own foot's blend windows
+        bones = [sk.find(f"{side}{n}") for n in ("UpLeg", "Leg", "Foot", "ToeBase")]
+        near = np.zeros(len(times), dtype=bool)
+        for c in report.clips[0].contacts:
+            if c.foot == f"{side}Foot":
+                near |= (times >= c.start - options.blend - 1e-9) \
+                    & (times <= c.end + options.blend + 1e-9)
+        assert (~near).sum() > 20
+        assert moved[~near][:, bones].max() <= 1e-6 * height
+        assert moved[near][:, bones].max() > 0.01  # and the contacts did change
+
+
+def test_knees_stay_continuous(asset):
+    src = _sliding(asset, 1.08)
+    out, _ = run(src, FootLockOptions(clips=("Walk",)))
+    times = uniform_times(0.0, 2.0, 240.0)
+    knee = src.scene.find("LeftLeg")
+    a = _world(src, src.clip("Walk"), times)[:, knee, :3, 3]
+    b = _world(out, out.clip("Walk"), times)[:, knee, :3, 3]
+    step_a = np.linalg.norm(np.diff(a, axis=0), axis=-1).max()
+    step_b = np.linalg.norm(np.diff(b, axis=0), axis=-1).max()
+    assert step_b <= 1.5 * step_a  # no pops: the knee's fastest motion is about the input's
+    turn_a = quat.angle(src.clip("Walk").sample(src.scene, times).rotation[1:, knee],
+                        src.clip("Walk").sample(src.scene, times).rotation[:-1, knee]).max()
+    rot_b = out.clip("Walk").sample(out.scene, times).rotation[:, knee]
+    assert quat.angle(rot_b[1:], rot_b[:-1]).max() <= 1.5 * turn_a
+
+
+@khronos.requires_validator
+def test_output_passes_the_validator(asset, tmp_path: Path):
+    src = tmp_path / "in.glb"
+    animtool.save(_sliding(asset, 1.08), src)
+    out, _ = run(animtool.load(src))
+    dst = tmp_path / "out.glb"
+    animtool.save(out, dst)
+    assert khronos.new_problems(khronos.validate(src), khronos.validate(dst)) == []
+
+
+def _shared(relative: str) -> Path:
+    p = SHARED / relative
+    if not p.is_file():
+        pytest.skip(f"shared asset not found: {p}")
+    return p
+
+
+def test_cmu_walk_after_bvh_import():
+    from animtool.io.anyformat import load_any
+
+    asset = load_any(_shared("bvh/131_01.bvh"))
+    _out, report = run(asset)
+    c = report.clips[0]
+    assert c.mode == "travel" and len(c.contacts) >= 8
+    assert c.skate_cut >= CUT, (c.skate_before, c.skate_after)
+
+
+def test_fox_walk_and_run_in_place():
+    asset = animtool.load(_shared("gltf/Fox.glb"))
+    _out, report = run(asset, FootLockOptions(clips=("Walk", "Run")))
+    for c in report.clips:
+        assert c.mode == "in-place" and c.contacts and c.ground_speed > 50  # Fox: ~60 tall
+        assert c.skate_cut >= CUT, (c.name, c.skate_before, c.skate_after)
+
+
+def test_wizard_foot_controllers_beside_the_leg():
+    asset = animtool.load(_shared("gltf/Wizard.glb"))
+    _out, report = run(asset, FootLockOptions(clips=("Walk",)))
+    assert [f["controller"] for f in report.feet] == [True, True]
+    assert report.feet[0]["leg"] == ["UpperLeg.L", "LowerLeg.L"]
+    c = report.clips[0]
+    assert c.contacts and c.skate_cut >= CUT
+    assert set(c.changed) <= {"UpperLeg.L", "LowerLeg.L", "Foot.L", "UpperLeg.R", "LowerLeg.R",
+                              "Foot.R"}
+
+
+def test_refusals(asset):
+    with pytest.raises(UsageError, match="foot_lock: no clip named 'Jog'"):
+        run(asset, FootLockOptions(clips=("Jog",)))
+    with pytest.raises(UsageError, match="foot_lock: no bone named 'LeftPaw'"):
+        run(asset, FootLockOptions(feet=("LeftPaw",)))
+    with pytest.raises(UsageError, match="mode: expected one of auto, travel, in-place"):
+        run(asset, FootLockOptions(mode="float"))
+    with pytest.raises(UsageError, match="speed: a ground speed applies to in-place clips"):
+        run(asset, FootLockOptions(mode="travel", speed=Length(1.0)))
+    sk, clip = chain_rig(6, 10)
+    from animtool.io.build import new_asset
+
+    with pytest.raises(PassError, match="foot_lock: no feet found"):
+        run(new_asset(sk, [clip]))
