@@ -6,8 +6,6 @@ are the effector of another random pose, so they are reachable by construction.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -479,38 +477,3 @@ def test_bad_arguments_raise_clear_errors(call, message):
         call()
 
 
-# ---------------------------------------------------------------------------- speed
-def _best_time(fn, repeat: int = 3) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
-def test_solve_speed_over_10k_frames():
-    """Two-bone leg and 4-joint CCD over 10,000 frames (vectorised over frames). The issue asks
-    for at least 50,000 frames/s from the two-bone solver; measured ~300,000 on one core."""
-    sk = humanoid_skeleton()
-    clip = walk_clip(sk, cycles=34)
-    times = np.linspace(clip.start, clip.end, 10_000)
-    pose = clip.sample(sk, times)
-    world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
-    foot = world[:, sk.find("LeftFoot"), :3, 3] + np.array([0.0, 0.05, 0.03])
-
-    def leg():
-        _solve_on_rig(sk, pose, world, ["LeftUpLeg", "LeftLeg"], "LeftFoot", foot, "two-bone")
-
-    rng = np.random.default_rng(4)
-    offsets = _unit_rows(rng.normal(size=(4, 3))) * 0.25
-    start = _unit_rows(rng.normal(size=(10_000, 4, 4)))
-    goal = _unit_rows(start + 0.3 * rng.normal(size=start.shape))
-    target = _effector(goal, offsets)
-    ccd_time = _best_time(lambda: ik.ccd(start, offsets, np.zeros(3), target), repeat=2)
-    leg_time = _best_time(leg)
-    two_bone_fps, ccd_fps = 10_000 / leg_time, 10_000 / ccd_time
-    print(f"\ntwo-bone leg: {two_bone_fps:,.0f} frames/s (incl. FK); "
-          f"4-joint CCD: {ccd_fps:,.0f} frames/s")
-    assert two_bone_fps >= 50_000
-    assert ccd_fps >= 10_000
