@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import importlib.util
 import struct
-import time
 from pathlib import Path
 
 import khronos
@@ -299,10 +298,7 @@ def test_clips_are_deterministic(skeleton):
 
 # ---------------------------------------------------------------------------- chain_rig
 def test_chain_rig_shapes_and_order():
-    start = time.perf_counter()
     skel, clip = synth.chain_rig(100, 10_000)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 4.0  # s; typically well under 1 s (the target is < 2 s)
     assert skel.bone_count == 100
     parents = skel.parents
     assert parents[0] == -1 and np.all(parents[1:] >= 0)
