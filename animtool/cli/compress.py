@@ -13,27 +13,13 @@ from animtool.cli.options import (
     format_option,
     input_argument,
 )
+from animtool.cli.params import LengthType
 from animtool.core.asset import Asset
 from animtool.io import load, save
 from animtool.io import meshopt as meshopt_io
 from animtool.io.anyformat import load_any
 from animtool.passes import compress as compress_pass
-from animtool.units import Length, parse_length
-
-
-class LengthType(click.ParamType):
-    """A length option: ``0.1mm``, ``3cm``, ``0.03`` (scene units) or ``0.01%`` of rig height."""
-
-    name = "LEN"
-
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> Length:
-        if isinstance(value, Length):
-            return value
-        try:
-            return parse_length(value)
-        except ValueError as exc:
-            self.fail(str(exc), param, ctx)
+from animtool.units import Length
 
 
 @click.command()

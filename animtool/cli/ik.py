@@ -12,8 +12,8 @@ from typing import Any
 import click
 import numpy as np
 
-from animtool.cli.look_at import NumbersType, NumberType
 from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
+from animtool.cli.params import LengthType, NumbersType, NumberType
 from animtool.errors import UsageError
 from animtool.io import save
 from animtool.io.anyformat import load_any
@@ -22,19 +22,6 @@ from animtool.passes.look_at import TargetTrack
 from animtool.units import Length, parse_length
 
 MAX_TRACK_BYTES = 64 << 20  # a target track file larger than this is refused
-
-
-class _LengthType(click.ParamType):
-    name = "LEN"
-
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> Length:
-        if isinstance(value, Length):
-            return value
-        try:
-            return parse_length(value)
-        except ValueError as exc:
-            self.fail(str(exc), param, ctx)
 
 
 def read_target_track(path: Path) -> TargetTrack:
@@ -172,7 +159,7 @@ def _csv_rows(text: str, where: str) -> tuple[list[float], list[list[float]]]:
                    "world rotation.")
 @click.option("--iterations", type=click.IntRange(min=1), default=16, show_default=True,
               help="CCD sweeps at most. Range: >= 1.")
-@click.option("--tolerance", type=_LengthType(), default="0.001%", show_default=True,
+@click.option("--tolerance", type=LengthType(), default="0.001%", show_default=True,
               help="A frame reaches its target within this distance: a length (0.1mm, "
                    "0.00002 scene units) or a percentage of rig height (0.001% = 1e-5 x "
                    "height). Range: > 0.")
@@ -271,7 +258,7 @@ class _SpeedType(click.ParamType):
 @click.option("--feet", default="auto", show_default=True, metavar="auto|BONE,BONE",
               help="The foot bones, or auto: the humanoid's feet by name and shape (Mixamo "
                    "LeftFoot, Blender Foot.L controllers, Fox b_LeftFoot01_017 ...).")
-@click.option("--height", type=_LengthType(), default="1.2%", show_default=True,
+@click.option("--height", type=LengthType(), default="1.2%", show_default=True,
               help="A foot is low when it is within this of its lowest point in the clip: a "
                    "length or a percentage of rig height. Range: > 0.")
 @click.option("--slow", type=_SpeedType(), default="20%/s", show_default=True,

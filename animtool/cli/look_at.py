@@ -10,67 +10,11 @@ from typing import Any
 import click
 
 from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
+from animtool.cli.params import NumbersType, NumberType
 from animtool.errors import UsageError
 from animtool.io import save
 from animtool.io.anyformat import load_any
 from animtool.passes import look_at as la
-
-
-class NumberType(click.ParamType):
-    """A finite number, optionally within ``[low, high]`` (``low_open``: ``> low``)."""
-
-    name = "NUMBER"
-
-    def __init__(self, low: float | None = None, high: float | None = None,
-                 low_open: bool = False, metavar: str = "NUMBER") -> None:
-        self.low, self.high, self.low_open = low, high, low_open
-        self.name = metavar
-
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> float:
-        if isinstance(value, float) and not isinstance(value, bool):
-            number = value
-        else:
-            try:
-                number = float(str(value).strip())
-            except ValueError:
-                self.fail(f"expected a number, got {value!r}", param, ctx)
-        if not math.isfinite(number):
-            self.fail(f"expected a finite number, got {value!r}", param, ctx)
-        if self.low is not None and (number < self.low or (self.low_open and number == self.low)):
-            self.fail(f"expected a number {'>' if self.low_open else '>='} {self.low:g}, got "
-                      f"{value!r}", param, ctx)
-        if self.high is not None and number > self.high:
-            self.fail(f"expected a number <= {self.high:g}, got {value!r}", param, ctx)
-        return number
-
-
-class NumbersType(click.ParamType):
-    """Comma-separated finite numbers: exactly ``count`` of them, or any number >= 1."""
-
-    def __init__(self, count: int | None = None, metavar: str = "X,Y,Z") -> None:
-        self.count = count
-        self.name = metavar
-
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> tuple[float, ...]:
-        if isinstance(value, tuple):
-            return value
-        parts = [p.strip() for p in str(value).split(",")]
-        out = []
-        for p in parts:
-            try:
-                number = float(p)
-            except ValueError:
-                self.fail(f"expected comma-separated numbers ({self.name}), got {value!r}",
-                          param, ctx)
-            if not math.isfinite(number):
-                self.fail(f"expected finite numbers, got {value!r}", param, ctx)
-            out.append(number)
-        if self.count is not None and len(out) != self.count:
-            self.fail(f"expected {self.count} comma-separated numbers ({self.name}), got "
-                      f"{len(out)} in {value!r}", param, ctx)
-        return tuple(out)
 
 
 class ForwardType(click.ParamType):
