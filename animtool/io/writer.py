@@ -19,6 +19,7 @@ import mimetypes
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 import numpy as np
 
@@ -64,7 +65,7 @@ def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False,
     else:
         if binary is not None:
             bin_path = path.with_suffix(".bin")
-            document["buffers"][0]["uri"] = _uri_quote(bin_path.name)
+            document["buffers"][0]["uri"] = quote(bin_path.name)
             files[bin_path] = binary
         files[path] = container.gltf_json_bytes(document)
     clash = [p for p in files if p.resolve() in inputs]
@@ -80,12 +81,6 @@ def to_bytes(asset: Asset, *, meshopt: str | None = None) -> bytes:
     """The asset as GLB bytes, in memory (images outside the document are embedded)."""
     document, binary = build_document(asset, None, "glb", meshopt)
     return container.glb_bytes(document, binary)
-
-
-def _uri_quote(name: str) -> str:
-    from urllib.parse import quote
-
-    return quote(name)
 
 
 @dataclass
@@ -531,8 +526,6 @@ def _decode_meshopt_views(doc: dict[str, Any], src: Any, blobs: dict[int, _Blob]
             del ext["EXT_meshopt_compression"]
             if not ext:
                 del view["extensions"]
-            if "byteStride" in view and view["byteStride"] and view.get("target") is None:
-                pass  # keep the stride the decoded rows were laid out with
 
 
 def _declare_meshopt(doc: dict[str, Any], views_compressed: bool, required: bool) -> None:
