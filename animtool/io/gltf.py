@@ -330,17 +330,26 @@ def _top(node: int, parents: list[int]) -> int:
 def _group_skeletons(skins: list[tuple[int, str, list[int], np.ndarray, int | None]],
                      parents: list[int], children: list[list[int]], names: list[str],
                      trs: tuple[np.ndarray, np.ndarray, np.ndarray]) -> list[Skeleton]:
-    """One skeleton per set of skins whose joints hang under the same top node."""
+    """One skeleton per set of skins whose joints hang under the same top node.
+
+    A skin whose joints sit under several top nodes joins them (union-find over top nodes).
+    """
+    link: dict[int, int] = {}
+
+    def find(t: int) -> int:
+        while link.setdefault(t, t) != t:
+            t = link[t]
+        return t
+
+    skin_top = []
+    for _, _, joints, _, _ in skins:
+        tops = sorted({_top(j, parents) for j in joints})
+        for t in tops[1:]:
+            link[find(t)] = find(tops[0])
+        skin_top.append(tops[0])
     groups: dict[int, list[int]] = {}
-    for k, (_, _, joints, _, _) in enumerate(skins):
-        tops = {_top(j, parents) for j in joints}
-        key = min(tops)
-        merged = [g for g in groups if g in tops or any(_top(skins[m][2][0], parents) in tops
-                                                         for m in groups[g])]
-        members = [k]
-        for g in merged:
-            members += groups.pop(g)
-        groups[key] = sorted(members)
+    for k, t in enumerate(skin_top):
+        groups.setdefault(find(t), []).append(k)
     out = []
     for members in sorted(groups.values()):
         nodes: set[int] = set()
