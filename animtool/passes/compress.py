@@ -57,8 +57,8 @@ DEFAULT_SHELL_MIN = 0.03  # scene units: ACL's 3 cm shell distance
 DEFAULT_SHELL_FRACTION = 0.0167  # of rig height, for rigs authored in centimetres
 DEFAULT_WEIGHTS_TOLERANCE = 1e-3  # absolute, morph weights are unitless
 QUANTIZATION_SHARE = 1.0  # of a track's budget that quantization alone may use
-GROW_FACTOR = 1.5  # budget growth per try, for nodes whose subtree error has room
-GROW_BELOW = 0.7  # fraction of the bound under which a subtree may grow its budgets
+GROW_FACTOR = 1.25  # budget growth per try, for nodes whose subtree error has room
+GROW_BELOW = 0.9  # fraction of the bound under which a subtree may grow its budgets
 REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
 
 _VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1}
