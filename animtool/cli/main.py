@@ -13,10 +13,12 @@ import click
 from animtool import __version__
 from animtool.cli.compress import compress
 from animtool.cli.convert import convert
+from animtool.cli.diff import diff
 from animtool.cli.ik import foot_lock, ik
 from animtool.cli.info import info
 from animtool.cli.look_at import look_at
 from animtool.cli.pipeline import batch, passes, run
+from animtool.cli.plot import plot
 from animtool.cli.root_motion import root_motion
 from animtool.cli.transition import blend, transition
 from animtool.cli.validate import validate
@@ -33,7 +35,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """animtool: load, inspect, process and write rigged glTF animation.
 
     \b
-    Inspect:    info, validate
+    Inspect:    info, validate, diff, plot
     Animation:  compress, root-motion, look-at, transition, blend, ik, foot-lock
     Pipelines:  run, batch, passes
     Package:    convert
@@ -55,6 +57,8 @@ cli.add_command(validate)
 cli.add_command(run)
 cli.add_command(batch)
 cli.add_command(passes)
+cli.add_command(diff)
+cli.add_command(plot)
 
 
 def _one_line(text: str) -> str:
