@@ -59,6 +59,7 @@ DEFAULT_WEIGHTS_TOLERANCE = 1e-3  # absolute, morph weights are unitless
 QUANTIZATION_SHARE = 1.0  # of a track's budget that quantization alone may use
 GROW_FACTOR = 1.25  # budget growth per try, for nodes whose subtree error has room
 GROW_BELOW = 0.9  # fraction of the bound under which a subtree may grow its budgets
+GROW_MIN_GAIN = 0.01  # another growth round only while the last one saved >= 1% of bytes
 REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
 
 _VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1}
@@ -294,6 +295,9 @@ class _Context:
             size = clip_bytes(self.asset, candidate)
             if best is not None and size >= best_size:
                 break  # growing no longer pays
+            if best is not None and size > (1.0 - GROW_MIN_GAIN) * best_size:
+                best, best_size = (candidate, err, stages), size
+                break  # growing pays too little for another round
             best, best_size = (candidate, err, stages), size
             good_factor = factor.copy()
             # grow the budgets of nodes whose whole subtree is well inside the bound
