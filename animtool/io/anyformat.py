@@ -1,9 +1,10 @@
-"""Load any supported input by its extension: ``.glb``/``.gltf`` (glTF) or ``.bvh`` (BVH).
+"""Load any supported input by its extension: ``.glb``/``.gltf`` (glTF), ``.bvh`` or ``.fbx``.
 
 ``load_any`` is what commands call on their input so that every pass and ``info`` accept
 motion capture directly. BVH options (``scale``, ``units``, ``up``, ``fps``) are rejected for
-glTF input rather than ignored; ``None`` means "not given". ``.fbx`` is refused with a clear
-message until FBX import exists. A file with another extension is sniffed: text starting with
+glTF input rather than ignored; ``None`` means "not given". ``.fbx`` goes to
+:func:`animtool.io.fbx.load_fbx` (the ``ufbx`` package, extra ``animtool[fbx]``), which takes
+the same options. A file with another extension is sniffed: text starting with
 ``HIERARCHY`` is read as BVH, anything else goes to the glTF reader (which names the problem).
 """
 
@@ -14,11 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from animtool.core.asset import Asset
-from animtool.errors import InputError, UsageError
+from animtool.errors import UsageError
 
 BVH_SUFFIXES = (".bvh",)
+FBX_SUFFIXES = (".fbx",)
 GLTF_SUFFIXES = (".glb", ".gltf")
-SUFFIXES = GLTF_SUFFIXES + BVH_SUFFIXES
+SUFFIXES = GLTF_SUFFIXES + BVH_SUFFIXES + FBX_SUFFIXES
 _BVH_OPTIONS = ("scale", "units", "up", "fps", "mesh")
 
 
@@ -30,7 +32,7 @@ def input_kind(path: str | Path) -> str:
         return "bvh"
     if suffix in GLTF_SUFFIXES:
         return "gltf"
-    if suffix == ".fbx":
+    if suffix in FBX_SUFFIXES:
         return "fbx"
     try:
         with path.open("rb") as fh:
@@ -45,12 +47,13 @@ def load_any(path: str | Path, *, log: Callable[[str], None] | None = None,
     """Load ``path`` as an Asset, whatever its format (see the module docstring).
 
     Args:
-        path: a ``.glb``, ``.gltf`` or ``.bvh`` file.
-        log: for BVH, called with a one-line summary of the import (units chosen, height).
+        path: a ``.glb``, ``.gltf``, ``.bvh`` or ``.fbx`` file.
+        log: for BVH and FBX, called with a one-line summary of the import (units chosen, height).
         options: BVH import options, passed to :func:`animtool.io.bvh.load_bvh`: ``scale``
             (m per file unit), ``units`` (``auto``, ``m``, ``cm``, ``mm``, ``in``, ``cmu``),
             ``up`` (``y`` or ``z``), ``fps`` (Hz), ``mesh`` (bool). ``None`` values count as
-            not given.
+            not given. FBX takes the same options, with ``units`` in ``auto`` (the file's
+            unit), ``m``, ``cm``, ``mm``, ``in``.
 
     Raises :class:`InputError` for unreadable input (exit code 2) and :class:`UsageError` for
     options that do not apply.
@@ -66,8 +69,9 @@ def load_any(path: str | Path, *, log: Callable[[str], None] | None = None,
 
         return load_bvh(path, log=log, **given)
     if kind == "fbx":
-        raise InputError(f"{path}: FBX input is not supported yet (expected .glb, .gltf or "
-                         ".bvh)")
+        from animtool.io.fbx import load_fbx
+
+        return load_fbx(path, log=log, **given)
     if given:
         names = ", ".join(f"--{k}" for k in sorted(given))
         raise UsageError(f"{names} appl{'ies' if len(given) == 1 else 'y'} to BVH input only; "

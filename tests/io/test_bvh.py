@@ -575,7 +575,8 @@ def test_load_any_dispatches_by_extension(tmp_path: Path) -> None:
     sniffed.write_text(_GOOD)
     assert input_kind(sniffed) == "bvh" and input_kind(tmp_path / "x.fbx") == "fbx"
     assert joint_skeleton(load_any(sniffed, units="m")).bone_count == 3
-    with pytest.raises(InputError, match="FBX input is not supported yet"):
+    (tmp_path / "x.fbx").write_bytes(b"not an fbx")
+    with pytest.raises(InputError):  # goes to the FBX reader, which names the problem
         load_any(tmp_path / "x.fbx")
 
 
