@@ -19,6 +19,7 @@ from animtool.cli.info import info
 from animtool.cli.look_at import look_at
 from animtool.cli.pipeline import batch, passes, run
 from animtool.cli.plot import plot
+from animtool.cli.preview import preview
 from animtool.cli.root_motion import root_motion
 from animtool.cli.transition import blend, transition
 from animtool.cli.validate import validate
@@ -35,7 +36,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """animtool: load, inspect, process and write rigged glTF animation.
 
     \b
-    Inspect:    info, validate, diff, plot
+    Inspect:    info, validate, diff, plot, preview
     Animation:  compress, root-motion, look-at, transition, blend, ik, foot-lock
     Pipelines:  run, batch, passes
     Package:    convert
@@ -59,6 +60,7 @@ cli.add_command(batch)
 cli.add_command(passes)
 cli.add_command(diff)
 cli.add_command(plot)
+cli.add_command(preview)
 
 
 def _one_line(text: str) -> str:

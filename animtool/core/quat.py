@@ -15,6 +15,7 @@ FloatArray = NDArray[np.float64]
 IDENTITY: FloatArray = np.array([0.0, 0.0, 0.0, 1.0])
 IDENTITY.flags.writeable = False
 
+_TWIST_UNDEFINED = 1e-12  # twist quaternion length below which the twist is undefined
 _SLERP_LINEAR_COS = 1.0 - 1e-12  # below ~1.4e-6 rad the sine ratio is 0/0; lerp is exact there
 
 
@@ -114,6 +115,11 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> FloatArray:
     t = np.asarray(t, dtype=np.float64)
     d = np.sum(a * b, axis=-1)
     s = np.where(d < 0.0, -1.0, 1.0)
+    tie = d == 0.0  # 180 degrees apart: both ways are shortest; pick one that b's sign can't flip
+    if np.any(tie):
+        order = b[..., [3, 0, 1, 2]]  # w first, then x, y, z
+        first = np.take_along_axis(order, np.argmax(order != 0.0, axis=-1)[..., None], -1)[..., 0]
+        s = np.where(tie, np.where(first < 0.0, -1.0, 1.0), s)
     ad = np.minimum(np.abs(d), 1.0)
     theta = np.arccos(ad)
     sin_theta = np.sin(theta)
@@ -190,24 +196,42 @@ def from_axis_angle(axis: ArrayLike, radians: ArrayLike) -> FloatArray:
 def from_two_vectors(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Shortest-arc rotation taking direction ``a`` to direction ``b`` (both ``(..., 3)``).
 
-    Half-vector construction: ``h = normalize(a + b)``, ``q = (a x h, a . h)``. Opposite vectors
-    get a half turn about an axis perpendicular to ``a``.
+    Half-vector construction: ``h = normalize(a + b)``, ``q = (a x h, a . h)``. Near opposite
+    vectors ``a + b`` cancels and loses digits, so there the rotation is built as a half turn
+    about ``p`` (the normalised ``a x b``, or any axis perpendicular to ``a`` when that is
+    below 1e-9), which takes ``a`` to ``-a``, followed by the small rotation from ``-a`` to ``b``:
+    both turn about ``p``, so the product is still the shortest arc.
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    near_opposite = np.linalg.norm(a + b, axis=-1) < _OPPOSITE_HALF_VECTOR
+    q = _half_vector_rotation(a, b)
+    if np.any(near_opposite):
+        axb = np.cross(a, b)
+        n = np.linalg.norm(axb, axis=-1, keepdims=True)
+        basis = np.eye(3)[np.argmin(np.abs(a), axis=-1)]
+        perp = np.cross(a, basis)
+        perp = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
+        p = np.where(n > 1e-9, axb / np.where(n > 1e-9, n, 1.0), perp)
+        p = p - np.sum(p * a, axis=-1, keepdims=True) * a  # exactly perpendicular to a
+        p = p / np.linalg.norm(p, axis=-1, keepdims=True)
+        half_turn = np.concatenate([p, np.zeros_like(p[..., :1])], axis=-1)
+        composed = mul(_half_vector_rotation(-a, b), half_turn)
+        q = np.where(near_opposite[..., None], composed, q)
+    return normalize(q)
+
+
+_OPPOSITE_HALF_VECTOR = 1e-3  # |a + b| below this: a + b has lost too many digits
+
+
+def _half_vector_rotation(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``(a x h, a . h)`` with ``h = normalize(a + b)``; unit ``a``, ``b`` not opposite."""
     h = a + b
     hn = np.linalg.norm(h, axis=-1, keepdims=True)
-    opposite = hn[..., 0] < 1e-9
-    # any axis perpendicular to a: cross with the coordinate axis least aligned with a
-    basis = np.eye(3)[np.argmin(np.abs(a), axis=-1)]
-    perp = np.cross(a, basis)
-    perp = perp / np.linalg.norm(perp, axis=-1, keepdims=True)
     h = h / np.where(hn > 0, hn, 1.0)
-    q = np.concatenate([np.cross(a, h), np.sum(a * h, axis=-1, keepdims=True)], axis=-1)
-    half_turn = np.concatenate([perp, np.zeros_like(perp[..., :1])], axis=-1)
-    return normalize(np.where(opposite[..., None], half_turn, q))
+    return np.concatenate([np.cross(a, h), np.sum(a * h, axis=-1, keepdims=True)], axis=-1)
 
 
 def swing_twist(q: ArrayLike, twist_axis: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -220,7 +244,9 @@ def swing_twist(q: ArrayLike, twist_axis: ArrayLike) -> tuple[FloatArray, FloatA
     axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
     proj = np.sum(q[..., :3] * axis, axis=-1, keepdims=True) * axis
     twist = np.concatenate([np.broadcast_to(proj, q[..., :3].shape), q[..., 3:4]], axis=-1)
-    twist = normalize(twist)
+    # a swing of 180 degrees leaves the twist undefined (its length -> 0): take none
+    degenerate = np.linalg.norm(twist, axis=-1, keepdims=True) < _TWIST_UNDEFINED
+    twist = np.where(degenerate, IDENTITY, normalize(np.where(degenerate, IDENTITY, twist)))
     swing = mul(q, conj(twist))
     return swing, twist
 
