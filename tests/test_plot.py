@@ -6,48 +6,19 @@ import sys
 from pathlib import Path
 
 import pytest
+from pictures import needs_matplotlib, png_size, run_cli
 
-from animtool.cli.main import cli, main
-from animtool.cli.plot import plot as plot_command
 from animtool.errors import UsageError
 from animtool.plot import PNG_SIGNATURE, curves_png
 from animtool.synth import humanoid_asset
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_assets" / "humanoid.glb"
-try:
-    import matplotlib  # noqa: F401
-
-    HAS_MATPLOTLIB = True
-except ImportError:
-    HAS_MATPLOTLIB = False
-needs_matplotlib = pytest.mark.skipif(not HAS_MATPLOTLIB,
-                                      reason="matplotlib not installed (animtool[plot])")
-
-if "plot" not in cli.commands:
-    cli.add_command(plot_command)
-
-
-def _run(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        main([str(a) for a in args])
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def _size(png: bytes) -> tuple[int, int]:
-    return int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
-
-
 @needs_matplotlib
 def test_curves_png_library() -> None:
     asset = humanoid_asset()
     png = curves_png(asset, "Walk", ["LeftUpLeg", "Hips"], ["rotation", "translation"])
     assert png[:8] == PNG_SIGNATURE
-    w, h = _size(png)
+    w, h = png_size(png)
     assert w == 1000 and h > 300  # one row per animated (bone, path)
     with pytest.raises(UsageError, match="no bone named 'Pelvis'"):
         curves_png(asset, "Walk", ["Pelvis"])
@@ -58,11 +29,11 @@ def test_curves_png_library() -> None:
 @needs_matplotlib
 def test_plot_command_writes_png(capsys, tmp_path: Path) -> None:
     out = tmp_path / "walk.png"
-    code, stdout, err = _run(capsys, "plot", SAMPLE, "-o", out, "--clip", "Walk",
+    code, stdout, err = run_cli(capsys, "plot", SAMPLE, "-o", out, "--clip", "Walk",
                              "--bones", "Hips,LeftFoot", "--paths", "rotation,translation")
     assert code == 0, err
     assert out.read_bytes()[:8] == PNG_SIGNATURE and f"wrote {out}" in stdout
-    code, _, err = _run(capsys, "plot", SAMPLE, "-o", tmp_path / "all.png", "--clip", "Run")
+    code, _, err = run_cli(capsys, "plot", SAMPLE, "-o", tmp_path / "all.png", "--clip", "Run")
     assert code == 0, err
 
 
@@ -74,12 +45,12 @@ def test_plot_command_errors_exit_2(capsys, tmp_path: Path) -> None:
         (("--clip", "Walk", "--bones", "Pelvis"), "no bone named 'Pelvis'"),
         (("--clip", "Walk", "--paths", "weights"), "--paths"),
     ):
-        code, _, err = _run(capsys, "plot", SAMPLE, "-o", out, *args)
+        code, _, err = run_cli(capsys, "plot", SAMPLE, "-o", out, *args)
         assert code == 2 and text in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
 
 
 def test_plot_without_matplotlib(capsys, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)
-    code, _, err = _run(capsys, "plot", SAMPLE, "-o", tmp_path / "x.png", "--clip", "Walk")
+    code, _, err = run_cli(capsys, "plot", SAMPLE, "-o", tmp_path / "x.png", "--clip", "Walk")
     assert code == 2 and "pip install 'animtool[plot]'" in err

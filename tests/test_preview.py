@@ -12,44 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pictures import needs_matplotlib, png_size, run_cli
 
-from animtool.cli.main import cli, main
-from animtool.cli.preview import preview as preview_command
 from animtool.errors import UsageError
 from animtool.io.anyformat import load_any
-from animtool.plot import PNG_SIGNATURE
 from animtool.preview import build_sheet, parse_size, preview_png, project
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_assets" / "humanoid.glb"
-try:
-    import matplotlib  # noqa: F401
-
-    HAS_MATPLOTLIB = True
-except ImportError:
-    HAS_MATPLOTLIB = False
-needs_matplotlib = pytest.mark.skipif(not HAS_MATPLOTLIB,
-                                      reason="matplotlib not installed (animtool[plot])")
-
-if "preview" not in cli.commands:
-    cli.add_command(preview_command)
-
-
-def _run(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, str, str]:
-    capsys.readouterr()
-    try:
-        main([str(a) for a in args])
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def _size(png: bytes) -> tuple[int, int]:
-    assert png[:8] == PNG_SIGNATURE and png[12:16] == b"IHDR"
-    return int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
-
-
 def _pixels(png: bytes) -> np.ndarray:
     import matplotlib.image
 
@@ -97,7 +66,7 @@ def test_sheet_errors(asset) -> None:
 @needs_matplotlib
 def test_preview_png_library(asset) -> None:
     png = preview_png(asset, "Walk", frames=4, view="front", size=(800, 400))
-    assert _size(png) == (800, 400)
+    assert png_size(png) == (800, 400)
     pixels = _pixels(png)
     assert pixels[..., :3].std() > 0.05  # not blank
     # the skeleton lines are dark; the first pose panel holds some
@@ -107,20 +76,20 @@ def test_preview_png_library(asset) -> None:
 @needs_matplotlib
 def test_preview_command_writes_png(capsys, tmp_path: Path) -> None:
     out = tmp_path / "walk.png"
-    code, stdout, err = _run(capsys, "preview", SAMPLE, "-o", out, "--clip", "Walk",
+    code, stdout, err = run_cli(capsys, "preview", SAMPLE, "-o", out, "--clip", "Walk",
                              "--view", "all", "--trail", "LeftFoot,RightFoot")
     assert code == 0, err
     assert f"wrote {out}" in stdout
     png = out.read_bytes()
-    w, h = _size(png)
+    w, h = png_size(png)
     assert w > 1200 and h > 800  # 8 poses a row, three views
     assert _pixels(png)[..., :3].std() > 0.05
     sized = tmp_path / "sized.png"
-    code, _, err = _run(capsys, "preview", SAMPLE, "-o", sized, "--times", "0,0.5,1.25",
+    code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", sized, "--times", "0,0.5,1.25",
                         "--view", "side", "--size", "900x300")
     assert code == 0, err
-    assert _size(sized.read_bytes()) == (900, 300)
-    code, _, err = _run(capsys, "preview", SAMPLE, "-o", tmp_path / "first.png")
+    assert png_size(sized.read_bytes()) == (900, 300)
+    code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", tmp_path / "first.png")
     assert code == 0, err  # the first clip, 8 frames, front view
 
 
@@ -138,11 +107,11 @@ def test_preview_command_errors_exit_2(capsys, tmp_path: Path) -> None:
         (("--size", "10x10"), "--size"),
         (("--view", "back"), "--view"),
     ):
-        code, _, err = _run(capsys, "preview", SAMPLE, "-o", out, *args)
+        code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", out, *args)
         assert code == 2 and text in err and len(err.strip().splitlines()) == 1, (args, err)
-    code, _, err = _run(capsys, "preview", SAMPLE, "-o", tmp_path / "x.jpg")
+    code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", tmp_path / "x.jpg")
     assert code == 2 and ".png" in err and len(err.strip().splitlines()) == 1, err
-    code, _, err = _run(capsys, "preview", SAMPLE, "-o", tmp_path / "nope" / "x.png")
+    code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", tmp_path / "nope" / "x.png")
     assert code != 0 and len(err.strip().splitlines()) == 1, err
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
@@ -151,6 +120,6 @@ def test_preview_without_matplotlib(capsys, tmp_path: Path,
                                     monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     out = tmp_path / "x.png"
-    code, _, err = _run(capsys, "preview", SAMPLE, "-o", out, "--clip", "Walk")
+    code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", out, "--clip", "Walk")
     assert code == 2 and "pip install 'animtool[plot]'" in err
     assert not out.exists()

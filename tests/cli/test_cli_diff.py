@@ -11,23 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pictures import needs_matplotlib
 
 import animtool
-from animtool.cli.diff import diff as diff_command
-from animtool.cli.main import cli
 from animtool.core.clip import Track
 from animtool.plot import PNG_SIGNATURE
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
-try:
-    import matplotlib  # noqa: F401
-
-    HAS_MATPLOTLIB = True
-except ImportError:
-    HAS_MATPLOTLIB = False
-
-if "diff" not in cli.commands:
-    cli.add_command(diff_command)
 
 
 def _one_line(err: str) -> str:
@@ -167,7 +157,7 @@ def test_without_matplotlib_o_says_how_to_install(run, tmp_path: Path,
     assert run("diff", SAMPLE, SAMPLE).code == 0  # without -o matplotlib is not needed
 
 
-@pytest.mark.skipif(not HAS_MATPLOTLIB, reason="matplotlib not installed (animtool[plot])")
+@needs_matplotlib
 def test_png_written(run, perturbed, tmp_path: Path) -> None:
     path, _ = perturbed
     out = tmp_path / "diff.png"
