@@ -122,16 +122,16 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
     kept_json = dict(zip(sorted(kept), doc["animations"], strict=True))
 
     # 2. animations in clip order: unchanged ones as they were, changed ones rebuilt
-    accessors: list[dict[str, Any]] = doc.setdefault("accessors", [])
-    views: list[dict[str, Any]] = doc.setdefault("bufferViews", [])
+    new_data = _NewData(doc.setdefault("accessors", []), doc.setdefault("bufferViews", []),
+                        blobs, meshopt is not None)
     animations: list[dict[str, Any]] = []
     for clip in asset.clips:
         src_index = asset.is_source_clip(clip)
         if src_index is not None:
             animations.append(kept_json[src_index])
         else:
-            animations.append(_build_animation(clip, accessors, views, blobs, source_animations,
-                                               asset, meshopt is not None))
+            animations.append(_build_animation(clip, new_data, source_animations, asset))
+    new_data.finish()
     if animations:
         doc["animations"] = animations
     else:
@@ -197,9 +197,8 @@ def _animation_accessors(animations: list[dict[str, Any]], which: set[int]) -> s
     return out
 
 
-def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                     blobs: dict[int, _Blob], source_animations: list[dict[str, Any]],
-                     asset: Asset, compress: bool) -> dict[str, Any]:
+def _build_animation(clip: Clip, new_data: _NewData, source_animations: list[dict[str, Any]],
+                     asset: Asset) -> dict[str, Any]:
     anim: dict[str, Any] = {}
     origin = next((i for i, c in enumerate(asset.source_clips) if c.name == clip.name), None)
     if origin is not None:
@@ -217,9 +216,8 @@ def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[di
     for tr in clip.tracks:
         tkey = tr.times.astype(np.float32).tobytes()
         if tkey not in time_accessors:
-            time_accessors[tkey] = _add_accessor(tr.times[:, None], FLOAT, False, "SCALAR",
-                                                 accessors, views, blobs, compress)
-        out = _add_output(tr, accessors, views, blobs, compress)
+            time_accessors[tkey] = new_data.add(tr.times[:, None], FLOAT, False, "SCALAR")
+        out = _add_output(tr, new_data)
         samplers.append({"input": time_accessors[tkey], "interpolation": tr.interpolation,
                          "output": out})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": tr.node,
@@ -229,8 +227,7 @@ def _build_animation(clip: Clip, accessors: list[dict[str, Any]], views: list[di
     return anim
 
 
-def _add_output(tr: Track, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                blobs: dict[int, _Blob], compress: bool) -> int:
+def _add_output(tr: Track, new_data: _NewData) -> int:
     from animtool.io.gltf import ALLOWED_OUTPUT
 
     fmt = tr.output_format
@@ -249,39 +246,74 @@ def _add_output(tr: Track, accessors: list[dict[str, Any]], views: list[dict[str
     if tr.path == "weights":
         flat = flat.reshape(-1, 1)
     filtered = None
-    if compress and tr.interpolation != "CUBICSPLINE":
+    if new_data.compress and tr.interpolation != "CUBICSPLINE":
         if fmt.filter == "QUATERNION" and fmt_type == SHORT and normalized:
             filtered = (mo.quaternion_rows_for(flat, fmt.bits), "QUATERNION")
         elif fmt.filter == "EXPONENTIAL" and fmt_type == FLOAT:
             filtered = (mo.exponential_rows(flat, fmt.bits), "EXPONENTIAL")
-    return _add_accessor(flat, fmt_type, normalized, _OUTPUT_TYPE[tr.path], accessors, views,
-                         blobs, compress, filtered)
+    return new_data.add(flat, fmt_type, normalized, _OUTPUT_TYPE[tr.path], filtered)
 
 
-def _add_accessor(values: np.ndarray, component_type: int, normalized: bool, type_: str,
-                  accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                  blobs: dict[int, _Blob], compress: bool = False,
-                  filtered: tuple[np.ndarray, str] | None = None) -> int:
-    data, lo, hi = encode(values, component_type, normalized)
-    view_index = len(views)
-    views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
-    compressed = None
-    stride = len(data) // max(len(values), 1)
-    if filtered is not None:
-        rows, name = filtered
-        compressed = (mo.encode_rows(rows), rows.shape[1], len(rows), name)
-    elif compress and stride % 4 == 0 and len(values):
-        rows = np.frombuffer(data, np.uint8).reshape(len(values), stride)
-        compressed = (mo.encode_rows(rows), stride, len(values), None)
-    if compressed is not None and len(compressed[0]) >= len(data):
-        compressed = None  # small streams do not pay for the codec's headers: store plainly
-    blobs[view_index] = _Blob(data, 0, compressed)
-    acc: dict[str, Any] = {"bufferView": view_index, "componentType": component_type,
-                           "count": len(values), "type": type_, "min": lo, "max": hi}
-    if normalized:
-        acc["normalized"] = True
-    accessors.append(acc)
-    return len(accessors) - 1
+class _NewData:
+    """Accessors and buffer views for rebuilt animation data.
+
+    Plain output gets one buffer view per accessor. With meshopt (``compress``), accessors
+    whose rows are a multiple of 4 bytes are packed, per (row size, filter), into one buffer
+    view for the whole file, encoded as one EXT_meshopt_compression stream: the codec's
+    per-stream headers and tail (about 40 bytes) are paid once, not once per track, and the
+    delta coding runs across tracks. QUATERNION and EXPONENTIAL filters store their bit count
+    and exponents per element, so tracks with different bits share a view.
+    """
+
+    def __init__(self, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
+                 blobs: dict[int, _Blob], compress: bool):
+        self.accessors = accessors
+        self.views = views
+        self.blobs = blobs
+        self.compress = compress
+        # (row bytes, filter) -> [view index, plain chunks, codec row chunks, row count]
+        self._groups: dict[tuple[int, str | None], list[Any]] = {}
+
+    def add(self, values: np.ndarray, component_type: int, normalized: bool, type_: str,
+            filtered: tuple[np.ndarray, str] | None = None) -> int:
+        """Index of a new accessor holding ``values`` ``(N, C)``; filtered rows when given."""
+        data, lo, hi = encode(values, component_type, normalized)
+        stride = len(data) // max(len(values), 1)
+        acc: dict[str, Any] = {"componentType": component_type, "count": len(values),
+                               "type": type_, "min": lo, "max": hi}
+        if normalized:
+            acc["normalized"] = True
+        if self.compress and len(values) and (filtered is not None or stride % 4 == 0):
+            rows, name = filtered if filtered is not None else (
+                np.frombuffer(data, np.uint8).reshape(len(values), stride), None)
+            group = self._groups.get((rows.shape[1], name))
+            if group is None:
+                group = self._groups[(rows.shape[1], name)] = [len(self.views), [], [], 0]
+                self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": 0})
+            acc["bufferView"] = group[0]
+            offset = sum(len(c) for c in group[1])
+            if offset:
+                acc["byteOffset"] = offset
+            group[1].append(data)
+            group[2].append(np.ascontiguousarray(rows))
+            group[3] += len(rows)
+        else:
+            acc["bufferView"] = len(self.views)
+            self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
+            self.blobs[acc["bufferView"]] = _Blob(data, 0)
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+    def finish(self) -> None:
+        """Encode every packed view (stored plainly when the codec would not save bytes)."""
+        for (stride, name), (view_index, chunks, row_chunks, count) in self._groups.items():
+            data = b"".join(chunks)
+            self.views[view_index]["byteLength"] = len(data)
+            stream = mo.encode_rows(np.concatenate(row_chunks))
+            # filtered values are fixed points of their filter, so plain data decodes the same
+            compressed = (stream, stride, count, name) if len(stream) < len(data) else None
+            self.blobs[view_index] = _Blob(data, 0, compressed)
+        self._groups.clear()
 
 
 # ---------------------------------------------------------------------------- references

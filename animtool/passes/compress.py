@@ -44,7 +44,7 @@ from animtool.core.quantize import quantize_rotations, quantize_unit_range
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.io import meshopt
-from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
+from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT, encode
 from animtool.metrics import DEFAULT_RATE, ClipError, ShellReference, clip_error, measure_times
 from animtool.units import Length
 
@@ -60,12 +60,17 @@ QUANTIZATION_SHARE = 1.0  # of a track's budget that quantization alone may use
 GROW_FACTOR = 1.25  # budget growth per try, for nodes whose subtree error has room
 GROW_BELOW = 0.9  # fraction of the bound under which a subtree may grow its budgets
 GROW_MIN_GAIN = 0.01  # another growth round only while the last one saved >= 1% of bytes
+REFINE_ROUNDS = 2  # passes over single nodes, largest first, doubling one budget at a time
+REFINE_FACTOR = 2.0
+REFINE_MAX_SAMPLES = 200_000  # measured times x nodes up to which a clip gets those passes
+SHARE_EXPONENT = 0.25  # node budget = bound / (animated nodes on its longest chain) ** this
 REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
 
 _VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1}
 MESHOPT_QUAT_BITS = (6, 8, 10, 12, 14, 16)  # quaternion filter bits tried, per track
 MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bits tried
-MESHOPT_TIME_BYTES = 3  # a key time after meshopt's byte codec, roughly
+MESHOPT_ROTATION_EXP_BITS = (18, 21)  # for rotations finer than the quaternion filter's 16 bits
+MESHOPT_STREAM_BYTES = 33  # a meshopt stream's header and tail that a packed track does not pay
 
 
 @dataclass(frozen=True)
@@ -254,6 +259,7 @@ class _Context:
         self._quantized: dict[tuple[Track, OutputFormat], FloatArray] = {}
         self._plans: dict[tuple[Track, float], _TrackPlan] = {}
         self._sharing: dict[bytes, int] = {}  # key-time arrays of the clip -> tracks using them
+        self._sizes: dict[Track, tuple[float, float]] = {}  # estimated (values, times) bytes
 
     # ------------------------------------------------------------------ clip level
     def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
@@ -292,7 +298,7 @@ class _Context:
                 continue
             if weights_over:
                 continue
-            size = clip_bytes(self.asset, candidate)
+            size = self._size(candidate)
             if best is not None and size >= best_size:
                 break  # growing no longer pays
             if best is not None and size > (1.0 - GROW_MIN_GAIN) * best_size:
@@ -307,6 +313,9 @@ class _Context:
             if not grow.any():
                 break
             factor[grow] *= GROW_FACTOR
+        if best is not None and len(times) * tree.bone_count <= REFINE_MAX_SAMPLES:
+            best, best_size = self._refine(clip, reference, budgets, good_factor, weight_factor,
+                                           best, best_size)
         if best is not None:  # trials used a float32 reference: confirm the winner exactly
             exact = reference.error(best[0])
             if exact.max > self.bound or exact.max_weights > self.options.weights_tolerance:
@@ -336,6 +345,55 @@ class _Context:
         )
         return candidate, report
 
+    def _refine(self, clip: Clip, reference: ShellReference, budgets: FloatArray,
+                factor: FloatArray, weight_factor: float, best: Any, best_size: float) -> Any:
+        """Grow single nodes' budgets, biggest tracks first, while the clip stays in bound."""
+        tree = self.tree
+        node_bytes = np.zeros(tree.bone_count)
+        for tr in best[0].tracks:
+            b = tree.bone_of_node(tr.node)
+            if b is not None:
+                node_bytes[b] += tr.values.nbytes
+        factor = factor.copy()
+        for _ in range(REFINE_ROUNDS):
+            improved = False
+            for j in np.argsort(-node_bytes):
+                if node_bytes[j] == 0:
+                    break
+                trial = factor.copy()
+                trial[j] *= REFINE_FACTOR
+                candidate, stages = self._build(clip, budgets * trial, weight_factor)
+                size = self._size(candidate)
+                if size >= best_size:
+                    continue
+                err = reference.error(candidate, exact=False)
+                if err.max > self.bound or err.max_weights > self.options.weights_tolerance:
+                    continue
+                factor, best, best_size = trial, (candidate, err, stages), size
+                improved = True
+            if not improved:
+                break
+        return best, best_size
+
+    def _size(self, clip: Clip) -> float:
+        """Bytes the clip will take: exact for core glTF, the encoded estimate with meshopt."""
+        from animtool.io.summary import clip_bytes
+
+        if not self.options.meshopt:
+            return clip_bytes(self.asset, clip)
+        sharing: dict[bytes, int] = {}
+        for tr in clip.tracks:
+            key = tr.times.tobytes()
+            sharing[key] = sharing.get(key, 0) + 1
+        total = 0.0
+        for tr in clip.tracks:
+            cost = self._sizes.get(tr)
+            if cost is None:
+                cost = self._sizes[tr] = self._cost(np.arange(tr.key_count), tr,
+                                                    tr.output_format, tr.values, split=True)
+            total += cost[0] + cost[1] / sharing[tr.times.tobytes()]
+        return total
+
     def _node_budgets(self, clip: Clip) -> FloatArray:
         """Per node: the share of the bound its own tracks may use, in world units."""
         tree = self.tree
@@ -353,7 +411,7 @@ class _Context:
             p = tree.parents[i]
             if p >= 0:
                 longest[p] = max(longest[p], longest[i])
-        share = 1.0 / np.maximum(longest, 1) ** 0.25
+        share = 1.0 / np.maximum(longest, 1) ** SHARE_EXPONENT
         return share * self.bound
 
     # ------------------------------------------------------------------ track level
@@ -433,7 +491,10 @@ class _Context:
         if tr.interpolation == "CUBICSPLINE":
             linear = self._cubic_to_linear(tr, tol * 0.5, error)
             if linear is None:
-                return _TrackPlan(tr, stages)
+                quantized = self._cubic_quantized(tr, tol, error)
+                if quantized is None:
+                    return _TrackPlan(tr, stages)
+                return _TrackPlan(quantized, stages | {"quantize"})
             tr = linear
             tol *= 0.5
             stages.add("cubic-to-linear")
@@ -496,8 +557,9 @@ class _Context:
             if tr.path == "rotation":
                 bits = ([self.options.rotation_bits] if self.options.rotation_bits
                         else MESHOPT_QUAT_BITS)
-                return [OutputFormat(SHORT, True, "QUATERNION", b) for b in bits] + [
-                    OutputFormat()]
+                return ([OutputFormat(SHORT, True, "QUATERNION", b) for b in bits]
+                        + [OutputFormat(FLOAT, False, "EXPONENTIAL", b) for b in
+                           MESHOPT_ROTATION_EXP_BITS] + [OutputFormat(SHORT, True), OutputFormat()])
             if tr.path in ("translation", "scale"):
                 return [OutputFormat(FLOAT, False, "EXPONENTIAL", b) for b in MESHOPT_EXP_BITS
                         ] + [OutputFormat()]
@@ -529,14 +591,15 @@ class _Context:
         return quantize_unit_range(values, fmt.component_type)
 
     def _cost(self, kept: NDArray[np.int64], tr: Track, fmt: OutputFormat,
-              values: FloatArray, share: int = 0) -> float:
+              values: FloatArray, share: int = 0, split: bool = False) -> Any:
         """Bytes the track takes with keys ``kept``; its key times are shared by ``share``
-        tracks (0: a time accessor of its own). With meshopt, the real encoded size."""
+        tracks (0: a time accessor of its own). With meshopt, the real encoded size.
+        ``split``: return ``(value bytes, time bytes)`` instead."""
         keys = len(kept)
         per_value = _VALUE_BYTES[fmt.component_type] * tr.width
         if tr.path != "weights":
             per_value = (per_value + 3) & ~3  # accessor elements align to 4 bytes
-        plain_values = keys * per_value
+        plain_values = keys * per_value * (3 if tr.interpolation == "CUBICSPLINE" else 1)
         plain_times = 4 * keys
         if self.options.meshopt and keys > 1 and tr.interpolation != "CUBICSPLINE":
             kept_values = values[kept]
@@ -544,12 +607,19 @@ class _Context:
                 rows = meshopt.quaternion_rows_for(kept_values, fmt.bits)
             elif fmt.filter == "EXPONENTIAL":
                 rows = meshopt.exponential_rows(kept_values, fmt.bits)
-            else:
-                rows = None
+            else:  # unfiltered: the stored bytes themselves
+                data = encode(kept_values, fmt.component_type, fmt.normalized)[0]
+                rows = np.frombuffer(data, np.uint8).reshape(keys, -1)
+                if rows.shape[1] % 4:
+                    rows = None
+            # the writer packs every track into a few streams: a track costs its encoded size
+            # less the stream overhead it shares
             if rows is not None:
-                plain_values = min(plain_values, len(meshopt.encode_rows(rows)))
+                plain_values = min(plain_values, _packed_bytes(rows))
             times = tr.times[kept].astype("<f4").view(np.uint8).reshape(keys, 4)
-            plain_times = min(plain_times, len(meshopt.encode_rows(times)))
+            plain_times = min(plain_times, _packed_bytes(times))
+        if split:
+            return plain_values, plain_times
         return plain_values + (plain_times / share if share else plain_times)
 
     def _rest_value(self, tr: Track) -> FloatArray | None:
@@ -563,6 +633,35 @@ class _Context:
         return {"translation": self.tree.rest_translation, "rotation": self.tree.rest_rotation,
                 "scale": self.tree.rest_scale}[tr.path][b]
 
+    def _cubic_quantized(self, tr: Track, tol: float, error: keyreduce.ErrorFn) -> Track | None:
+        """A CUBICSPLINE rotation or weights track stored as normalized integers, tangents
+        included (one accessor holds both, so they share its type), when every stored number
+        is within [-1, 1] (weights: their range) and the spline stays within ``tol`` on a
+        dense grid; the smallest such format, or None."""
+        values = tr.values  # (K, 3, C)
+        if tr.path == "rotation":
+            bits = None if self.options.meshopt else self.options.rotation_bits
+            formats = {None: [BYTE, SHORT], 8: [BYTE, SHORT], 16: [SHORT]}.get(bits, [])
+        elif tr.path == "weights":
+            formats = [f.component_type for f in self._formats(tr, values.reshape(-1, tr.width))
+                       if f.component_type != FLOAT]
+        else:
+            return None
+        if not formats or np.abs(values).max() > 1.0:
+            return None
+        dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
+                                                                  self.options.rate * 2)]))
+        exact = tr.sample(dense)
+        for component_type in formats:
+            stored = quantize_unit_range(values, component_type)
+            if tr.path == "rotation":
+                stored[:, 1] = quantize_rotations(values[:, 1], component_type)
+            candidate = Track(tr.node, tr.path, tr.times, stored, "CUBICSPLINE",
+                              OutputFormat(component_type, True))
+            if error(candidate.sample(dense), exact).max() <= tol:
+                return candidate
+        return None
+
     def _cubic_to_linear(self, tr: Track, tol: float, error: keyreduce.ErrorFn) -> Track | None:
         dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
                                                                   self.options.rate * 2)]))
@@ -574,6 +673,11 @@ class _Context:
         if error(approx, exact).max() > tol:
             return None
         return Track(tr.node, tr.path, tr.times, keys, "LINEAR", OutputFormat())
+
+
+def _packed_bytes(rows: NDArray[np.uint8]) -> float:
+    """Bytes ``rows`` ``(N, stride)`` add to a packed meshopt stream, roughly."""
+    return max(len(meshopt.encode_rows(rows)) - MESHOPT_STREAM_BYTES, rows.size / 16)
 
 
 def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:

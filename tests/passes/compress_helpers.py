@@ -24,6 +24,7 @@ from animtool.core import quat
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track
 from animtool.core.skeleton import Skeleton
+from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
 from animtool.io.container import glb_bytes, parse_glb
 from animtool.metrics import ClipError, clip_error
 from animtool.passes.compress import CompressReport
@@ -31,7 +32,6 @@ from animtool.passes.compress import CompressReport
 REPO = Path(__file__).resolve().parents[2]
 SHARED_GLTF = REPO.parent / "shared" / "assets" / "gltf"
 
-FLOAT, BYTE, SHORT, UNSIGNED_SHORT = 5126, 5120, 5122, 5123
 ROTATION_FORMATS = {(FLOAT, False), (SHORT, True), (BYTE, True)}
 BOUND_SLACK = 1e-9  # relative; the bound is checked as err <= bound * (1 + 1e-9)
 
@@ -319,7 +319,12 @@ def check_guarantee(original: Asset, loaded: Asset, report: CompressReport,
 
 
 def check_interpolation(original: Clip, loaded: Clip, where: str = "") -> None:
-    """STEP stays STEP; LINEAR stays LINEAR; CUBICSPLINE stays (values identical) or LINEAR."""
+    """STEP stays STEP; LINEAR stays LINEAR; CUBICSPLINE stays or becomes LINEAR.
+
+    A CUBICSPLINE track that stays keeps its key times, and its values (tangents included):
+    identical when stored as floats, within one step of the grid when stored as normalized
+    integers (rotations and weights).
+    """
     for tr in loaded.tracks:
         src = original.track(tr.node, tr.path)
         assert src is not None, f"{where}: new track on node {tr.node} {tr.path}"
@@ -329,7 +334,15 @@ def check_interpolation(original: Clip, loaded: Clip, where: str = "") -> None:
             assert tr.interpolation in ("CUBICSPLINE", "LINEAR"), msg
             if tr.interpolation == "CUBICSPLINE":
                 assert np.array_equal(tr.times, src.times), msg
-                assert np.array_equal(tr.values, src.values), msg + ": values changed"
+                fmt = tr.output_format
+                if fmt.component_type == FLOAT:
+                    assert np.array_equal(tr.values, src.values), msg + ": values changed"
+                else:
+                    assert tr.path in ("rotation", "weights") and fmt.normalized, msg
+                    step = 1.0 / {BYTE: 127, SHORT: 32767, UNSIGNED_BYTE: 255,
+                                  UNSIGNED_SHORT: 65535}[fmt.component_type]
+                    assert np.abs(tr.values - src.values).max() <= step * 1.0001, (
+                        msg + ": values moved by more than one quantization step")
         else:
             assert tr.interpolation == src.interpolation, msg
 
