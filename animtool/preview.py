@@ -5,6 +5,13 @@ the front and side views and a grid in the top view. Every panel of a view share
 the joint bounds of the clip over all its frames, so the character does not jump between
 panels. An extra panel shows the root path (and any trails) seen from above.
 
+With ``mesh=True`` (``--mesh``) the asset's skinned meshes are posed per drawn frame by linear
+blend skinning (:mod:`animtool.core.skinning`: joint world matrices times inverse bind
+matrices, ``JOINTS_n`` / ``WEIGHTS_n``), and meshes rigidly attached below a joint by their
+node's world matrix; they are drawn as one light filled silhouette behind the skeleton (the
+projected triangles, one PolyCollection per panel). Morph targets are not applied. An asset
+without a skinned mesh on the drawn skeleton is a UsageError (exit 2), not a silent fallback.
+
 Views (glTF: +Y up, the character faces +Z):
 
 - ``front``: seen from +Z, horizontal +X, vertical +Y.
@@ -38,6 +45,8 @@ MIN_SIZE, MAX_SIZE = 200, 8000  # pixels per side
 _AXES = {"front": ((0, 1.0), (1, 1.0)), "side": ((2, 1.0), (1, 1.0)),
          "top": ((0, -1.0), (2, 1.0))}
 TRAIL_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:red", "tab:cyan", "tab:olive")
+SILHOUETTE = "#c6d3e3"  # light blue-grey fill of the posed mesh
+MIN_TRIANGLE_AREA = 1e-12  # relative to the squared panel span: thinner triangles are not drawn
 
 
 def project(points: np.ndarray, view: str) -> np.ndarray:
@@ -80,6 +89,75 @@ def _skeleton(asset: Asset) -> Skeleton:
 
 
 @dataclass(frozen=True)
+class PosedMesh:
+    """Mesh geometry posed at a sheet's frames, world coordinates (scene units)."""
+
+    vertices: np.ndarray  # (F, V, 3) posed positions of every part, concatenated
+    triangles: np.ndarray  # (T, 3) indices into the V axis
+    parts: tuple[str, ...]  # the mesh parts drawn (``mesh/primitive``)
+    skinned: int  # how many of them are skinned (the rest ride rigidly on a joint)
+
+
+def _rigid_on_joint(scene: Skeleton, node: int, joint_nodes: set[int]) -> bool:
+    """Whether glTF node ``node`` is a joint or hangs below one (in the scene tree)."""
+    bone = scene.bone_of_node(node)
+    while bone is not None and bone >= 0:
+        if int(scene.nodes[bone]) in joint_nodes:
+            return True
+        bone = int(scene.parents[bone])
+    return False
+
+
+def pose_mesh(asset: Asset, clip: Clip, times: np.ndarray,
+              skeleton: Skeleton | None = None) -> PosedMesh:
+    """The meshes on ``skeleton`` (default: the drawn one) posed by ``clip`` at ``times``
+    ``(F,)`` seconds.
+
+    Skinned parts by linear blend skinning (the mesh node's own transform ignored, as glTF
+    says), rigid parts below one of the skeleton's joints by their node's world matrix. Raises
+    UsageError when no part is skinned to the skeleton.
+    """
+    from animtool.core.skinning import joint_matrices, linear_blend_skinning, rigid_transform
+    from animtool.io.meshes import read_meshes
+
+    sk = _skeleton(asset) if skeleton is None else skeleton
+    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    parts = read_meshes(asset)
+    bindings = {b.index: b for b in sk.skins}
+    joint_nodes = {int(n) for n in sk.nodes[sk.joint_bones()]} if sk.skins else set()
+    skinned = [p for p in parts if p.skin in bindings]
+    rigid = [p for p in parts if p.skin is None and _rigid_on_joint(asset.scene, p.node,
+                                                                    joint_nodes)]
+    if not skinned:
+        other = sum(p.skin is not None for p in parts)
+        found = (f"{len(parts)} mesh primitive{'s' if len(parts) != 1 else ''}, "
+                 + (f"{other} skinned to another skeleton" if other else "none skinned"))
+        raise UsageError(f"--mesh: the asset has no skinned mesh on its skeleton ({found}); "
+                         "leave out --mesh to draw the skeleton alone")
+    scene = asset.scene
+    pose = clip.sample(scene, t)
+    world = scene.world_matrices(pose.translation, pose.rotation, pose.scale)  # (F, N, 4, 4)
+
+    def bones_of(nodes: np.ndarray) -> np.ndarray:
+        return np.asarray([scene.bone_of_node(int(n)) for n in nodes], dtype=np.int64)
+
+    vertices, triangles, offset = [], [], 0
+    for p in skinned + rigid:
+        if p.skin is not None:
+            b = bindings[p.skin]
+            m = joint_matrices(world[:, bones_of(sk.nodes[b.joints])], b.inverse_bind)
+            assert p.joints is not None and p.weights is not None
+            v = linear_blend_skinning(p.positions, p.joints, p.weights, m)
+        else:
+            v = rigid_transform(p.positions, world[:, bones_of(np.array([p.node]))[0]])
+        vertices.append(v)
+        triangles.append(p.triangles + offset)
+        offset += len(p.positions)
+    return PosedMesh(np.concatenate(vertices, axis=1), np.concatenate(triangles),
+                     tuple(p.name for p in skinned + rigid), len(skinned))
+
+
+@dataclass(frozen=True)
 class Sheet:
     """What a contact sheet draws, in world coordinates (scene units)."""
 
@@ -93,12 +171,14 @@ class Sheet:
     root: int  # the bone whose path is drawn from above
     trails: dict[str, int]  # trail bone name -> bone index
     bone_names: tuple[str, ...]
+    mesh: PosedMesh | None = None  # the posed meshes at ``times`` when asked for
 
 
 def build_sheet(asset: Asset, clip_name: str, frames: int | None = 8,
-                times: Sequence[float] | None = None, trail: Sequence[str] = ()) -> Sheet:
+                times: Sequence[float] | None = None, trail: Sequence[str] = (),
+                mesh: bool = False) -> Sheet:
     """Sample ``clip_name`` for a contact sheet; UsageError for an unknown clip or bone, a
-    frame count under 1, or a time outside the clip."""
+    frame count under 1, a time outside the clip, or ``mesh`` without a skinned mesh."""
     clip: Clip = asset.clip(clip_name)
     sk = _skeleton(asset)
     start, end = clip.start, clip.end
@@ -139,8 +219,9 @@ def build_sheet(asset: Asset, clip_name: str, frames: int | None = 8,
             p = int(sk.parents[p])
         parents[b] = p if shown[b] else -1
     root = int(joints[0]) if len(joints) else 0
+    posed = pose_mesh(asset, clip, t, sk) if mesh else None
     return Sheet(clip.name, t, positions(t), parents, shown, dense_t, positions(dense_t), root,
-                 index, sk.names)
+                 index, sk.names, posed)
 
 
 def _limits(points: np.ndarray, pad: float) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -168,6 +249,19 @@ def _ground(ax: Any, view: str, xlim: tuple[float, float], ylim: tuple[float, fl
         ax.axhline(0.0, color="0.55", linewidth=1.0, zorder=0)
         for x in np.arange(math.floor(xlim[0] / step) * step, xlim[1] + step, step):
             ax.plot([x, x], [min(ylim[0], 0.0), 0.0], color="0.8", linewidth=0.6, zorder=0)
+
+
+def _draw_mesh(ax: Any, mesh: PosedMesh, frame: int, view: str, span: float) -> None:
+    """The posed mesh of ``frame`` as one filled silhouette (zorder 1, behind the bones)."""
+    from matplotlib.collections import PolyCollection
+
+    tri = project(mesh.vertices[frame], view)[mesh.triangles]  # (T, 3, 2)
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    tri = tri[area > MIN_TRIANGLE_AREA * span * span]
+    # no edges and no antialiasing: no seams between triangles, and fast in Agg
+    ax.add_collection(PolyCollection(tri, facecolors=SILHOUETTE, edgecolors="none",
+                                     linewidths=0.0, antialiased=False, zorder=1))
 
 
 def _draw_pose(ax: Any, sheet: Sheet, frame: int, view: str) -> None:
@@ -198,26 +292,52 @@ def _style(ax: Any, xlim: tuple[float, float], ylim: tuple[float, float]) -> Non
 
 def preview_png(asset: Asset, clip_name: str, frames: int | None = 8,
                 times: Sequence[float] | None = None, view: str = "front",
-                size: tuple[int, int] | None = None, trail: Sequence[str] = ()) -> bytes:
+                size: tuple[int, int] | None = None, trail: Sequence[str] = (),
+                mesh: bool = False) -> bytes:
     """A contact sheet of ``clip_name``'s poses as PNG bytes.
 
     ``frames`` poses evenly spaced over the clip (ends included), or the poses at ``times``
     (seconds); ``view`` one of front, side, top or all (one band of rows per view); ``size``
     the picture in pixels (default from the panel count); ``trail`` bone names whose path over
-    the clip is drawn. UsageError for an unknown clip, bone or view, or bad frames/times.
+    the clip is drawn; ``mesh`` the skinned mesh as a silhouette behind each pose. UsageError
+    for an unknown clip, bone or view, bad frames/times, or ``mesh`` without a skinned mesh.
     """
     if view not in VIEW_CHOICES:
         raise UsageError(f"unknown view {view!r}; expected one of {', '.join(VIEW_CHOICES)}")
-    sheet = build_sheet(asset, clip_name, frames, times, trail)
+    sheet = build_sheet(asset, clip_name, frames, times, trail, mesh)
+    require_matplotlib()
+    fig, _ = render_sheet(sheet, view, size)
+    return _png(fig)
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One pose panel of a rendered sheet: its axes, view and frame (index into the poses)."""
+
+    ax: Any
+    view: str
+    frame: int
+
+
+def render_sheet(sheet: Sheet, view: str = "front", size: tuple[int, int] | None = None,
+                 skeleton: bool = True) -> tuple[Any, list[Panel]]:
+    """Draw ``sheet`` into a new matplotlib figure; returns it and its pose panels.
+
+    ``skeleton=False`` leaves out bones, joints and trails (the silhouette alone, for checks).
+    The caller owns the figure (``animtool.plot._png`` renders and closes it).
+    """
     plt = require_matplotlib()
     views = VIEWS if view == "all" else (view,)
     n = len(sheet.times)
     per_row = min(n, MAX_PER_ROW)
     rows_per_view = math.ceil(n / per_row)
     rows = rows_per_view * len(views)
-    drawn = np.concatenate([sheet.dense[:, sheet.shown], sheet.joints[:, sheet.shown]], axis=0)
-    drawn = drawn.reshape(-1, 3)
-    frames_of = {v: _limits(project(drawn, v), 0.06) for v in views}
+    drawn = [sheet.dense[:, sheet.shown].reshape(-1, 3),
+             sheet.joints[:, sheet.shown].reshape(-1, 3)]
+    if sheet.mesh is not None:
+        drawn.append(sheet.mesh.vertices.reshape(-1, 3))
+    points = np.concatenate(drawn, axis=0)
+    frames_of = {v: _limits(project(points, v), 0.06) for v in views}
     aspect = {v: max(0.3, min(2.5, (fr[1][1] - fr[1][0]) / max(fr[0][1] - fr[0][0], 1e-6)))
               for v, fr in frames_of.items()}
     ratios = [aspect[v] for v in views for _ in range(rows_per_view)]
@@ -229,17 +349,23 @@ def preview_png(asset: Asset, clip_name: str, frames: int | None = 8,
     fig = plt.figure(figsize=figsize, dpi=DPI)
     grid = fig.add_gridspec(rows, per_row + 2, width_ratios=[1.0] * per_row + [0.15, 1.6],
                             height_ratios=ratios)
+    panels: list[Panel] = []
     for vi, v in enumerate(views):
         xlim, ylim = frames_of[v]
+        span = max(xlim[1] - xlim[0], ylim[1] - ylim[0])
         for k in range(n):
             r, c = vi * rows_per_view + k // per_row, k % per_row
             ax = fig.add_subplot(grid[r, c])
             _ground(ax, v, xlim, ylim)
-            _draw_pose(ax, sheet, k, v)
+            if sheet.mesh is not None:
+                _draw_mesh(ax, sheet.mesh, k, v, span)
+            if skeleton:
+                _draw_pose(ax, sheet, k, v)
             _style(ax, xlim, ylim)
             ax.set_xlabel(f"{sheet.times[k]:.2f} s", fontsize=8, labelpad=2)
             if c == 0:
                 ax.set_ylabel(v, fontsize=9)
+            panels.append(Panel(ax, v, k))
     # the root path (and trails) seen from above, spanning every row
     ax = fig.add_subplot(grid[:, per_row + 1])
     top = project(np.concatenate([sheet.dense[:, sheet.root]]
@@ -262,6 +388,9 @@ def preview_png(asset: Asset, clip_name: str, frames: int | None = 8,
                   f"(■ start, grid {_nice_step(max(xlim[1] - xlim[0], ylim[1] - ylim[0])):g})",
                   fontsize=8)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.08), frameon=False)
-    fig.suptitle(f"{sheet.clip}: {n} pose{'s' if n != 1 else ''}", fontsize=11)
+    title = f"{sheet.clip}: {n} pose{'s' if n != 1 else ''}"
+    if sheet.mesh is not None:
+        title += f", mesh ({len(sheet.mesh.triangles):,} triangles)"
+    fig.suptitle(title, fontsize=11)
     fig.subplots_adjust(left=0.04, right=0.98, top=0.92, bottom=0.1, wspace=0.08, hspace=0.3)
-    return _png(fig)
+    return fig, panels

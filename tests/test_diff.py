@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pictures import HAS_MATPLOTLIB
 
 from animtool.core.clip import Track
 from animtool.diff import bone_group, default_shell, diff, group_curves, remap_clip
@@ -118,3 +119,36 @@ def test_remap_by_node_name(asset) -> None:
 ])
 def test_bone_groups(name: str, group: str) -> None:
     assert bone_group(name) == group
+
+
+@pytest.mark.skipif(not HAS_MATPLOTLIB, reason="matplotlib not installed (animtool[plot])")
+@pytest.mark.parametrize("name, clip, bone", [("Fox.glb", "Walk", "b_LeftForeArm_010"),
+                                              ("CesiumMan.glb", None,
+                                               "Skeleton_arm_joint_L__3_")])
+def test_diff_picture_shared_asset(capsys, tmp_path, name: str, clip: str | None,
+                                   bone: str) -> None:
+    from pictures import pixels, png_size, run_cli, shared_gltf
+
+    from animtool.io import save
+    from animtool.io.anyformat import load_any
+
+    path = shared_gltf(name)
+    a = load_any(path)
+    clip = clip or a.clips[0].name
+    height = a.skeletons[0].rig_height()
+    b, when = _perturbed(a, clip, bone, 0.05 * height)
+    moved = tmp_path / "moved.glb"
+    save(b, moved)
+    out = tmp_path / "diff.png"
+    code, stdout, err = run_cli(capsys, "diff", path, moved, "-o", out, "--max-error", "1%")
+    assert code == 1 and "over --max-error" in err, err  # the gate fails, the picture is drawn
+    assert f"at {when:.4g}s" in stdout and bone in stdout  # when and where it peaks
+    png = out.read_bytes()
+    w, h = png_size(png)
+    assert w == 1000 and h == 260 * len(a.clips)  # one 2.6 in row per clip at 100 dpi
+    img = pixels(png)[..., :3]
+    assert img.std() > 0.05
+    # the --max-error bound is drawn as a red dashed line
+    assert ((img[..., 0] > 0.8) & (img[..., 1] < 0.3) & (img[..., 2] < 0.3)).sum() > 100
+    code, _, err = run_cli(capsys, "diff", path, moved, "-o", tmp_path / "no" / "d.png")
+    assert code == 2 and "does not exist" in err and len(err.strip().splitlines()) == 1

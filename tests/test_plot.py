@@ -54,3 +54,39 @@ def test_plot_without_matplotlib(capsys, tmp_path: Path, monkeypatch: pytest.Mon
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     code, _, err = run_cli(capsys, "plot", SAMPLE, "-o", tmp_path / "x.png", "--clip", "Walk")
     assert code == 2 and "pip install 'animtool[plot]'" in err
+
+
+@needs_matplotlib
+def test_plot_unwritable_output_exit_2(capsys, tmp_path: Path) -> None:
+    for out, text in ((tmp_path / "nope" / "x.png", "does not exist"), (tmp_path, "directory")):
+        code, _, err = run_cli(capsys, "plot", SAMPLE, "-o", out, "--clip", "Walk")
+        assert code == 2 and text in err and len(err.strip().splitlines()) == 1, err
+    assert list(tmp_path.iterdir()) == []
+
+
+@needs_matplotlib
+@pytest.mark.parametrize("name, clip, bones", [
+    ("CesiumMan.glb", None, "Skeleton_torso_joint_1,leg_joint_L_2"),
+    ("Fox.glb", "Run", "b_Hip_01,b_LeftLeg01_015"),
+])
+def test_plot_shared_asset(capsys, tmp_path: Path, name: str, clip: str | None,
+                           bones: str) -> None:
+    from pictures import pixels, shared_gltf
+
+    from animtool.io.anyformat import load_any
+
+    path = shared_gltf(name)
+    clip = clip or load_any(path).clips[0].name
+    out = tmp_path / "curves.png"
+    code, _, err = run_cli(capsys, "plot", path, "-o", out, "--clip", clip, "--bones", bones,
+                           "--paths", "rotation,translation")
+    assert code == 0, err
+    png = out.read_bytes()
+    w, h = png_size(png)
+    assert w == 1000 and h >= 2 * 220  # at least two (bone, path) rows of 2.2 in at 100 dpi
+    img = pixels(png)[..., :3]
+    assert img.std() > 0.05  # not blank
+    # the curves are drawn in colour (Euler axes red/green/blue), not only axes and text
+    assert ((img[..., 0] - img[..., 2] > 0.3) | (img[..., 2] - img[..., 0] > 0.3)).sum() > 500
+    code, _, err = run_cli(capsys, "plot", path, "-o", out, "--clip", clip, "--bones", "Tail")
+    assert code == 2 and "no bone named 'Tail'" in err and len(err.strip().splitlines()) == 1

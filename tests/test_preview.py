@@ -112,7 +112,11 @@ def test_preview_command_errors_exit_2(capsys, tmp_path: Path) -> None:
     code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", tmp_path / "x.jpg")
     assert code == 2 and ".png" in err and len(err.strip().splitlines()) == 1, err
     code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", tmp_path / "nope" / "x.png")
-    assert code != 0 and len(err.strip().splitlines()) == 1, err
+    assert code == 2 and "does not exist" in err and len(err.strip().splitlines()) == 1, err
+    (tmp_path / "dir.png").mkdir()
+    code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", tmp_path / "dir.png")
+    assert code == 2 and "directory" in err and len(err.strip().splitlines()) == 1, err
+    (tmp_path / "dir.png").rmdir()
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
@@ -123,3 +127,37 @@ def test_preview_without_matplotlib(capsys, tmp_path: Path,
     code, _, err = run_cli(capsys, "preview", SAMPLE, "-o", out, "--clip", "Walk")
     assert code == 2 and "pip install 'animtool[plot]'" in err
     assert not out.exists()
+
+
+@needs_matplotlib
+@pytest.mark.parametrize("name, clip", [("Fox.glb", "Walk"), ("Wizard.glb", "Idle")])
+def test_shared_asset_sheet_head_dot_above_feet(name: str, clip: str) -> None:
+    from pictures import figure_pixels, pixel_of, shared_gltf
+
+    from animtool.core.humanoid import find_humanoid
+    from animtool.plot import require_matplotlib
+    from animtool.preview import render_sheet
+
+    shared = load_any(shared_gltf(name))
+    png = preview_png(shared, clip, frames=4, view="all", size=(1200, 900))
+    assert png_size(png) == (1200, 900)
+    assert _pixels(png)[..., :3].std() > 0.05  # not blank
+    sheet = build_sheet(shared, clip, frames=2)
+    sk = max(shared.skeletons, key=lambda s: s.bone_count)
+    rig = find_humanoid(sk)
+    head, feet = rig.head, [rig.left_foot, rig.right_foot]
+    assert head is not None and None not in feet
+    plt = require_matplotlib()
+    fig, panels = render_sheet(sheet, "front", (900, 500))
+    try:
+        img = figure_pixels(fig)
+        for panel in panels:
+            rc = pixel_of(fig, panel.ax, project(sheet.joints[panel.frame, [head, *feet]],
+                                                 "front"))
+            # a joint dot (blue, not the white background) is drawn at each of them ...
+            colour = img[rc[:, 0], rc[:, 1]]
+            assert np.all(colour[:, 2] - colour[:, 0] > 0.2), (name, colour)
+            # ... and the head's is above both feet's (image rows grow downwards)
+            assert rc[0, 0] < rc[1:, 0].min() - 20, (name, rc)
+    finally:
+        plt.close(fig)

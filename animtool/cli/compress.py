@@ -7,6 +7,7 @@ from typing import Any
 
 import click
 
+from animtool import before_after
 from animtool.cli.options import (
     check_output_path,
     emit_report,
@@ -14,6 +15,7 @@ from animtool.cli.options import (
     input_argument,
 )
 from animtool.cli.params import LengthType
+from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.core.asset import Asset
 from animtool.io import load, save
 from animtool.io import meshopt as meshopt_io
@@ -50,11 +52,12 @@ from animtool.units import Length
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the JSON report to this file.")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@plot_option
 @format_option
 def compress(input_path: Path, output_path: Path, max_error: Length, shell: Length | None,
              weights_tolerance: float, rotation_bits: int | None, keep_constant: bool,
              meshopt: bool, meshopt_fallback: bool, report_path: Path | None, in_place: bool,
-             output_format: str) -> None:
+             plot_path: Path | None, output_format: str) -> None:
     """Compress every clip of IN within a guaranteed world-space error bound.
 
     Drops tracks that equal the rest pose, collapses constant tracks, removes keys that
@@ -73,6 +76,7 @@ def compress(input_path: Path, output_path: Path, max_error: Length, shell: Leng
     if meshopt:
         meshopt_io.require()
     check_output_path(input_path, output_path, in_place)
+    check_png_path(plot_path, "'--plot'")
     options = compress_pass.CompressOptions(
         max_error=max_error, shell=shell, weights_tolerance=weights_tolerance,
         rotation_bits=rotation_bits, keep_constant=keep_constant, meshopt=meshopt,
@@ -81,7 +85,15 @@ def compress(input_path: Path, output_path: Path, max_error: Length, shell: Leng
     asset = load_any(input_path)
     result, report = compress_pass.run(asset, options)
     result, report = _write_verified(asset, result, report, output_path, in_place, mode)
-    emit_report(report.as_dict(), input_path, output_path, report_path, output_format, _text)
+    data = report.as_dict()
+    png = render_plot(plot_path, lambda: _plot(asset, output_path, data))
+    emit_report(write_plot(plot_path, png, data), input_path, output_path, report_path,
+                output_format, _text)
+
+
+def _plot(asset: Asset, output_path: Path, data: dict[str, Any]) -> bytes:
+    """The error of the file as written against the input, per bone group (``--plot``)."""
+    return before_after.compress_png(asset, load(output_path), data["max_error"], data["shell"])
 
 
 def _write_verified(asset: Asset, result: Asset, report: compress_pass.CompressReport,

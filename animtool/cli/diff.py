@@ -9,6 +9,7 @@ import click
 
 from animtool.cli.options import echo_json, format_option
 from animtool.cli.params import LengthType
+from animtool.cli.plotting import check_png_path
 from animtool.units import Length
 
 TOP_BONES = 3  # bones listed per clip in the text report
@@ -74,13 +75,7 @@ def diff(a_path: Path, b_path: Path, output_path: Path | None, max_error: Length
     from animtool.diff import diff as run_diff
     from animtool.io.anyformat import load_any
 
-    if output_path is not None:
-        if output_path.suffix.lower() != ".png":
-            raise click.BadParameter(f"expected a path ending in .png, got {output_path.name!r}",
-                                     param_hint="'-o' / '--output'")
-        from animtool.plot import require_matplotlib
-
-        require_matplotlib()  # fail before the work
+    check_png_path(output_path, "'-o' / '--output'")  # fail before the work
     a = load_any(a_path)
     b = load_any(b_path)
     report = run_diff(a, b, max_error=max_error, shell=shell)

@@ -12,8 +12,10 @@ from typing import Any
 import click
 import numpy as np
 
+from animtool import before_after
 from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
 from animtool.cli.params import LengthType, NumbersType, NumberType
+from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.errors import UsageError
 from animtool.io import save
 from animtool.io.anyformat import load_any
@@ -283,11 +285,12 @@ class _SpeedType(click.ParamType):
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the JSON report to this file.")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@plot_option
 @format_option
 def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet: str,
               height: Length, slow: Length, speed: Length | None, mode: str, blend: float,
               soften: float, rate: float, report_path: Path | None, in_place: bool,
-              output_format: str) -> None:
+              plot_path: Path | None, output_format: str) -> None:
     """Remove foot sliding: detect foot contacts (a foot near its lowest height and slow) and
     hold each planted foot with two-bone IK on its leg, blending in and out.
 
@@ -299,6 +302,7 @@ def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet:
     from animtool.passes import foot_lock as fl
 
     check_output_path(input_path, output_path, in_place)
+    check_png_path(plot_path, "'--plot'")
     names: tuple[str, ...] = ()
     if feet.strip().lower() != "auto":
         names = tuple(n.strip() for n in feet.split(","))
@@ -312,9 +316,10 @@ def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet:
         raise UsageError(f"{fl.NAME}: " + "; ".join(problems))
     asset = load_any(input_path)
     result, report = fl.run(asset, options)
+    png = render_plot(plot_path, lambda: before_after.foot_lock_png(asset, result, report))
     save(result, output_path, overwrite_input=in_place)
-    emit_report(report.as_dict(), input_path, output_path, report_path, output_format,
-                _foot_text)
+    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
+                report_path, output_format, _foot_text)
 
 
 def _foot_text(d: dict[str, Any]) -> list[str]:

@@ -9,8 +9,10 @@ from typing import Any
 
 import click
 
+from animtool import before_after
 from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
 from animtool.cli.params import NumbersType, NumberType
+from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.errors import UsageError
 from animtool.io import save
 from animtool.io.anyformat import load_any
@@ -127,6 +129,7 @@ def _limits(path: Path | None) -> dict[str, float]:
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the JSON report to this file.")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@plot_option
 @format_option
 def look_at(input_path: Path, output_path: Path, clip: str, target: tuple[float, ...] | None,
             target_node: str | None, target_track: Path | None, chain: str,
@@ -134,7 +137,8 @@ def look_at(input_path: Path, output_path: Path, clip: str, target: tuple[float,
             limits_path: Path | None, forward: str | tuple[float, ...],
             eye_offset: tuple[float, ...], blend_in: float, blend_out: float,
             start: float | None, end: float | None, new_name: str | None, rate: float,
-            report_path: Path | None, in_place: bool, output_format: str) -> None:
+            report_path: Path | None, in_place: bool, plot_path: Path | None,
+            output_format: str) -> None:
     """Bake a look-at into a clip: the head turns toward a target, the turn shared by the
     head, neck and upper spine by weights, each joint's share clamped to its limit.
 
@@ -146,6 +150,7 @@ def look_at(input_path: Path, output_path: Path, clip: str, target: tuple[float,
     written on error.
     """
     check_output_path(input_path, output_path, in_place)
+    check_png_path(plot_path, "'--plot'")
     given = [n for n, v in (("--target", target), ("--target-node", target_node),
                             ("--target-track", target_track)) if v is not None]
     if len(given) != 1:
@@ -169,8 +174,10 @@ def look_at(input_path: Path, output_path: Path, clip: str, target: tuple[float,
     )
     asset = load_any(input_path)
     result, report = la.run(asset, options)
+    png = render_plot(plot_path, lambda: before_after.look_at_png(asset, result, report))
     save(result, output_path, overwrite_input=in_place)
-    emit_report(report.as_dict(), input_path, output_path, report_path, output_format, _text)
+    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
+                report_path, output_format, _text)
 
 
 def _text(data: dict[str, Any]) -> list[str]:

@@ -60,3 +60,5 @@ def emit_report(data: dict[str, Any], input_path: Path, output_path: Path,
         return
     for line in text(data):
         click.echo(line)
+    if data.get("plot"):
+        click.echo(f"wrote plot {data['plot']}")

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from animtool.cli.options import input_argument
+from animtool.cli.plotting import check_png_path
 
 
 def _names(value: str | None) -> tuple[str, ...]:
@@ -32,17 +33,14 @@ def plot(input_path: Path, output_path: Path, clip_name: str, bones: str | None,
     """
     from animtool.io.anyformat import load_any
     from animtool.io.container import atomic_write
-    from animtool.plot import PATHS, curves_png, require_matplotlib
+    from animtool.plot import PATHS, curves_png
 
-    if output_path.suffix.lower() != ".png":
-        raise click.BadParameter(f"expected a path ending in .png, got {output_path.name!r}",
-                                 param_hint="'-o' / '--output'")
+    check_png_path(output_path, "'-o' / '--output'")
     chosen = _names(paths)
     bad = [p for p in chosen if p not in PATHS]
     if bad or not chosen:
         raise click.BadParameter(f"expected some of {', '.join(PATHS)}, got {paths!r}",
                                  param_hint="'--paths'")
-    require_matplotlib()
     asset = load_any(input_path)
     atomic_write({output_path: curves_png(asset, clip_name, _names(bones), chosen)})
     click.echo(f"wrote {output_path}")

@@ -7,12 +7,14 @@ from typing import Any
 
 import click
 
+from animtool import before_after
 from animtool.cli.options import (
     check_output_path,
     emit_report,
     format_option,
     input_argument,
 )
+from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.io import save
 from animtool.io.anyformat import load_any
 from animtool.passes import root_motion as rm
@@ -49,10 +51,12 @@ from animtool.passes import root_motion as rm
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the JSON report to this file.")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@plot_option
 @format_option
 def root_motion(input_path: Path, output_path: Path, clips: tuple[str, ...], source: str | None,
                 position: str, rotation: str, reference: str, output_mode: str, loop: bool,
-                report_path: Path | None, in_place: bool, output_format: str) -> None:
+                report_path: Path | None, in_place: bool, plot_path: Path | None,
+                output_format: str) -> None:
     """Extract root motion: the hips' ground-plane travel and yaw move to a root node.
 
     Unity's "Bake Into Pose" and ozz-animation's motion extractor, offline, on glTF: the rig's
@@ -62,14 +66,17 @@ def root_motion(input_path: Path, output_path: Path, clips: tuple[str, ...], sou
     does not move the hips; exit 2 for an unknown clip or bone. Nothing is written on error.
     """
     check_output_path(input_path, output_path, in_place)
+    check_png_path(plot_path, "'--plot'")
     options = rm.RootMotionOptions(
         clips=tuple(clips), source=source, position=position, rotation=rotation,
         reference=reference, output=output_mode, loop=loop,
     )
     asset = load_any(input_path)
     result, report = rm.run(asset, options)
+    png = render_plot(plot_path, lambda: before_after.root_motion_png(asset, result, report))
     save(result, output_path, overwrite_input=in_place)
-    emit_report(report.as_dict(), input_path, output_path, report_path, output_format, _text)
+    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
+                report_path, output_format, _text)
 
 
 def _text(data: dict[str, Any]) -> list[str]:

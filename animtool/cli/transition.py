@@ -7,7 +7,9 @@ from typing import Any
 
 import click
 
+from animtool import before_after
 from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
+from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.io import save
 from animtool.io.anyformat import load_any
 from animtool.passes import blend as bl
@@ -142,12 +144,14 @@ _rate_option = click.option(
               help="Name of the new clip [default: <from>_to_<to>].")
 @_report_option
 @_in_place_option
+@plot_option
 @format_option
 def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str,
                at: float | str | None, duration: float, method: str, curve: str, decay: str,
                half_life: float | None, sync: str, target_start: float | str | None,
                root: str, hips: str | None, rate: float | None, name: str | None,
-               report_path: Path | None, in_place: bool, output_format: str) -> None:
+               report_path: Path | None, in_place: bool, plot_path: Path | None,
+               output_format: str) -> None:
     """Bake a smooth transition from clip A to clip B as a new clip.
 
     The new clip plays A up to --at, blends into B over --duration seconds, then plays B
@@ -158,6 +162,7 @@ def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str
     animate different skeletons. Nothing is written on error.
     """
     check_output_path(input_path, output_path, in_place)
+    check_png_path(plot_path, "'--plot'")
     options = tx.TransitionOptions(
         from_clip=from_clip, to_clip=to_clip, at=at, duration=duration, method=method,
         curve=curve, sync=sync, target_start=target_start, name=name, half_life=half_life,
@@ -165,9 +170,10 @@ def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str
     )
     asset = load_any(input_path)
     result, report = tx.run(asset, options)
+    png = render_plot(plot_path, lambda: before_after.transition_png(asset, result, report))
     save(result, output_path, overwrite_input=in_place)
-    emit_report(report.as_dict(), input_path, output_path, report_path, output_format,
-                _transition_text)
+    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
+                report_path, output_format, _transition_text)
 
 
 @click.command("blend")

@@ -38,7 +38,8 @@ name = "compress"
 max_error = "0.1mm"
 """
 # options of a pass command that are about files and output, not the pass
-IO_PARAMS = {"input_path", "output_path", "report_path", "in_place", "output_format"}
+# per-run outputs (files, formats, pictures), not pass settings a pipeline carries
+IO_PARAMS = {"input_path", "output_path", "report_path", "in_place", "output_format", "plot_path"}
 
 
 def _one_line(err: str) -> str:

@@ -1,0 +1,266 @@
+"""Before/after pictures of what a pass changed, as PNG bytes (the ``--plot`` option of the
+pass commands; needs animtool[plot]).
+
+Each function takes the asset the pass was given, the asset it returned and its report, and
+draws only measured quantities, in world space unless said otherwise (scene units, seconds,
+degrees):
+
+- :func:`compress_png`: error over time per bone group of the output against the input
+  (:mod:`animtool.diff`, the compress metric), the bound as a line.
+- :func:`root_motion_png`: per clip, from above, the hips' world path before and after and the
+  root's path after; beside it the hips seen from the root (the travel before, the in-place
+  remainder after).
+- :func:`look_at_png`: per clip, the head's facing (yaw and pitch of its forward axis) before
+  and after, and each chain joint's added rotation, the look-at window shaded.
+- :func:`transition_png`: around the window, the rotation angle from rest of the bones where
+  A and B differ most, for A, B (on the new clip's clock) and the result.
+- :func:`foot_lock_png`: per clip, each foot's height and horizontal speed before and after,
+  the detected contacts shaded.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from animtool.core import quat
+from animtool.core.clip import uniform_times
+from animtool.plot import _angle_from, _png, diff_png, require_matplotlib
+from animtool.preview import project
+
+if TYPE_CHECKING:
+    from animtool.core.asset import Asset
+    from animtool.core.clip import Clip
+
+RATE = 60.0  # Hz, sampling of every curve
+BEFORE = {"color": "0.55", "linestyle": "--", "linewidth": 1.4}
+AFTER = {"linewidth": 1.3}
+FOOT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+MAX_TRANSITION_BONES = 4
+
+
+def _times(clip: Clip, lo: float | None = None, hi: float | None = None) -> np.ndarray:
+    """``(D,)`` seconds at :data:`RATE` over ``[lo, hi]`` (default: the clip's range)."""
+    a = clip.start if lo is None else lo
+    b = clip.end if hi is None else hi
+    return uniform_times(a, b, RATE) if b > a else np.array([a])
+
+
+def world(asset: Asset, clip: Clip, times: np.ndarray, names: list[str]) -> np.ndarray:
+    """``(F, n, 4, 4)`` world matrices of the nodes called ``names`` under ``clip`` at
+    ``times`` ``(F,)`` seconds (scene units)."""
+    scene = asset.scene
+    pose = clip.sample(scene, times)
+    w = scene.world_matrices(pose.translation, pose.rotation, pose.scale)
+    return w[:, [scene.find(n) for n in names]]
+
+
+def _figure(rows: int, cols: int, width: float, height: float) -> tuple[Any, np.ndarray]:
+    plt = require_matplotlib()
+    fig, axes = plt.subplots(max(rows, 1), cols, figsize=(width, height * max(rows, 1)),
+                             squeeze=False)
+    return fig, axes
+
+
+def _nothing(fig: Any, ax: Any, text: str) -> bytes:
+    ax.text(0.5, 0.5, text, ha="center", va="center")
+    ax.set_axis_off()
+    return _png(fig)
+
+
+def _finish(ax: Any, title: str, xlabel: str, ylabel: str) -> None:
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel(xlabel, fontsize=8)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+
+
+# ---------------------------------------------------------------------------- compress
+def compress_png(before: Asset, after: Asset, max_error: float | None = None,
+                 shell: float | None = None) -> bytes:
+    """The error of ``after``'s clips against ``before``'s, per bone group over time, with the
+    bound ``max_error`` (scene units) as a line; ``shell`` as in compress (scene units)."""
+    from animtool.diff import diff
+
+    return diff_png(diff(before, after, max_error=max_error, shell=shell))
+
+
+# ---------------------------------------------------------------------------- root motion
+def root_motion_png(before: Asset, after: Asset, report: Any) -> bytes:
+    """From above, per extracted clip: hips (and root) paths before and after, and the hips
+    relative to the root. ``report`` is a :class:`animtool.passes.root_motion.RootMotionReport`.
+    """
+    clips = [c for c in report.clips if c.status == "extracted"]
+    fig, axes = _figure(len(clips), 2, 11.0, 4.2)
+    if not clips:
+        return _nothing(fig, axes[0, 0], "no clip had root motion extracted")
+    for row, c in zip(axes, clips, strict=False):
+        t = _times(before.clip(c.name))
+        hips_b = world(before, before.clip(c.name), t, [c.source])[:, 0]
+        names = [c.source] + ([c.root] if c.root else [])
+        w_after = world(after, after.clip(c.name), t, names)
+        ax = row[0]
+        for label, path, style in (
+                (f"{c.source} before", hips_b[:, :3, 3], BEFORE),
+                (f"{c.source} after", w_after[:, 0, :3, 3], {**AFTER, "color": "tab:blue"}),
+                *([(f"{c.root} after (root)", w_after[:, 1, :3, 3],
+                    {**AFTER, "color": "tab:orange"})] if c.root else [])):
+            p = project(path, "top")
+            ax.plot(p[:, 0], p[:, 1], label=label, **style)
+            ax.plot(p[0, 0], p[0, 1], "s", color=style.get("color", "k"), markersize=4)
+        ax.set_aspect("equal", adjustable="datalim")
+        _finish(ax, f"{c.name}: world paths from above (■ start)", "-x (scene units)",
+                "z, forward (scene units)")
+        ax = row[1]
+        root_b = world(before, before.clip(c.name), t, [c.root])[:, 0] if c.root else None
+        for label, hips, root, style in (
+                ("before", hips_b, root_b, BEFORE),
+                ("after", w_after[:, 0], w_after[:, 1] if c.root else None,
+                 {**AFTER, "color": "tab:blue"})):
+            rel = hips[:, :3, 3] if root is None else np.einsum(
+                "fij,fj->fi", np.linalg.inv(root), hips[:, :, 3])[:, :3]
+            p = project(rel, "top")
+            ax.plot(p[:, 0], p[:, 1], label=label, **style)
+            ax.plot(p[0, 0], p[0, 1], "s", color=style.get("color", "k"), markersize=4)
+        ax.set_aspect("equal", adjustable="datalim")
+        frame = f"in {c.root}'s frame" if c.root else "in world space"
+        _finish(ax, f"{c.source} {frame}: travel {c.distance:.3g} -> drift {c.hips_drift:.3g}",
+                "-x (scene units)", "z (scene units)")
+    fig.tight_layout()
+    return _png(fig)
+
+
+# ---------------------------------------------------------------------------- look-at
+def facing(matrices: np.ndarray, forward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw (about +Y, 0 = +Z, positive toward +X) and pitch (positive up) in degrees of the
+    head-local ``forward`` axis ``(3,)`` under world matrices ``(F, 4, 4)``; yaw unwrapped."""
+    d = np.einsum("fij,j->fi", matrices[:, :3, :3], forward)
+    d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+    yaw = np.degrees(np.unwrap(np.arctan2(d[:, 0], d[:, 2])))
+    pitch = np.degrees(np.arcsin(np.clip(d[:, 1], -1.0, 1.0)))
+    return yaw, pitch
+
+
+def look_at_png(before: Asset, after: Asset, report: Any) -> bytes:
+    """Per clip: head yaw and pitch before and after, and each chain joint's added rotation
+    (degrees) over time. ``report`` is a :class:`animtool.passes.look_at.LookAtReport`."""
+    fig, axes = _figure(len(report.clips), 3, 15.0, 3.6)
+    if not report.clips:
+        return _nothing(fig, axes[0, 0], "no clip changed")
+    for row, c in zip(axes, report.clips, strict=False):
+        clip_b, clip_a = before.clip(c.name), after.clip(c.output_name)
+        t = _times(clip_b)
+        head = c.chain[0]
+        fwd = np.asarray(c.forward, dtype=np.float64)
+        yaw_b, pitch_b = facing(world(before, clip_b, t, [head])[:, 0], fwd)
+        yaw_a, pitch_a = facing(world(after, clip_a, t, [head])[:, 0], fwd)
+        for ax, label, b, a in ((row[0], "yaw", yaw_b, yaw_a), (row[1], "pitch", pitch_b,
+                                                                 pitch_a)):
+            ax.axvspan(c.window[0], c.window[1], color="0.93", zorder=0, label="window")
+            ax.plot(t, b, label="before", **BEFORE)
+            ax.plot(t, a, label="after", color="tab:blue", **AFTER)
+            _finish(ax, f"{c.name}: {head} {label} (forward {c.forward_label})", "time (s)",
+                    "degrees")
+        ax = row[2]
+        ax.axvspan(c.window[0], c.window[1], color="0.93", zorder=0)
+        sk = before.scene
+        pose_b, pose_a = clip_b.sample(sk, t), clip_a.sample(after.scene, t)
+        for name in c.chain:
+            qb = pose_b.rotation[:, sk.find(name)]
+            qa = pose_a.rotation[:, after.scene.find(name)]
+            ax.plot(t, np.degrees(quat.angle(qb, qa)), label=name, **AFTER)
+        _finish(ax, f"added rotation per joint (max angle {max(c.limits):g} deg)", "time (s)",
+                "degrees")
+    fig.tight_layout()
+    return _png(fig)
+
+
+# ---------------------------------------------------------------------------- transition
+def transition_png(before: Asset, after: Asset, report: Any) -> bytes:
+    """Around the window: angle from rest of the bones where A and B differ most, for A (at
+    the new clip's time), B (at ``t - at + target_start``) and the result. ``report`` is a
+    :class:`animtool.passes.transition.TransitionReport`."""
+    a_clip, b_clip = before.clip(report.from_clip), before.clip(report.to_clip)
+    r_clip = after.clip(report.name)
+    at, dur = float(report.at), float(report.duration)
+    margin = max(dur, 0.5)
+    t = _times(r_clip, max(r_clip.start, at - margin), min(r_clip.end, at + dur + margin))
+    tb = t - at + float(report.target_start)
+    sk = before.scene
+    pa, pb = a_clip.sample(sk, t), b_clip.sample(sk, tb)
+    pr = r_clip.sample(after.scene, t)
+    rest = sk.rest_rotation
+    ang_a = np.stack([_angle_from(pa.rotation[:, i], rest[i]) for i in range(sk.bone_count)], 1)
+    ang_b = np.stack([_angle_from(pb.rotation[:, i], rest[i]) for i in range(sk.bone_count)], 1)
+    in_window = (t >= at) & (t <= at + dur)
+    animated = sorted({sk.bone_of_node(tr.node) for c in (a_clip, b_clip) for tr in c.tracks
+                       if tr.path == "rotation"} - {None})
+    gap = np.abs(ang_a - ang_b)[in_window if in_window.any() else slice(None)].max(axis=0)
+    bones = sorted(animated, key=lambda i: -gap[i])[:MAX_TRANSITION_BONES]
+    fig, axes = _figure(len(bones), 1, 10.0, 2.4)
+    if not bones:
+        return _nothing(fig, axes[0, 0], "no rotation tracks in A or B")
+    a_ok, b_ok = t <= a_clip.end + 1e-9, (tb >= b_clip.start - 1e-9) & (tb <= b_clip.end + 1e-9)
+    for ax, i in zip(axes[:, 0], bones, strict=False):
+        name = sk.names[i]
+        r_ang = _angle_from(pr.rotation[:, after.scene.find(name)], rest[i])
+        ax.axvspan(at, at + dur, color="0.93", zorder=0, label="window")
+        ax.plot(t[a_ok], ang_a[a_ok, i], color="tab:orange", linestyle="--", linewidth=1.2,
+                label=f"A {report.from_clip}")
+        ax.plot(t[b_ok], ang_b[b_ok, i], color="tab:green", linestyle=":", linewidth=1.5,
+                label=f"B {report.to_clip}")
+        ax.plot(t, r_ang, color="black", linewidth=1.4, label=f"result {report.name}")
+        _finish(ax, f"{name}: angle from rest", "time in the new clip (s)", "degrees")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.suptitle(f"{report.name}: {report.method} at {at:.3g} s for {dur:.3g} s, B from "
+                 f"{float(report.target_start):.3g} s", fontsize=10)
+    fig.tight_layout()
+    return _png(fig)
+
+
+# ---------------------------------------------------------------------------- foot lock
+def ground_speed(points: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """``(F, n)`` speed over the ground (x, z) in scene units/s of ``(F, n, 3)`` points at
+    ``times`` ``(F,)`` seconds (central differences, one-sided at the ends)."""
+    if len(times) < 2:
+        return np.zeros(points.shape[:2])
+    v = np.gradient(points[..., [0, 2]], times, axis=0)
+    return np.linalg.norm(v, axis=-1)
+
+
+def foot_lock_png(before: Asset, after: Asset, report: Any) -> bytes:
+    """Per locked clip: foot heights and horizontal foot speeds before and after, contacts
+    shaded. ``report`` is a :class:`animtool.passes.foot_lock.FootLockReport`."""
+    clips = [c for c in report.clips if c.status == "locked"]
+    feet = [f["foot"] for f in report.feet]
+    fig, axes = _figure(len(clips), 2, 13.0, 3.6)
+    if not clips or not feet:
+        return _nothing(fig, axes[0, 0], "no clip was foot-locked")
+    for row, c in zip(axes, clips, strict=False):
+        t = _times(before.clip(c.name))
+        pos_b = world(before, before.clip(c.name), t, feet)[..., :3, 3]  # (F, n, 3)
+        pos_a = world(after, after.clip(c.name), t, feet)[..., :3, 3]
+        sb, sa = ground_speed(pos_b, t), ground_speed(pos_a, t)
+        for k, foot in enumerate(feet):
+            color = FOOT_COLORS[k % len(FOOT_COLORS)]
+            for contact in (x for x in c.contacts if x.foot == foot):
+                for ax in row:
+                    ax.axvspan(contact.start, contact.end, color=color, alpha=0.08, zorder=0)
+            for ax, b, a in ((row[0], pos_b[:, k, 1], pos_a[:, k, 1]),
+                             (row[1], sb[:, k], sa[:, k])):
+                ax.plot(t, b, color=color, linestyle="--", linewidth=1.1, alpha=0.6,
+                        label=f"{foot} before")
+                ax.plot(t, a, color=color, linewidth=1.3, label=f"{foot} after")
+        _finish(row[0], f"{c.name}: foot height (contacts shaded)", "time (s)",
+                "height y (scene units)")
+        _finish(row[1], f"{c.name}: horizontal foot speed, skate {c.skate_before:.3g} -> "
+                f"{c.skate_after:.3g}", "time (s)", "scene units/s")
+    fig.tight_layout()
+    return _png(fig)
+
+
+__all__ = ["compress_png", "facing", "foot_lock_png", "ground_speed", "look_at_png",
+           "root_motion_png", "transition_png", "world"]
