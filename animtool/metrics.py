@@ -241,3 +241,62 @@ def foot_skate(heights: FloatArray, ground_xz: FloatArray, threshold: FloatArray
     contact = (heights[1:] < threshold) & (heights[:-1] < threshold)
     step = np.linalg.norm(np.diff(ground_xz, axis=0), axis=-1)
     return float(np.sum(step * contact))
+
+
+def segment_distance(points: FloatArray, start: FloatArray, end: FloatArray) -> FloatArray:
+    """Distance ``(...)`` of points ``(..., C)`` from the segments ``[start, end]``
+    ``(..., C)`` (broadcast; a zero-length segment is its point). Units of the inputs."""
+    p = np.asarray(points, dtype=np.float64)
+    a = np.asarray(start, dtype=np.float64)
+    seg = np.asarray(end, dtype=np.float64) - a
+    den = np.sum(seg * seg, axis=-1)
+    u = np.sum((p - a) * seg, axis=-1) / np.where(den > 0, den, 1.0)
+    u = np.clip(np.where(den > 0, u, 0.0), 0.0, 1.0)
+    return np.linalg.norm(p - a - u[..., None] * seg, axis=-1)
+
+
+def seam_jump(change: FloatArray, natural_a: FloatArray, natural_b: FloatArray) -> FloatArray:
+    """The pop at a seam, per joint ``(J,)``: how far the new clip's change of world velocity
+    there ``change`` ``(J, 3)`` (from the frame interval before the seam to the one after,
+    :func:`velocity_changes`, scene units/s) is from every mix of the two sources' own changes
+    at that frame ``natural_a``, ``natural_b`` ``(J, 3)``. Natural accelerations cost nothing,
+    a cut costs its full jump."""
+    return segment_distance(change, natural_a, natural_b)
+
+
+def peak_acceleration(positions: FloatArray, times: FloatArray, lo: int, hi: int) -> float:
+    """Largest joint acceleration (scene units/s^2) of points ``(F, J, 3)`` at ``times``
+    ``(F,)`` over the frames ``lo..hi`` (inclusive, inner frames of the sampling): the change
+    of velocity there over the mean of the two frame intervals."""
+    dv = velocity_changes(positions, times)
+    t = np.asarray(times, dtype=np.float64)
+    lo, hi = max(lo, 1), min(hi, len(t) - 2)
+    if hi < lo:
+        return 0.0
+    span = 0.5 * (t[lo + 1:hi + 2] - t[lo - 1:hi])
+    acc = np.linalg.norm(dv[lo:hi + 1], axis=-1) / np.where(span > 0, span, 1.0)[:, None]
+    return float(acc.max(initial=0.0))
+
+
+def offset_overshoot(offsets: FloatArray, extrapolated: FloatArray) -> FloatArray:
+    """Overshoot of an inertialized offset, per frame and channel ``(F, ...)``.
+
+    ``offsets`` ``(F, ..., C)``: the result's offset from the target B at each window time
+    (result - B for translations and scales, the rotation vector of ``result B^-1`` for
+    rotations); ``extrapolated`` ``(F, ..., C)``: the offset A's motion carried on from the
+    window's start would have, ``x0 + v0 s``. The result overshoots when its offset leaves the
+    segment between zero (B's pose) and the extrapolated offset: when it goes past B's pose
+    further than A's own motion heads (or crosses B when A's motion does not), or further
+    from B than A's carried-on motion. Returns the distance from that segment (0: none),
+    units of the channel (scene units, radians)."""
+    ext = np.asarray(extrapolated, dtype=np.float64)
+    return segment_distance(offsets, np.zeros_like(ext), ext)
+
+
+def box_overshoot(points: FloatArray, envelope: FloatArray) -> FloatArray:
+    """Distance ``(F, J)`` of points ``(F, J, 3)`` outside, per joint, the axis-aligned box of
+    the envelope points ``(G, J, 3)`` (0 inside). Scene units."""
+    env = np.asarray(envelope, dtype=np.float64)
+    lo, hi = env.min(axis=0), env.max(axis=0)
+    p = np.asarray(points, dtype=np.float64)
+    return np.linalg.norm(np.maximum(lo - p, 0.0) + np.maximum(p - hi, 0.0), axis=-1)

@@ -119,7 +119,7 @@ _rate_option = click.option(
               help="crossfade: slerp/lerp A to B; inertialize: B plus A's offset and velocity "
                    "decaying to zero (Bollo); dead-blend: A extrapolated with decaying "
                    "velocity, faded to B (Holden).")
-@click.option("--curve", type=click.Choice(tx.CURVES), default="smoothstep", show_default=True,
+@click.option("--curve", type=click.Choice(tx.CURVES), default="smootherstep", show_default=True,
               help="Blend weight curve of crossfade and dead-blend.")
 @click.option("--decay", type=click.Choice(tx.DECAYS), default="quintic", show_default=True,
               help="Inertialization offset decay: Bollo's quintic, or a critically damped "
@@ -249,7 +249,12 @@ def _transition_text(data: dict[str, Any]) -> list[str]:
         f"{_num(q['end_jump'])}; hard cut {_num(q['cut_jump'])} "
         f"({_num(None if q['reduction'] is None else 100 * q['reduction'], '.1f')}% less)",
         f"  peak acceleration {_num(q['peak_acceleration'])} (sources "
-        f"{_num(q['source_peak_acceleration'])}); overshoot {_num(q['overshoot'])}; "
+        f"{_num(q['source_peak_acceleration'])}); overshoot {_num(q['overshoot'])}"
+        + ("" if q.get("offset_overshoot_rotation") is None else
+           f" (offsets past B or A's carried-on motion: {q['offset_overshoot_rotation']:.3g}"
+           f" deg, {q['offset_overshoot_translation']:.3g}; "
+           f"{len(q['crossing_channels'])} channels follow A's motion through B's pose)")
+        + "; "
         f"foot skate {_num(q['foot_skate'])} (A {_num(q['foot_skate_from'])}, B "
         f"{_num(q['foot_skate_to'])})",
         f"  outside the window: {_num(q['max_deviation_before'])} from A, "

@@ -19,6 +19,10 @@ How (vectorised over frames; Python loops only over clips and bones):
 3. **Mix**, per bone on local TRS: translation and scale are the weighted sums; rotations the
    running slerp along the shortest path (``q = slerp(q, q_k, w_k / (w_1 + ... + w_k))``,
    exact weighted slerp for two clips). Channels a clip does not animate take the rest value.
+   The root (the topmost animated node of the hips' chain, when a clip travels or turns)
+   mixes *velocity*, not position, over the ground: each clip's ground displacement over its
+   step of local time is weighted and integrated from the mixed start (heights are mixed),
+   so a clip whose cycles wrap under ``sync="phase"`` never snaps the character back.
 4. **Mask** (bone names): only the subtrees of those bones are mixed; every other bone plays
    the first clip (the base) as it is, e.g. ``--clips Walk,Wave --weights 0,1 --mask Spine``.
 5. **Bake**: LINEAR tracks at ``rate`` Hz (default: the clips' key rate, 30 Hz when they have
@@ -239,6 +243,8 @@ def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
         inside[sk.subtree(sk.find(m))] = True
     if not options.mask:
         inside[:] = True
+    notes_root = _mix_root_velocity(asset, sk, clips, weights, local_times, mixed_t, inside)
+    notes += notes_root
     base = poses[0]
     t = np.where(inside[None, :, None], mixed_t, base.translation)
     r = np.where(inside[None, :, None], mixed_r, base.rotation)
@@ -281,6 +287,52 @@ def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
         _measure(asset, sk, clips, clip, times, rate, report)
     report.seconds = time.perf_counter() - started
     return out, report
+
+
+def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: FloatArray,
+                       local_times: list[FloatArray], mixed_t: FloatArray,
+                       inside: NDArray[np.bool_]) -> list[str]:
+    """Mix the root's ground velocity instead of its position, in place in ``mixed_t``
+    ``(F, B, 3)``.
+
+    The root carrier (the topmost animated node of the hips' chain, when a clip travels or
+    turns) gets, over each output frame, the weighted sum of each clip's own ground-plane
+    displacement over its step of local time (a step that wraps around a clip's cycles is
+    taken as the clip's nominal step at that time, not as the jump back), integrated from the
+    mixed start position; its height stays the weighted mix of heights. For clips played
+    straight through this equals the position mix; with ``sync="phase"`` wrapping a clip's
+    cycles it is what keeps the character from snapping back."""
+    rig = tx._build_rig(asset, clips, None, "align", NAME)
+    k = rig.carrier
+    if k is None or not inside[k] or len(mixed_t) < 2:
+        return []
+    lin = rig.parent_world[:3, :3]
+    inv = np.linalg.inv(lin)
+    ground = np.array([1.0, 0.0, 1.0])
+    disp = np.zeros((len(mixed_t) - 1, 3))
+    wrapped = False
+    for c, w, lt in zip(clips, weights, local_times, strict=True):
+        if w <= 0:
+            continue
+        d = np.diff(lt)
+        wrap = d < 0.0
+        wrapped |= bool(wrap.any())
+        nominal = float(np.median(d[~wrap])) if (~wrap).any() else 0.0
+        step = np.where(wrap, nominal, d)
+        t0, t1 = lt[:-1].copy(), lt[:-1] + step
+        late = t1 > c.end + 1e-9  # the step runs past the clip's end: take it before the next
+        t0[late], t1[late] = lt[1:][late] - step[late], lt[1:][late]
+        t0 = np.clip(t0, c.start, c.end)
+        p0 = c.sample(sk, t0).translation[:, k]
+        p1 = c.sample(sk, t1).translation[:, k]
+        disp += w * (p1 - p0)
+    world_disp = (disp @ lin.T) * ground
+    start = mixed_t[0, k] @ lin.T
+    path = start * ground + np.concatenate([np.zeros((1, 3)), np.cumsum(world_disp, axis=0)])
+    height = (mixed_t[:, k] @ lin.T) * (1.0 - ground)
+    mixed_t[:, k] = (path + height) @ inv.T
+    return ["root: the clips' ground velocities are mixed and integrated (a clip's cycles "
+            "wrap; its position would snap back)"] if wrapped else []
 
 
 def _phase_times(asset: Asset, clips: list[Clip], leader: Clip, times: FloatArray,

@@ -28,16 +28,23 @@ Methods, per bone, on local TRS (slerp/log-exp for rotations, shortest path; ler
 translation and scale); channels a clip does not animate take the node's rest value:
 
 - ``crossfade``: ``mix(A(at + s), B(ts + s), w(s / duration))`` with ``w`` the curve
-  (``linear``, ``smoothstep`` 3x^2 - 2x^3, ``ease-in-out`` (1 - cos pi x) / 2).
+  (``linear``, ``smoothstep`` 3x^2 - 2x^3, ``ease-in-out`` (1 - cos pi x) / 2, ``smootherstep``
+  6x^5 - 15x^4 + 10x^3, the default: at 24-30 Hz its first step from each seam is 2-3x smaller
+  than smoothstep's, which is what keeps the seam's velocity jump under a tenth of a cut's).
 - ``inertialize`` (Bollo, GDC 2018): ``B(ts + s) + offset(s)``, the offset starting at
-  ``A(at) - B(ts)`` with the velocity difference and decaying to exactly zero at the window's
-  end. ``decay="quintic"`` (default): Bollo's quintic along each offset's direction (offset and
-  velocity at the start, zero acceleration there, zero value, velocity and acceleration at the
-  end; shortened when needed so the offset never passes zero; the velocity across the offset is
-  kept too, see :func:`quintic_offset`).
-  ``decay="damped"``: a critically damped spring (half-life ``half_life``, default duration / 2;
-  a velocity toward zero is capped so it never passes zero), faded out by
-  ``1 - smootherstep`` so it is exactly zero, with zero slope, at the end.
+  ``A(at) - B(ts)`` (rotation vector of ``A B^-1`` for rotations) with its rate over the first
+  frame (A and B each one frame ahead, by their own motion; the frame before at A's end) and
+  decaying to exactly zero, with zero velocity and acceleration, at the window's end, always
+  over the full duration. ``decay="quintic"`` (default): ``(1 - smootherstep(s / duration))``
+  times the extrapolated offset ``x0 + v0 s`` (Bollo's quintic applied to A's carried-on
+  offset, :func:`quintic_offset`); ``decay="damped"``: that times a critically damped
+  envelope ``(1 + y s) exp(-y s)``, ``y = 2 ln 2 / half_life`` (default duration / 2).
+  No overshoot (:func:`animtool.metrics.offset_overshoot`): every channel's offset stays on
+  the segment between zero (B's pose) and A's extrapolated offset, so it crosses B's pose only
+  where A's own motion (relative to B's) heads through it inside the window, and never further
+  than that motion; the report lists those channels (``crossing_channels``). Keeping them
+  one-signed instead (Bollo's shortened decay) must stop the offset within a frame or two
+  when the crossing is that near: a velocity jump as large as a cut's.
 - ``dead-blend`` (Holden): A extrapolated from its pose and velocity at ``at`` with decaying
   velocity, ``x0 + v0 / c (1 - exp(-c s))``, ``c = ln 2 / half_life`` (default duration / 2),
   crossfaded to B with the curve.
@@ -64,10 +71,12 @@ The report: the chosen times and frames, the pose cost, the phases, the alignmen
 measured on the baked clip at the bake rate (:class:`TransitionQuality`): the velocity jump at
 the window's start and end (scene units/s: how far each joint's change of world velocity there
 is from what A and B themselves do at those frames, so natural accelerations do not count)
-against a hard cut at the same frames, the peak acceleration inside the window, the sources'
-own largest frame-to-frame velocity change, overshoot (how far joints leave the box of A's and
-B's positions during the window, in the character frame), foot-skate distance (feet near the
-ground moving horizontally) and the measured deviation from A before and from B after the
+against a hard cut at the same frames (:func:`animtool.metrics.seam_jump`), the peak
+acceleration inside the window (:func:`animtool.metrics.peak_acceleration`), the sources'
+own largest frame-to-frame velocity change, overshoot (how far joints leave the box of A's,
+A carried on and B's positions during the window, in the character frame; for inertialize also
+the offsets' overshoot, :func:`animtool.metrics.offset_overshoot`), foot-skate distance (feet
+near the ground moving horizontally) and the measured deviation from A before and from B after the
 window.
 """
 
@@ -88,7 +97,15 @@ from animtool.core.clip import Clip, Track
 from animtool.core.humanoid import find_hips, find_humanoid
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
-from animtool.metrics import foot_skate, velocity_changes, velocity_jumps
+from animtool.metrics import (
+    box_overshoot,
+    foot_skate,
+    offset_overshoot,
+    peak_acceleration,
+    seam_jump,
+    velocity_changes,
+    velocity_jumps,
+)
 from animtool.passes.root_motion import twist_angle
 
 NAME = "transition"
@@ -97,7 +114,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 METHODS = ("crossfade", "inertialize", "dead-blend")
-CURVES = ("linear", "smoothstep", "ease-in-out")
+CURVES = ("linear", "smoothstep", "ease-in-out", "smootherstep")
 SYNCS = ("none", "phase")
 DECAYS = ("quintic", "damped")
 ROOT_MODES = ("align", "none")
@@ -139,8 +156,9 @@ class TransitionOptions:
             crossfade, A's end otherwise).
         duration: window length, s (default 0.3).
         method: ``crossfade`` (default), ``inertialize`` or ``dead-blend``.
-        curve: blend weight curve of crossfade and dead-blend: ``linear``, ``smoothstep``
-            (default) or ``ease-in-out``.
+        curve: blend weight curve of crossfade and dead-blend: ``linear``, ``smoothstep``,
+            ``ease-in-out`` or ``smootherstep`` (default: zero slope and curvature at both
+            ends, so the seams have no acceleration step either).
         sync: ``none`` (default) or ``phase`` (B's time from A's locomotion phase).
         target_start: B's time at the window's start; ``"auto"`` to choose it by motion
             matching; ``None``: automatic when ``at`` is, else B's start.
@@ -163,7 +181,7 @@ class TransitionOptions:
     at: float | str | None = None
     duration: float = DEFAULT_DURATION
     method: str = "crossfade"
-    curve: str = "smoothstep"
+    curve: str = "smootherstep"
     sync: str = "none"
     target_start: float | str | None = None
     name: str | None = None
@@ -246,8 +264,16 @@ class TransitionQuality:
         source_max_jump: largest frame-to-frame velocity change of any joint anywhere in A or
             B (the sources' own roughness: a seam below it is no pop).
         source_peak_acceleration: ``source_max_jump`` per frame interval.
-        overshoot: how far any joint leaves the box of its positions in A and B during the
-            window (character frame): 0 means no overshoot.
+        overshoot: how far any joint leaves the box of its positions in A, in A carried on
+            by its velocity and in B during the window (character frame; world-space FK of
+            mixed local channels can bulge slightly past it).
+        overshoot_ab: the same against the box of A's and B's positions only.
+        offset_overshoot_rotation, offset_overshoot_translation: inertialize only: how far any
+            bone's offset from B leaves the segment between zero and A's extrapolated offset
+            (:func:`animtool.metrics.offset_overshoot`), degrees and scene units (translation
+            and scale); 0 means no overshoot.
+        crossing_channels: inertialize only: ``"<bone> rotation|translation"`` whose
+            extrapolated offset passes B's pose inside the window (the offset follows it).
         foot_skate: distance the feet slide horizontally while near the ground in the window.
         foot_skate_from, foot_skate_to: the same over A's and B's own windows (reference).
         max_deviation_before, max_deviation_after: largest world joint distance of the new
@@ -266,6 +292,10 @@ class TransitionQuality:
     source_max_jump: float = 0.0
     source_peak_acceleration: float = 0.0
     overshoot: float = 0.0
+    overshoot_ab: float = 0.0
+    offset_overshoot_rotation: float | None = None
+    offset_overshoot_translation: float | None = None
+    crossing_channels: list[str] = field(default_factory=list)
     foot_skate: float | None = None
     foot_skate_from: float | None = None
     foot_skate_to: float | None = None
@@ -342,6 +372,8 @@ def curve_weight(curve: str, x: FloatArray | float) -> FloatArray:
         return x * x * (3.0 - 2.0 * x)
     if curve == "ease-in-out":
         return 0.5 - 0.5 * np.cos(np.pi * x)
+    if curve == "smootherstep":
+        return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
     raise ValueError(f"Expected a curve in {CURVES}, got {curve!r}")
 
 
@@ -357,60 +389,49 @@ def _expand(s: FloatArray, ndim: int) -> FloatArray:
 
 def damped_offset(x0: FloatArray, v0: FloatArray, s: FloatArray, half_life: float,
                   duration: float) -> FloatArray:
-    """Critically damped decay of vector offsets ``x0`` with velocities ``v0`` ``(..., C)`` at
-    times ``s`` ``(F,)``: ``(F, ..., C)``.
+    """Critically damped decay of vector offsets ``x0`` with rates ``v0`` ``(..., C)`` (units
+    and units/s) at times ``s`` ``(F,)`` (s): ``(F, ..., C)``.
 
-    Holden's spring ``x(s) = exp(-y s) (x0 + (v0 + y x0) s)``, ``y = 2 ln 2 / half_life``,
-    times ``1 - smootherstep(s / duration)`` so it is exactly zero, with zero slope, at the end.
-    Along the offset's direction a velocity toward zero faster than ``y |x0|`` would pass zero
-    (overshoot): it is capped there; the velocity across the offset is kept.
+    ``x(s) = (1 + y s) exp(-y s) (1 - smootherstep(s / duration)) (x0 + v0 s)``,
+    ``y = 2 ln 2 / half_life``: the critically damped spring's response to a unit step (value
+    1, zero slope at the start) as the envelope of the extrapolated offset, faded out so it is
+    exactly zero, with zero slope and curvature, at ``duration``. Like :func:`quintic_offset`
+    it is a factor in [0, 1] times the extrapolated offset, so it never leaves the segment
+    between zero and ``x0 + v0 s`` (see :func:`animtool.metrics.offset_overshoot`).
     """
     x0 = np.asarray(x0, dtype=np.float64)
     v0 = np.asarray(v0, dtype=np.float64)
     y = 2.0 * math.log(2.0) / half_life
-    mag = np.linalg.norm(x0, axis=-1)
-    live = mag > 0.0
-    d = x0 / np.where(live, mag, 1.0)[..., None]
-    v = np.where(live, np.sum(v0 * d, axis=-1), 0.0)
-    v0 = v0 + (np.maximum(v, -y * mag) - v)[..., None] * d
     ss = _expand(s, x0.ndim)
-    x = np.exp(-y * ss) * (x0 + (v0 + y * x0) * ss)
-    return x * (1.0 - smootherstep(ss / duration))
+    envelope = (1.0 + y * ss) * np.exp(-y * ss) * (1.0 - smootherstep(ss / duration))
+    return envelope * (x0 + v0 * ss)
 
 
 def quintic_offset(x0: FloatArray, v0: FloatArray, s: FloatArray,
                    duration: float) -> FloatArray:
-    """Bollo's inertialization quintic for vector offsets ``x0`` with velocities ``v0``
-    ``(..., C)`` at times ``s`` ``(F,)``: ``(F, ..., C)``.
+    """Inertialization decay of vector offsets ``x0`` with rates ``v0`` ``(..., C)`` (units and
+    units/s) at times ``s`` ``(F,)`` (s): ``(F, ..., C)``.
 
-    Along the offset's direction ``d = x0 / |x0|``: ``x(s) = |x0| P0(u) + v t1 P1(u)``,
-    ``u = s / t1``, ``v = v0 . d``, with ``P0 = (1 - u)^3 (1 + 3u + 6u^2)`` and
-    ``P1 = u (1 - u)^3 (1 + 3u)``: the offset and its velocity at the start, zero initial
-    acceleration, and zero value, velocity and acceleration at ``t1``. It never passes zero
-    (never overshoots past B) exactly when ``v t1 >= -2.5 |x0|``, so a velocity toward zero
-    shortens the duration to ``t1 = min(duration, 2.5 |x0| / -v)`` (Bollo shortens his to
-    ``-5 x0 / v0`` for the same reason). The velocity across ``d`` starts a second quintic
-    from zero, ``v_perp duration P1(s / duration)``, which returns to zero too.
+    ``x(s) = (1 - smootherstep(s / T)) (x0 + v0 s)``, ``T = duration``: Bollo's quintic decay
+    ``1 - 10u^3 + 15u^4 - 6u^5`` (his polynomial for an offset at rest) applied to the
+    *extrapolated* offset ``x0 + v0 s``, the offset A's continued motion would have from B's
+    (a sextic in ``s``). It has the offset and its rate at the start, zero acceleration and
+    jerk from the rate there, and zero value, velocity and acceleration at ``T``, for any
+    ``x0`` and ``v0``, with the full duration.
 
-    Unlike Bollo, who drops a velocity away from zero and the one across the offset, both are
-    kept, so the velocity is continuous at the start (momentum): the offset then grows for a
-    moment before it decays, as A's own motion would have carried it.
+    No overshoot: the offset is ``lambda(s) (x0 + v0 s)`` with ``lambda`` falling from 1 to 0,
+    so at every time and in every direction it lies between zero (B's pose) and the
+    extrapolated offset (A's pose carried on by its velocity, relative to B's): it crosses
+    zero only where, and only as far as, A's own motion heads past B's pose within the window
+    (it is then between A's extrapolated pose and B's, the way a limb swinging through the
+    target settles on it). Bollo's alternative of shortening the decay to ``-5 x0 / v0`` keeps
+    the offset one-signed but, when the crossing is near (``|v0| dt ~ |x0|``), stops the
+    offset's rate within a frame or two: a velocity jump as large as a hard cut's.
     """
     x0 = np.asarray(x0, dtype=np.float64)
     v0 = np.asarray(v0, dtype=np.float64)
-    mag = np.linalg.norm(x0, axis=-1)
-    live = mag > 0.0
-    d = x0 / np.where(live, mag, 1.0)[..., None]
-    v = np.where(live, np.sum(v0 * d, axis=-1), 0.0)
-    across = v0 - v[..., None] * d
-    toward = live & (v * duration < -2.5 * mag)
-    t1 = np.where(toward, 2.5 * mag / np.where(toward, -v, 1.0), duration)
-    t1 = np.where(t1 > 0.0, t1, duration)
-    u = np.clip(_expand(s, mag.ndim) / t1, 0.0, 1.0)
-    along = (1.0 - u) ** 3 * (mag * (1.0 + u * (3.0 + 6.0 * u)) + v * t1 * u * (1.0 + 3.0 * u))
-    w = np.clip(_expand(s, mag.ndim) / duration, 0.0, 1.0)
-    side = (w * (1.0 - w) ** 3 * (1.0 + 3.0 * w) * duration)[..., None]
-    return along[..., None] * d + across * side
+    ss = _expand(s, x0.ndim)
+    return (1.0 - smootherstep(ss / duration)) * (x0 + v0 * ss)
 
 
 def _kernel(decay: str, s: FloatArray, half_life: float, duration: float) -> FloatArray:
@@ -944,36 +965,80 @@ def _snap(t: float, clip: Clip) -> float:
     if not len(keys):
         return t
     k = keys[int(np.argmin(np.abs(keys - t)))]
-    return float(k) if abs(k - t) < MIN_KEY_GAP else t
+    # the bake drops source keys this close to the window's edge: snap within the same gap
+    gap = max(MIN_KEY_GAP, 8.0 * float(np.finfo(np.float32).eps) * max(abs(clip.end), 1.0))
+    return float(k) if abs(k - t) <= gap else t
 
 
 # ---------------------------------------------------------------------------- blending
 @dataclass
 class _Velocity:
     """Channel velocities at one instant (per second): translation, angular (parent frame),
-    scale ``(B, 3)``; ground velocity in the facing frame ``(3,)`` and yaw rate."""
+    scale ``(B, 3)``; ground velocity in the facing frame ``(3,)`` and yaw rate. ``step``:
+    ``(B, 4)`` the rotation over one frame ahead, ``r1 = step r0`` (parent frame); ``r``:
+    ``(B, 4)`` the rotation at the instant."""
 
     t: FloatArray
     w: FloatArray
     s: FloatArray
     ground: FloatArray
     yaw: float
+    r: FloatArray
+    step: FloatArray
 
 
 def _velocity(rig: _Rig, clip: Clip, at: float, dt: float) -> _Velocity:
-    """Central-difference velocities of ``clip`` at ``at`` (one-sided at the clip's ends)."""
-    tp, tn = max(at - dt, clip.start), min(at + dt, clip.end)
-    st = _sample(rig, clip, np.array([tp, at, tn]))
-    span = tn - tp
+    """Velocities of ``clip`` at ``at`` over the frame ahead, ``[at, at + dt]`` (over the frame
+    before when the clip ends sooner: it goes on at that velocity).
+
+    One-sided on purpose: the pose a frame after the seam is then what the clip itself does
+    next, so a seam follows the source's own next frame even when its keys move a lot per
+    frame (a central difference averages two frames and, through FK, pops at fast joints)."""
+    ahead = at + dt <= clip.end + 1e-9
+    other = at + dt if ahead else max(at - dt, clip.start)
+    st = _sample(rig, clip, np.array([at, other]))
+    b = rig.skeleton.bone_count
+    span = (other - at) if ahead else (at - other)
     if span <= 0:
-        b = rig.skeleton.bone_count
         return _Velocity(np.zeros((b, 3)), np.zeros((b, 3)), np.zeros((b, 3)), np.zeros(3),
-                         0.0)
-    vt = (st.t[2] - st.t[0]) / span
-    vs = (st.s[2] - st.s[0]) / span
-    vw = rotation_log(quat.mul(st.r[2], quat.conj(st.r[0]))) / span
-    ground = quat.rotate(quat.conj(_yaw_quat(st.yaw[1])), (st.c[2] - st.c[0]) / span)
-    return _Velocity(vt, vw, vs, ground, float((st.yaw[2] - st.yaw[0]) / span))
+                         0.0, st.r[0], np.tile(quat.IDENTITY, (b, 1)))
+    sign = 1.0 if ahead else -1.0
+    vt = sign * (st.t[1] - st.t[0]) / span
+    vs = sign * (st.s[1] - st.s[0]) / span
+    delta = quat.mul(st.r[1], quat.conj(st.r[0]))  # r(other) = delta r(at)
+    vw = sign * rotation_log(delta) / span
+    step = delta if ahead else quat.conj(delta)
+    if abs(span - dt) > 1e-12:  # a clip shorter than a frame: scale to one frame
+        step = rotation_exp(vw * dt)
+    ground = quat.rotate(quat.conj(_yaw_quat(st.yaw[0])), sign * (st.c[1] - st.c[0]) / span)
+    return _Velocity(vt, vw, vs, ground, float(sign * (st.yaw[1] - st.yaw[0]) / span), st.r[0],
+                     step)
+
+
+def _log_near(q: FloatArray, ref: FloatArray) -> FloatArray:
+    """Rotation vectors ``(..., 3)`` of ``q`` on the branch nearest ``ref`` (``|x - ref|``
+    smallest among ``x`` and ``x - 2 pi x / |x|``), so offsets stay continuous past pi."""
+    x = rotation_log(q)
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    alt = x - 2.0 * math.pi * x / np.where(n > 0, n, 1.0)
+    far = np.linalg.norm(x - ref, axis=-1) > np.linalg.norm(alt - ref, axis=-1)
+    return np.where(far[..., None], alt, x)
+
+
+def inertial_offsets(va: _Velocity, vb: _Velocity, a0t: FloatArray, b0t: FloatArray,
+                     a0s: FloatArray, b0s: FloatArray, dt: float
+                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+                                FloatArray]:
+    """The offsets of A from B at the window's start and their rates, per bone ``(B, 3)``:
+    ``x0t, v0t, x0r, v0r, x0s, v0s`` (translation, rotation vector of ``A B^-1``, scale; rates
+    per second over the first frame, each clip moved one frame ahead by its own step)."""
+    x0t, x0s = a0t - b0t, a0s - b0s
+    v0t, v0s = va.t - vb.t, va.s - vb.s
+    off0 = quat.mul(va.r, quat.conj(vb.r))
+    x0r = rotation_log(off0)
+    off1 = quat.mul(quat.mul(va.step, va.r), quat.conj(quat.mul(vb.step, vb.r)))
+    v0r = (_log_near(off1, x0r) - x0r) / dt
+    return x0t, v0t, x0r, v0r, x0s, v0s
 
 
 def _ground_deltas(st: _State) -> tuple[FloatArray, FloatArray]:
@@ -984,8 +1049,8 @@ def _ground_deltas(st: _State) -> tuple[FloatArray, FloatArray]:
 
 def _blend_window(rig: _Rig, options: TransitionOptions, sa: _State, sb: _State,
                   va: _Velocity | None, vb: _Velocity | None, s: FloatArray,
-                  half_life: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray,
-                                             FloatArray]:
+                  half_life: float, dt: float
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """Blended channels ``(N+1, B, 3|4|3)`` and ground/yaw deltas ``(N, 3)``, ``(N,)``."""
     dur = options.duration
     w = curve_weight(options.curve, s / dur)[:, None, None]
@@ -1004,12 +1069,8 @@ def _blend_window(rig: _Rig, options: TransitionOptions, sa: _State, sb: _State,
     assert va is not None and vb is not None
     a0t, a0r, a0s = sa.t[0], sa.r[0], sa.s[0]
     if options.method == "inertialize":
-        x0t = a0t - sb.t[0]
-        x0s = a0s - sb.s[0]
-        off0 = quat.mul(a0r, quat.conj(sb.r[0]))
-        x0r = rotation_log(off0)
-        v0t, v0s = va.t - vb.t, va.s - vb.s
-        v0r = va.w - quat.rotate(off0, vb.w)
+        x0t, v0t, x0r, v0r, x0s, v0s = inertial_offsets(va, vb, a0t, sb.t[0], a0s,
+                                                        sb.s[0], dt)
         if options.decay == "quintic":
             ot = quintic_offset(x0t, v0t, s, dur)
             os_ = quintic_offset(x0s, v0s, s, dur)
@@ -1094,7 +1155,7 @@ def run(asset: Asset, options: TransitionOptions) -> tuple[Asset, TransitionRepo
     if options.method != "crossfade":
         va, vb = _velocity(rig, a, at, dt), _velocity(rig, b, ts, dt)
     wt, wr, ws, ground, yaw_d = _blend_window(rig, options, sa, sb, va, vb, s,
-                                              half_life or dur)
+                                              half_life or dur, dt)
     sk = rig.skeleton
     k = rig.carrier
     align = np.eye(4)
@@ -1286,13 +1347,7 @@ def _measure(rig: _Rig, options: TransitionOptions, a: Clip, b: Clip, clip: Clip
         tt = t + np.array([-dt, 0.0, dt])
         return velocity_changes(world_points(c, tt), tt)[1] @ rot.T
 
-    def beyond(dv: FloatArray, ref_a: FloatArray, ref_b: FloatArray) -> FloatArray:
-        """Per joint, the distance of ``dv`` from the segment between the sources' own
-        velocity changes (any mix of A's and B's accelerations is natural)."""
-        seg = ref_b - ref_a
-        den = np.sum(seg * seg, axis=-1)
-        u = np.clip(np.sum((dv - ref_a) * seg, axis=-1) / np.where(den > 0, den, 1.0), 0, 1)
-        return np.linalg.norm(dv - ref_a - u[:, None] * seg, axis=-1)
+    beyond = seam_jump
 
     rot_b = align[:3, :3]
     j0 = j1 = 0
@@ -1309,7 +1364,7 @@ def _measure(rig: _Rig, options: TransitionOptions, a: Clip, b: Clip, clip: Clip
     q.worst_joint = names[j0 if (q.start_jump or 0.0) >= (q.end_jump or 0.0) else j1] \
         if names else ""
     if n > 1:
-        q.peak_acceleration = float(np.linalg.norm(out_dv[2:n + 1], axis=-1).max() / dt)
+        q.peak_acceleration = peak_acceleration(out_p, mt, 2, n)
 
     # a hard cut at the same frames: A up to at, B (aligned at the cut) from ts + dt
     cut_align = sa.frames[0] @ _inverse_rigid(sb.frames[:1])[0] if rig.carrier is not None \
@@ -1337,9 +1392,12 @@ def _measure(rig: _Rig, options: TransitionOptions, a: Clip, b: Clip, clip: Clip
                                     initial=0.0)))
     q.source_peak_acceleration = q.source_max_jump * rate
 
-    # overshoot, in the character frame
+    # overshoot, in the character frame: joints against the box of A's, A carried on by its
+    # velocity and B's positions over the window
     pose = clip.sample(sk, at + s)
     w_out = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
+    va = _velocity(rig, a, at, dt)
+    p_ext = _extrapolated_points(rig, sa, va, s)
     if frames_out is None:
         p_out = _joint_positions(rig, w_out, None)
         p_a = _joint_positions(rig, sa.world, None)
@@ -1348,10 +1406,11 @@ def _measure(rig: _Rig, options: TransitionOptions, a: Clip, b: Clip, clip: Clip
         p_out = _joint_positions(rig, w_out, frames_out)
         p_a = _joint_positions(rig, sa.world, sa.frames)
         p_b = _joint_positions(rig, sb.world, sb.frames)
-    both = np.concatenate([p_a, p_b])
-    lo, hi = both.min(axis=0), both.max(axis=0)
-    outside = np.maximum(lo - p_out, 0.0) + np.maximum(p_out - hi, 0.0)
-    q.overshoot = float(np.linalg.norm(outside, axis=-1).max(initial=0.0))
+    q.overshoot = float(box_overshoot(p_out, np.concatenate([p_a, p_ext, p_b])).max(
+        initial=0.0))
+    q.overshoot_ab = float(box_overshoot(p_out, np.concatenate([p_a, p_b])).max(initial=0.0))
+    if options.method == "inertialize":
+        _offset_figures(rig, q, clip, b, at, ts, s, sa, sb, va, dt, frames_out)
 
     # foot skate in the window (and in A's and B's own windows)
     if len(rig.feet):
@@ -1387,6 +1446,68 @@ def _measure(rig: _Rig, options: TransitionOptions, a: Clip, b: Clip, clip: Clip
         q.max_deviation_after = float(np.linalg.norm(
             world_points(clip, post + shift) - ref, axis=-1).max(initial=0.0))
     return q
+
+
+def _extrapolated_points(rig: _Rig, sa: _State, va: _Velocity, s: FloatArray) -> FloatArray:
+    """Joint positions ``(F, J, 3)`` of A carried on from the window's start by its velocity
+    (every local channel at its velocity over the frame ahead; the root carrier in the
+    character frame, so the result is in that frame when there is one)."""
+    sk = rig.skeleton
+    ss = s[:, None, None]
+    t = sa.t[0] + va.t * ss
+    sc = sa.s[0] + va.s * ss
+    r = quat.mul(rotation_exp(va.w * ss), sa.r[0])
+    k = rig.carrier
+    if k is not None:
+        m = transform.trs_to_matrix(t[:, k], r[:, k], sc[:, k])
+        t[:, k], r[:, k], sc[:, k] = transform.matrix_to_trs(np.linalg.inv(rig.parent_world) @ m)
+    world = sk.world_matrices(t, r, sc)
+    p = world[..., :3, 3][:, rig.joints]
+    if k is not None:  # joints above the carrier do not move with the character frame
+        sub = sk.subtree(k)
+        outside = ~((rig.joints >= sub.start) & (rig.joints < sub.stop))
+        p[:, outside] = _joint_positions(rig, sa.world, sa.frames)[:1, outside]
+    return p
+
+
+def _offset_figures(rig: _Rig, q: TransitionQuality, clip: Clip, b: Clip, at: float,
+                    ts: float, s: FloatArray, sa: _State, sb: _State, va: _Velocity,
+                    dt: float, frames_out: FloatArray | None) -> None:
+    """Inertialization's offset overshoot (:func:`animtool.metrics.offset_overshoot`) on the
+    baked clip, per animated local channel (the root carrier in the character frame), and the
+    channels whose extrapolated offset passes B's pose inside the window."""
+    so = _sample(rig, clip, at + s)
+    k = rig.carrier
+    if k is not None and frames_out is not None:  # the carrier in the integrated frame
+        pose = clip.sample(rig.skeleton, at + s)
+        local = transform.trs_to_matrix(pose.translation[:, k], pose.rotation[:, k],
+                                        pose.scale[:, k])
+        so.t[:, k], so.r[:, k], so.s[:, k] = transform.matrix_to_trs(
+            _inverse_rigid(frames_out) @ rig.parent_world @ local)
+    vb = _velocity(rig, b, ts, dt)
+    x0t, v0t, x0r, v0r, x0s, v0s = inertial_offsets(va, vb, sa.t[0], sb.t[0], sa.s[0],
+                                                    sb.s[0], dt)
+    ss = s[:, None, None]
+    bones = np.array(sorted(b_ for b_ in rig.animated if rig.skeleton.nodes[b_] >= 0),
+                     dtype=np.int64)
+    if rig.carrier is not None and rig.carrier not in set(bones.tolist()):
+        bones = np.append(bones, rig.carrier)
+    if not len(bones):
+        return
+    g_t, g_r, g_s = x0t + v0t * ss, x0r + v0r * ss, x0s + v0s * ss
+    o_t = so.t - sb.t
+    o_s = so.s - sb.s
+    o_r = _log_near(quat.mul(so.r, quat.conj(sb.r)), 0.5 * g_r)
+    q.offset_overshoot_translation = float(max(
+        offset_overshoot(o_t[:, bones], g_t[:, bones]).max(initial=0.0),
+        offset_overshoot(o_s[:, bones], g_s[:, bones]).max(initial=0.0)))
+    q.offset_overshoot_rotation = float(np.degrees(
+        offset_overshoot(o_r[:, bones], g_r[:, bones]).max(initial=0.0)))
+    names = []
+    for label, x0, g in (("rotation", x0r, g_r), ("translation", x0t, g_t)):
+        cross = np.sum(g[:, bones] * x0[None, bones], axis=-1).min(axis=0) < 0.0
+        names += [f"{rig.skeleton.names[bones[i]]} {label}" for i in np.flatnonzero(cross)]
+    q.crossing_channels = names
 
 
 __all__ = [

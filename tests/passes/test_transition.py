@@ -25,7 +25,7 @@ from animtool.core import quat
 from animtool.core.clip import Clip, Track, uniform_times
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
-from animtool.metrics import velocity_jumps
+from animtool.metrics import offset_overshoot, velocity_jumps
 from animtool.passes import blend as bl
 from animtool.passes import transition as tx
 from animtool.synth import humanoid_asset
@@ -175,7 +175,7 @@ def test_channel_animated_by_one_clip_blends_against_rest(asset, only_in) -> Non
     qb = b.sample(sk, ts + s).rotation[:, bone]
     rest = sk.rest_rotation[bone]
     assert np.allclose(qa if only_in == "to" else qb, rest)  # the bare side is the rest pose
-    want = quat.slerp(qa, qb, tx.curve_weight("smoothstep", s / dur))
+    want = quat.slerp(qa, qb, tx.curve_weight(tx.TransitionOptions().curve, s / dur))
     assert np.max(quat.angle(got, want)) < 1e-6  # rad
     # no T-pose flash: halfway it is half-way to the rest pose, not at it
     mid = quat.angle(got[5], rest)
@@ -183,28 +183,64 @@ def test_channel_animated_by_one_clip_blends_against_rest(asset, only_in) -> Non
 
 
 # ---------------------------------------------------------------------------- overshoot
-def test_inertialization_never_passes_b(asset) -> None:
-    """Bollo's no overshoot: each bone's rotation offset from B keeps its direction."""
+def _offset_and_extrapolation(asset, sk, a, b, clip, rep, bones):
+    """Independently of the pass: per bone, the result's rotation offset from B at the baked
+    window keys, and A's offset from B carried on by one frame's change (A and B each a frame
+    ahead of the window's start), extrapolated linearly: ``x0 + v0 s``."""
+    keys = clip.tracks[0].times
+    s = keys[(keys >= rep.at - 1e-9) & (keys <= rep.at + rep.duration + 1e-9)] - rep.at
+    dt = 1.0 / rep.rate
+    got = clip.sample(sk, rep.at + s).rotation[:, bones]
+    ref = b.sample(sk, rep.target_start + s).rotation[:, bones]
+    offset = tx.rotation_log(quat.mul(got, quat.conj(ref)))
+    ra = a.sample(sk, rep.at + np.array([0.0, dt])).rotation[:, bones]
+    rb = b.sample(sk, rep.target_start + np.array([0.0, dt])).rotation[:, bones]
+    x = tx.rotation_log(quat.mul(ra, quat.conj(rb)))
+    return s, offset, x[0] + (x[1] - x[0]) / dt * s[:, None, None]
+
+
+@pytest.mark.parametrize("pair,timing", [(("Walk", "Run"), {"at": "auto"}),
+                                         (("Walk", "Run"), {"at": 0.5, "sync": "phase"}),
+                                         (("Walk", "Run"), {"at": 1.0}),
+                                         (("Idle", "Run"), {"at": 0.5})])
+def test_inertialized_offsets_stay_between_b_and_a_carried_on(asset, pair, timing) -> None:
+    """No overshoot: every bone's rotation offset from B stays on the segment between zero
+    (B's pose) and A's offset carried on at its velocity; it starts at A's, ends at zero."""
     sk = asset.skeletons[0]
-    a, b = asset.clip("Walk"), asset.clip("Run")
-    for timing in ({"at": "auto"}, {"at": 0.5, "sync": "phase"}, {"at": 1.0}):
-        out, rep = _run(asset, from_clip="Walk", to_clip="Run", method="inertialize", **timing)
-        clip = out.clip("Walk_to_Run")
-        keys = clip.tracks[0].times
-        s = keys[(keys >= rep.at - 1e-9) & (keys <= rep.at + rep.duration + 1e-9)] - rep.at
-        assert len(s) == rep.window_frames  # offsets are exact at the baked window keys
-        got = clip.sample(sk, rep.at + s).rotation
-        ref = b.sample(sk, rep.target_start + s).rotation
-        bones = [i for i in range(1, sk.bone_count) if i != 1]  # the hips move in root space
-        offset = tx.rotation_log(quat.mul(got[:, bones], quat.conj(ref[:, bones])))
-        along = np.sum(offset * offset[:1], axis=-1)
-        assert along.min() >= -1e-9, timing
-        assert np.abs(offset[-1]).max() < 1e-9  # zero at the window's end
-        assert np.abs(offset[0] - tx.rotation_log(quat.mul(
-            a.sample(sk, [rep.at]).rotation[0, bones], quat.conj(ref[0, bones])))).max() < 1e-9
-    # world space: joints stay within 2% of rig height of the box A's and B's poses span
-    _, rep = _run(asset, from_clip="Walk", to_clip="Run", method="inertialize", at="auto")
-    assert rep.quality.overshoot <= 0.02 * rep.rig_height
+    a, b = asset.clip(pair[0]), asset.clip(pair[1])
+    out, rep = _run(asset, from_clip=pair[0], to_clip=pair[1], method="inertialize", **timing)
+    clip = out.clip(f"{pair[0]}_to_{pair[1]}")
+    bones = list(range(2, sk.bone_count))  # the hips move in the character frame
+    s, offset, ext = _offset_and_extrapolation(asset, sk, a, b, clip, rep, bones)
+    assert len(s) == rep.window_frames
+    assert offset_overshoot(offset, ext).max() < 1e-9, timing
+    assert np.abs(offset[-1]).max() < 1e-9  # zero at the window's end
+    assert np.abs(offset[0] - ext[0]).max() < 1e-9  # A's offset at the start
+    q = rep.quality
+    assert q.offset_overshoot_rotation < 1e-6 and q.offset_overshoot_translation < 1e-9
+    if pair[0] == "Idle":  # Run's knee swings through Idle's pose: the offset follows
+        assert "LeftLeg rotation" in q.crossing_channels
+        crossing = np.sum(offset * offset[:1], axis=-1).min(axis=0) < 0.0
+        assert crossing[bones.index(sk.find("LeftLeg"))]
+    assert q.overshoot <= 0.06 * rep.rig_height  # world: the box of A, A carried on and B
+
+
+def test_offset_overshoot_flags_passing_b_and_going_beyond_a() -> None:
+    ext = np.array([[[1.0, 0.0, 0.0]], [[0.5, 0.5, 0.0]]])  # (F=2, 1, 3)
+    assert offset_overshoot(0.5 * ext, ext).max() == pytest.approx(0.0)
+    assert offset_overshoot(-0.1 * ext, ext)[0, 0] == pytest.approx(0.1)  # past B
+    assert offset_overshoot(1.2 * ext, ext)[1, 0] == pytest.approx(0.2 * math.sqrt(0.5))
+    aside = ext + np.array([0.0, 0.0, 0.3])
+    assert offset_overshoot(aside, ext).max() == pytest.approx(0.3)
+    # Bollo's quintic with the offset's velocity toward B (x0=1, v0=-4/s, T=0.3 s) stays
+    # one-signed but goes further from B than A's carried-on motion: an overshoot here
+    s = np.linspace(0.0, 0.3, 31)
+    u = s / 0.3
+    bollo = (1.0 - tx.smootherstep(u)) + (-4.0) * 0.3 * u * (1 - u) ** 3 * (1 + 3 * u)
+    lin = 1.0 - 4.0 * s
+    assert offset_overshoot(bollo[:, None], lin[:, None]).max() > 0.01
+    assert offset_overshoot(tx.quintic_offset(np.ones(1), -4.0 * np.ones(1), s, 0.3),
+                            lin[:, None]).max() < 1e-12
 
 
 @settings(max_examples=60, deadline=None, phases=(Phase.explicit, Phase.reuse, Phase.generate))
@@ -214,13 +250,43 @@ def test_quintic_and_damped_offsets_do_not_overshoot(x0, v0, y0, w0, duration) -
     x = np.array([x0, y0])
     v = np.array([v0, w0])
     s = np.linspace(0.0, duration, 201)
+    ext = x + v * s[:, None]
+    scale = 1.0 + np.abs(x).max() + np.abs(v).max() * duration
     for off in (tx.quintic_offset(x, v, s, duration),
                 tx.damped_offset(x, v, s, 0.5 * duration, duration)):
         assert np.allclose(off[0], x, atol=1e-12)
         assert np.abs(off[-1]).max() < 1e-9  # gone at the end
-        assert np.sum(off * x, axis=-1).min() >= -1e-9 * (1 + np.abs(x).max())  # never past 0
-        bound = np.linalg.norm(x) + 0.2 * np.linalg.norm(v) * duration
+        assert offset_overshoot(off, ext).max() <= 1e-9 * scale  # between B and A carried on
+        h = 1e-6 * duration  # the offset starts with A's rate: no velocity jump
+        rate = (tx.quintic_offset(x, v, np.array([h]), duration)[0] - x) / h
+        assert np.allclose(rate, v, atol=1e-4 * scale)
+        bound = np.linalg.norm(x) + 0.29 * np.linalg.norm(v) * duration
         assert np.linalg.norm(off, axis=-1).max() <= bound + 1e-9  # momentum, no more
+
+
+MANUAL = 20  # evenly spaced manual window starts over A
+
+
+@pytest.mark.parametrize("path,a,b", [(None, "Walk", "Run"), (None, "Idle", "Run"),
+                                      ("Fox.glb", "Walk", "Run"), ("Wizard.glb", "Idle", "Walk")])
+@pytest.mark.parametrize("method", ["crossfade", "inertialize"])
+def test_every_manual_time_cuts_the_pop_by_90_percent(asset, path, a, b, method) -> None:
+    """A hand-picked ``--at`` (B from its start) is as smooth as an automatic one."""
+    if path is not None:
+        if not (SHARED_GLTF / path).is_file():
+            pytest.skip(f"shared asset {path} not found")
+        asset = animtool.load(SHARED_GLTF / path)
+    clip = asset.clip(a)
+    hi = clip.end - (0.3 if method == "crossfade" else 0.0)
+    worst = 1.0
+    for at in np.linspace(clip.start, hi, MANUAL):
+        _, rep = tx.run(asset, tx.TransitionOptions(a, b, at=float(at), method=method))
+        q = rep.quality
+        assert q.reduction is not None and q.reduction >= 0.9, (at, q)
+        worst = min(worst, q.reduction)
+        if method == "inertialize":
+            assert q.offset_overshoot_rotation < 1e-6, (at, q)
+    assert worst < 1.0
 
 
 # ---------------------------------------------------------------------------- timing
@@ -418,3 +484,18 @@ def test_blend_bad_input(asset, kw, message) -> None:
     with pytest.raises(UsageError) as err:
         bl.run(asset, bl.BlendOptions(**kw))
     assert message in str(err.value) and str(err.value).startswith("blend: ")
+
+
+def test_blend_mixes_root_velocity_so_wrapped_cycles_do_not_snap_back(asset) -> None:
+    """Run leads (2.1 s); phase-synced Walk wraps its 2 cycles: the hips keep going forward at
+    the mixed speed instead of jumping back with Walk's position."""
+    out, rep = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (0.4, 0.6), sync="phase"))
+    clip = out.clip("Walk_Run_blend")
+    t = uniform_times(clip.start, clip.end, 30.0)
+    hips = _world(asset, clip, t)[:, 1]
+    speed = np.diff(hips[:, 2]) * 30.0  # m/s along +Z
+    # Walk plays at its 1 s cycle over Run's 0.7 s: 1.4 / 0.7 m/s; Run at 3.5 m/s
+    want = 0.4 * 1.4 / 0.7 + 0.6 * 3.5
+    assert speed.min() > 0.9 * want and speed.max() < 1.02 * want, (speed.min(), speed.max())
+    assert any("ground velocities" in n for n in rep.notes)
+    assert abs(hips[-1, 0] - hips[0, 0]) < 0.01  # straight along +Z (a little sway)
