@@ -271,7 +271,7 @@ class _NewData:
         self.views = views
         self.blobs = blobs
         self.compress = compress
-        # (row bytes, filter) -> [view index, plain chunks, codec row chunks, row count]
+        # (row bytes, filter) -> [view index, plain chunks, codec row chunks, rows, bytes]
         self._groups: dict[tuple[int, str | None], list[Any]] = {}
 
     def add(self, values: np.ndarray, component_type: int, normalized: bool, type_: str,
@@ -279,8 +279,8 @@ class _NewData:
         """Index of a new accessor holding ``values`` ``(N, C)``; filtered rows when given."""
         data, lo, hi = encode(values, component_type, normalized)
         stride = len(data) // max(len(values), 1)
-        acc: dict[str, Any] = {"componentType": component_type, "count": len(values),
-                               "type": type_, "min": lo, "max": hi}
+        acc: dict[str, Any] = {"bufferView": None, "componentType": component_type,
+                               "count": len(values), "type": type_, "min": lo, "max": hi}
         if normalized:
             acc["normalized"] = True
         if self.compress and len(values) and (filtered is not None or stride % 4 == 0):
@@ -288,15 +288,15 @@ class _NewData:
                 np.frombuffer(data, np.uint8).reshape(len(values), stride), None)
             group = self._groups.get((rows.shape[1], name))
             if group is None:
-                group = self._groups[(rows.shape[1], name)] = [len(self.views), [], [], 0]
+                group = self._groups[(rows.shape[1], name)] = [len(self.views), [], [], 0, 0]
                 self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": 0})
             acc["bufferView"] = group[0]
-            offset = sum(len(c) for c in group[1])
-            if offset:
-                acc["byteOffset"] = offset
+            if group[4]:
+                acc["byteOffset"] = group[4]
             group[1].append(data)
             group[2].append(np.ascontiguousarray(rows))
             group[3] += len(rows)
+            group[4] += len(data)
         else:
             acc["bufferView"] = len(self.views)
             self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
@@ -306,7 +306,7 @@ class _NewData:
 
     def finish(self) -> None:
         """Encode every packed view (stored plainly when the codec would not save bytes)."""
-        for (stride, name), (view_index, chunks, row_chunks, count) in self._groups.items():
+        for (stride, name), (view_index, chunks, row_chunks, count, _) in self._groups.items():
             data = b"".join(chunks)
             self.views[view_index]["byteLength"] = len(data)
             stream = mo.encode_rows(np.concatenate(row_chunks))
