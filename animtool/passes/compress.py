@@ -23,7 +23,10 @@ Stages, in order, per track (each says whether it is lossy):
 Budgets are hierarchy-aware. The clip's bound E is measured on virtual vertices in world space;
 each node gets a share of it that shrinks with the number of animated nodes on its longest
 chain (so errors do not pile up toward hands and feet), turned into an angle by the node's
-world-space reach to its farthest descendant. Then the guarantee: the compressed clip is
+world-space reach to its farthest descendant. The search for budgets measures candidates on
+every key and a 30 Hz grid (the compressed and original curves are interpolated between the
+same keys, so their difference peaks near keys); the winner is then measured on the full grid,
+and only if it fails there is the search repeated on the full grid. Then the guarantee: the compressed clip is
 measured against the input on every key and a 120 Hz grid; nodes whose vertices exceed E, and
 their ancestors, get half the budget and the clip is rebuilt, up to ``max_attempts`` times; a
 clip that still fails is kept exactly as it came. Clip start and end times never move.
@@ -60,6 +63,7 @@ QUANTIZATION_SHARE = 1.0  # of a track's budget that quantization alone may use
 GROW_FACTOR = 1.25  # budget growth per try, for nodes whose subtree error has room
 GROW_BELOW = 0.9  # fraction of the bound under which a subtree may grow its budgets
 GROW_MIN_GAIN = 0.01  # another growth round only while the last one saved >= 1% of bytes
+SEARCH_RATE = 30.0  # Hz of the grid (besides every key) the budget search measures on
 REFINE_ROUNDS = 2  # passes over single nodes, largest first, doubling one budget at a time
 REFINE_FACTOR = 2.0
 REFINE_MAX_SAMPLES = 200_000  # measured times x nodes up to which a clip gets those passes
@@ -267,15 +271,63 @@ class _Context:
 
         tree = self.tree
         times = measure_times(clip, None, self.options.rate)
-        reference = ShellReference(tree, clip, self.shell, times,
-                                   default_weights=self.asset.default_weights)
+        weights = self.asset.default_weights
+        reference = ShellReference(tree, clip, self.shell, times, default_weights=weights,
+                                   cache=False)  # for exact measurements only
+        before = (len(clip.tracks), sum(t.key_count for t in clip.tracks),
+                  clip_bytes(self.asset, clip))
+        # search on the keys and a coarse grid first (both curves are interpolated between
+        # the same keys, so their difference peaks near keys), then confirm on every measured
+        # time; only when that fails is the search run again on every time
+        best: tuple[Clip, ClipError, set[str]] | None = None
+        attempt = 0
+        coarse = measure_times(clip, None, min(self.options.rate, SEARCH_RATE))
+        searches = [times] if len(coarse) >= 0.8 * len(times) else [coarse, times]
+        for search_times in searches:
+            best, tries = self._search(clip, ShellReference(tree, clip, self.shell, search_times,
+                                                            default_weights=weights))
+            attempt += tries
+            if best is None:
+                continue
+            exact = reference.error(best[0])  # trials used a float32 reference
+            if exact.max <= self.bound and exact.max_weights <= self.options.weights_tolerance:
+                best = (best[0], exact, best[2])
+                break
+            best = None
+        if best is not None and clip_bytes(self.asset, best[0]) > before[2]:
+            best = None  # compressing did not pay (e.g. keys added to keep the clip's range)
+        if best is None:  # could not meet the bound, or did not pay: keep the clip as it came
+            return clip, ClipReport(clip.name, before[0], before[0], before[1], before[1],
+                                    before[2], before[2], 0.0, 0.0, 0.0, attempt, [],
+                                    kept_original=True)
+        candidate, err, stages = best
+        report = ClipReport(
+            name=clip.name,
+            tracks_before=before[0],
+            tracks_after=len(candidate.tracks),
+            keys_before=before[1],
+            keys_after=sum(t.key_count for t in candidate.tracks),
+            bytes_before=before[2],
+            bytes_after=clip_bytes(self.asset, candidate),
+            max_error=err.max,
+            p99_error=err.percentile(99),
+            max_weights_error=err.max_weights,
+            attempts=attempt,
+            stages=sorted(stages),
+        )
+        return candidate, report
+
+    def _search(self, clip: Clip, reference: ShellReference
+                ) -> tuple[tuple[Clip, ClipError, set[str]] | None, int]:
+        """The smallest candidate found within the bound on ``reference``'s times, and the
+        number of candidates built: budgets halve along chains that break the bound and grow
+        where whole subtrees stay well inside it, then single nodes grow (small clips)."""
+        tree = self.tree
         budgets = self._node_budgets(clip)
         factor = np.ones(tree.bone_count)
         weight_factor = 1.0
-        before = (len(clip.tracks), sum(t.key_count for t in clip.tracks),
-                  clip_bytes(self.asset, clip))
         best: tuple[Clip, ClipError, set[str]] | None = None
-        best_size = 0
+        best_size = 0.0
         good_factor = factor.copy()
         frozen = np.zeros(tree.bone_count, dtype=bool)  # nodes whose budget may not grow
         attempt = 0
@@ -313,37 +365,10 @@ class _Context:
             if not grow.any():
                 break
             factor[grow] *= GROW_FACTOR
-        if best is not None and len(times) * tree.bone_count <= REFINE_MAX_SAMPLES:
+        if best is not None and len(reference.times) * tree.bone_count <= REFINE_MAX_SAMPLES:
             best, best_size = self._refine(clip, reference, budgets, good_factor, weight_factor,
                                            best, best_size)
-        if best is not None:  # trials used a float32 reference: confirm the winner exactly
-            exact = reference.error(best[0])
-            if exact.max > self.bound or exact.max_weights > self.options.weights_tolerance:
-                best = None
-            else:
-                best = (best[0], exact, best[2])
-        if best is not None and clip_bytes(self.asset, best[0]) > before[2]:
-            best = None  # compressing did not pay (e.g. keys added to keep the clip's range)
-        if best is None:  # could not meet the bound, or did not pay: keep the clip as it came
-            return clip, ClipReport(clip.name, before[0], before[0], before[1], before[1],
-                                    before[2], before[2], 0.0, 0.0, 0.0, attempt, [],
-                                    kept_original=True)
-        candidate, err, stages = best
-        report = ClipReport(
-            name=clip.name,
-            tracks_before=before[0],
-            tracks_after=len(candidate.tracks),
-            keys_before=before[1],
-            keys_after=sum(t.key_count for t in candidate.tracks),
-            bytes_before=before[2],
-            bytes_after=clip_bytes(self.asset, candidate),
-            max_error=err.max,
-            p99_error=err.percentile(99),
-            max_weights_error=err.max_weights,
-            attempts=attempt,
-            stages=sorted(stages),
-        )
-        return candidate, report
+        return best, attempt
 
     def _refine(self, clip: Clip, reference: ShellReference, budgets: FloatArray,
                 factor: FloatArray, weight_factor: float, best: Any, best_size: float) -> Any:
