@@ -23,13 +23,15 @@ Stages, in order, per track (each says whether it is lossy):
 Budgets are hierarchy-aware. The clip's bound E is measured on virtual vertices in world space;
 each node gets a share of it that shrinks with the number of animated nodes on its longest
 chain (so errors do not pile up toward hands and feet), turned into an angle by the node's
-world-space reach to its farthest descendant. The search for budgets measures candidates on
-every key and a 30 Hz grid (the compressed and original curves are interpolated between the
-same keys, so their difference peaks near keys); the winner is then measured on the full grid,
-and only if it fails there is the search repeated on the full grid. Then the guarantee: the compressed clip is
+world-space reach to its farthest descendant. Then the guarantee: the compressed clip is
 measured against the input on every key and a 120 Hz grid; nodes whose vertices exceed E, and
 their ancestors, get half the budget and the clip is rebuilt, up to ``max_attempts`` times; a
 clip that still fails is kept exactly as it came. Clip start and end times never move.
+
+The search for budgets measures candidates on every key and a 30 Hz grid (the compressed and
+original curves are interpolated between the same keys, so their difference peaks near keys);
+the winner is then measured on the full grid, and only if it fails there is the search
+repeated on the full grid.
 """
 
 from __future__ import annotations
