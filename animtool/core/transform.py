@@ -15,6 +15,10 @@ from animtool.core import _fk_kernel, quat
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
+KERNEL_MIN_BONE_FRAMES = 100_000
+"""Frames x bones from which FK uses the compiled kernel; smaller calls run in numpy, which
+takes about what loading the kernel would (50 ms) at this size."""
+
 
 def trs_to_matrix(t: ArrayLike, r: ArrayLike, s: ArrayLike) -> FloatArray:
     """Compose ``T @ R @ S`` for every element: ``(..., 3), (..., 4), (..., 3) -> (..., 4, 4)``."""
@@ -147,8 +151,10 @@ def forward_kinematics_trs(
 
     Rotations are used as given (not normalised), as players do. ``root_world`` is an optional
     ``(4, 4)`` or ``(F, 4, 4)`` transform above the roots. Uses the compiled kernel
-    (:mod:`animtool.core._fk_kernel`, 20+ M bone-frames/s on one core) when numba is present,
-    else the numpy path (one step per hierarchy level); ``compiled`` forces either.
+    (:mod:`animtool.core._fk_kernel`, 20+ M bone-frames/s on one core) when numba is present
+    and the call has at least :data:`KERNEL_MIN_BONE_FRAMES` bone-frames, else the numpy path
+    (one step per hierarchy level, 1-4 M bone-frames/s); ``compiled`` forces either. The choice
+    depends on the call alone, so results never depend on what ran before.
     """
     t = np.asarray(t, dtype=np.float64)
     r = np.asarray(r, dtype=np.float64)
@@ -156,7 +162,9 @@ def forward_kinematics_trs(
     parents = np.asarray(parents, dtype=np.int64)
     if t.ndim != 3 or t.shape[1] != len(parents):
         raise ValueError(f"Expected translations of shape (F, {len(parents)}, 3), got {t.shape}")
-    use_kernel = _fk_kernel.AVAILABLE if compiled is None else compiled
+    if compiled is None:  # loading the kernel costs ~0.9 s: worth it for large calls only
+        compiled = _fk_kernel.AVAILABLE and t.shape[0] * t.shape[1] >= KERNEL_MIN_BONE_FRAMES
+    use_kernel = compiled
     if use_kernel:
         root = np.eye(4)[None] if root_world is None else np.asarray(root_world, np.float64)
         root = root.reshape(-1, 4, 4)

@@ -18,7 +18,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from animtool.core import quat, transform
+from animtool.core import _fk_kernel, quat, transform
 
 positive_scales = hnp.arrays(np.float64, 3, elements=st.floats(0.01, 100.0))
 
@@ -160,13 +160,33 @@ def test_fk_matches_naive_loop(rig):
                                   world)
 
 
+# the compiled kernel (numba) and the numpy path, forced; by default the size picks one
+FK_PATHS = [False] + ([True] if _fk_kernel.AVAILABLE else [])
+
+
 @PROP_SLOW
-@given(rigs())
-def test_fk_trs_equals_fk_of_matrices(rig):
+@pytest.mark.parametrize("compiled", FK_PATHS)
+@given(rig=rigs())
+def test_fk_trs_equals_fk_of_matrices(compiled, rig):
     parents, t, r, s = rig
     world = transform.forward_kinematics(parents, transform.trs_to_matrix(t, r, s))
-    np.testing.assert_allclose(transform.forward_kinematics_trs(parents, t, r, s), world,
+    np.testing.assert_allclose(transform.forward_kinematics_trs(parents, t, r, s,
+                                                                compiled=compiled), world,
                                rtol=1e-12, atol=1e-12)
+
+
+def test_fk_path_chosen_by_call_size():
+    """Small calls run in numpy (no kernel load); large ones in the kernel; both agree."""
+    rng = np.random.default_rng(7)
+    parents = np.array([-1, 0, 1, 1, 3])
+    frames = transform.KERNEL_MIN_BONE_FRAMES // len(parents) + 1
+    t, r, s = random_trs(rng, (frames, len(parents)))
+    default = transform.forward_kinematics_trs(parents, t, r, s)
+    np.testing.assert_allclose(default, transform.forward_kinematics_trs(
+        parents, t, r, s, compiled=False), rtol=1e-11, atol=1e-11)
+    small = transform.forward_kinematics_trs(parents, t[:10], r[:10], s[:10])
+    np.testing.assert_array_equal(small, transform.forward_kinematics_trs(
+        parents, t[:10], r[:10], s[:10], compiled=False))
 
 
 @PROP_SLOW
@@ -220,8 +240,10 @@ def test_root_world_applied(per_frame):
         expected = root @ transform.forward_kinematics(parents, local)
     np.testing.assert_allclose(transform.forward_kinematics(parents, local, root_world=root),
                                expected, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(transform.forward_kinematics_trs(parents, t, r, s, root_world=root),
-                               expected, rtol=1e-12, atol=1e-12)
+    for compiled in FK_PATHS:
+        np.testing.assert_allclose(transform.forward_kinematics_trs(
+            parents, t, r, s, root_world=root, compiled=compiled), expected, rtol=1e-12,
+            atol=1e-12)
 
 
 def test_root_world_single_pose():
