@@ -11,18 +11,27 @@ A pipeline is an ordered list of passes with their options, written as TOML::
     max_error = "0.1mm"
 
 Option keys are the pass's CLI options with dashes as underscores (``--max-error`` ->
-``max_error``), with the same defaults; ``animtool passes --reference`` prints every one.
+``max_error``, look-at's ``--as`` -> ``as``), with the same defaults, choices and ranges;
+``animtool passes --reference`` prints every one. The per-run options of a command (input,
+``-o``, ``--report``, ``--format``, ``--in-place``, ``--plot``) are not pipeline options. Options
+that name a JSON file on the command line (look-at's ``--limits``, the ``--target-track`` of
+look-at and ik) take that file's content inline in a pipeline (``limits = { Head = 70 }``):
+batch re-reads the pipeline in worker processes and on Dask machines, where a path may not
+exist. tests/cli/test_cli_pipeline.py checks every pass against its command.
 
 **Registry.** Each pass is one :class:`PassEntry` in ``ENTRIES``: its name, its module (which has
 ``NAME``, an options dataclass, ``run(asset, options) -> (Asset, report)`` and the report's
-``as_dict()``), and optionally hand-written :class:`OptionSpec` s (type, default, unit, range,
-help) plus hooks (cross-option checks, the writer mode, post-write verification, a summary of
-the report). Without specs the options are derived from the dataclass: field names, type hints,
-defaults and the docstring's ``Attributes:`` section (a field ``name`` is set with ``new_name``:
-``name`` names the pass). Entries marked ``optional`` are registered only when their module
-exists (``importlib.util.find_spec``); modules are imported when their pass is first used or
-listed, and one that exists but fails to import raises :class:`RegistryError` then, never
-skipped.
+``as_dict()``), hand-written :class:`OptionSpec` s (TOML key, the dataclass field it sets,
+type, default, unit, range, help, and how the command's value becomes the field's: ``"auto"``
+-> no names, degrees -> radians) plus hooks (cross-option checks, the writer mode, post-write
+verification, a summary of the report). Every built-in pass has specs; an entry without them
+(a pass being written) derives its options from the dataclass: field names, type hints,
+defaults and the docstring's ``Attributes:`` section (a field ``name`` is set with
+``new_name``: ``name`` names the pass). Entries marked ``optional`` are registered only when
+their module exists (``importlib.util.find_spec``); modules are imported when their pass is
+first used or listed (option specs may be a function, called then, so they can use the
+module's constants), and one that exists but fails to import raises :class:`RegistryError`
+then, never skipped.
 
 **Validation.** :func:`parse_pipeline` checks the whole pipeline before any file is read:
 unknown passes and options (with the valid ones listed), wrong types and out-of-range values,
@@ -158,6 +167,14 @@ class OptionSpec:
         example: a valid value, shown (commented out) in the reference for unset options.
         size: the length of a ``numbers`` array (``None``: any).
         range_note: the range in words, when the numbers above do not say it all.
+        type_note: the type in words, in place of the kind's (``"seconds or 'auto'"``).
+        parse: converts the TOML value in place of the kind's rules (for ``value`` options
+            with a form of their own: ``"auto"`` or bone names, a speed ``"20%/s"``); raises
+            ``ValueError`` saying what was expected. Its result is what the command's option
+            gives (``"auto"``, a tuple of names).
+        to_field: the options dataclass value of a converted value, as the command turns
+            its option into the field (``"auto"`` -> ``()``, degrees -> radians); ``None``:
+            the value itself.
     """
 
     key: str
@@ -175,6 +192,9 @@ class OptionSpec:
     example: Any = None
     size: int | None = None
     range_note: str = ""
+    type_note: str = ""
+    parse: Callable[[Any], Any] | None = None
+    to_field: Callable[[Any], Any] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -188,6 +208,8 @@ class OptionSpec:
 
     @property
     def type_text(self) -> str:
+        if self.type_note:
+            return self.type_note
         if self.kind == "choice":
             return "one of " + ", ".join(str(c) for c in self.choices)
         if self.kind == "numbers" and self.size:
@@ -218,6 +240,11 @@ class OptionSpec:
     def convert(self, value: Any) -> Any:
         """The Python value for the TOML ``value``; ``_Bad`` with the reason when it is not one."""
         kind = self.kind
+        if self.parse is not None:
+            try:
+                return self.parse(value)
+            except ValueError as exc:
+                raise _Bad(str(exc)) from None
         if kind == "value":
             return value
         if kind == "length":
@@ -272,6 +299,10 @@ class OptionSpec:
             unit = f" {self.unit}" if self.unit else ""
             raise _Bad(f"expected {self.range_text}{unit}, got {show(value)}")
         return value if self.kind == "integer" else float(value)
+
+    def field_value(self, value: Any) -> Any:
+        """The options dataclass value of a converted ``value`` (see ``to_field``)."""
+        return value if self.to_field is None else self.to_field(value)
 
 
 def _is_number(value: Any) -> bool:
@@ -367,7 +398,9 @@ class PassEntry:
     Attributes:
         name: the pipeline and CLI name (``root-motion``).
         module: the pass module's import path.
-        options: hand-written option specs; ``None`` derives them from the options dataclass.
+        options: hand-written option specs, or a function returning them (called when the
+            pass is resolved, after its module is imported, so specs can use the module's
+            constants); ``None`` derives them from the options dataclass.
         options_class: the dataclass's name; ``None`` finds the one dataclass whose name ends
             in ``Options`` defined in the module.
         optional: register only when the module exists (a pass still being written).
@@ -379,7 +412,7 @@ class PassEntry:
 
     name: str
     module: str
-    options: tuple[OptionSpec, ...] | None = None
+    options: tuple[OptionSpec, ...] | Callable[[], tuple[OptionSpec, ...]] | None = None
     options_class: str | None = None
     optional: bool = False
     hooks: Mapping[str, Callable[..., Any]] = field(default_factory=dict)
@@ -400,7 +433,12 @@ class PassEntry:
         run = getattr(mod, "run", None)
         if not callable(run):
             raise RegistryError(f"pass {self.name}: {self.module} has no run(asset, options)")
-        options = self.options if self.options is not None else options_from_dataclass(cls)
+        if self.options is None:
+            options = options_from_dataclass(cls)
+        elif callable(self.options):
+            options = tuple(self.options())
+        else:
+            options = self.options
         fields = {f.name for f in dataclasses.fields(cls)}
         keys = [o.key for o in options]
         clash = sorted({k for k in keys if keys.count(k) > 1 or k in RESERVED_KEYS})
@@ -676,12 +714,366 @@ COMPRESS_OPTIONS = (
                field=None),
 )
 
+# ------------------------------------------------------------- pipeline forms of CLI option types
+# Each parses a TOML value into what the command's click type gives (ValueError: the reason).
+def _names_or_auto(value: Any) -> str | tuple[str, ...]:
+    """``"auto"``, names as a TOML array, or names separated by commas (as on the CLI)."""
+    if isinstance(value, str):
+        if value.strip().lower() == "auto":
+            return "auto"
+        names = tuple(n.strip() for n in value.split(","))
+    elif isinstance(value, list) and all(isinstance(v, str) for v in value):
+        names = tuple(v.strip() for v in value)
+    else:
+        names = ()
+    if not names or not all(names):
+        raise ValueError(f"expected 'auto' or bone names like [\"Head\", \"Neck\"], got "
+                         f"{show(value)}")
+    return names
+
+
+def _auto_to_empty(value: str | tuple[str, ...]) -> tuple[str, ...]:
+    """The field value of :func:`_names_or_auto`'s result: ``"auto"`` is no names given."""
+    return () if value == "auto" else tuple(value)
+
+
+def _speed(value: Any) -> Length:
+    """A length per second: ``"20%/s"``, ``"1.4m/s"``, ``"1.4"`` or ``1.4`` (scene units/s)."""
+    if isinstance(value, bool) or not isinstance(value, str | int | float):
+        raise ValueError(f"expected a speed like '20%/s', '1.4m/s' or 1.4, got {show(value)}")
+    text = value.strip() if isinstance(value, str) else value
+    if isinstance(text, str) and text.endswith("/s"):
+        text = text[:-2]
+    try:
+        return parse_length(text)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (per second)") from None
+
+
+def _seconds_or_auto(value: Any) -> float | str:
+    """A time in seconds (>= 0) or ``"auto"``."""
+    if isinstance(value, str) and value.strip().lower() == "auto":
+        return "auto"
+    if _is_number(value) and math.isfinite(value) and value >= 0:
+        return float(value)
+    raise ValueError(f"expected a time >= 0 s or 'auto', got {show(value)}")
+
+
+_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+
+def _forward(value: Any) -> str | tuple[float, ...]:
+    """``"auto"``, a signed axis (``"+z"``; ``"z"`` is ``"+z"``) or a non-zero [x, y, z]."""
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text == "auto" or text in _AXES:
+            return text
+        if text in ("x", "y", "z"):
+            return "+" + text
+    elif isinstance(value, list) and len(value) == 3 and all(_is_number(v) and math.isfinite(v)
+                                                              for v in value):
+        if any(value):
+            return tuple(float(v) for v in value)
+        raise ValueError("expected a non-zero vector, got [0, 0, 0]")
+    raise ValueError(f"expected auto, {', '.join(_AXES)} or [x, y, z], got {show(value)}")
+
+
+def _limits(value: Any) -> dict[str, float]:
+    """A table of bone name -> degrees in (0, 180] (the content of look-at's --limits file)."""
+    if not isinstance(value, dict):
+        raise ValueError(f"expected a table of bone name to degrees like {{ Head = 70, Neck = "
+                         f"45 }}, got {show(value)}")
+    bad = [f"{k}: {show(v)}" for k, v in value.items()
+           if not (_is_number(v) and math.isfinite(v) and 0 < v <= 180)]
+    if bad:
+        raise ValueError("expected degrees in (0, 180], got " + ", ".join(bad))
+    return {str(k): float(v) for k, v in value.items()}
+
+
+def _target_track(value: Any) -> Any:
+    """A table ``{ times = [s, ...], points = [[x, y, z], ...] }``: a look-at TargetTrack."""
+    from animtool.passes.look_at import target_track_from_json
+
+    try:
+        track = target_track_from_json(value)
+    except AnimtoolError as exc:
+        raise ValueError(re.sub(r"^\w+: target track: ", "", str(exc))) from None
+    problems = track.problems()
+    if problems:
+        raise ValueError("; ".join(problems))
+    return track
+
+
+def _legs(value: Any) -> tuple[tuple[str, str, str], ...]:
+    """Legs, each ``[thigh, shin, foot]`` or ``"THIGH,SHIN,FOOT"`` (as foot-lock's --leg)."""
+    if not isinstance(value, list):
+        raise ValueError(f"expected an array of legs like [[\"LeftUpLeg\", \"LeftLeg\", "
+                         f"\"LeftFoot\"]], got {show(value)}")
+    out = []
+    for leg in value:
+        names = leg.split(",") if isinstance(leg, str) else leg
+        if not (isinstance(names, list) and len(names) == 3 and
+                all(isinstance(n, str) and n.strip() for n in names)):
+            raise ValueError(f"expected each leg as three bone names [thigh, shin, foot], got "
+                             f"{show(leg)}")
+        out.append(tuple(n.strip() for n in names))
+    return tuple(out)  # type: ignore[return-value]
+
+
+_INLINE = ("In a pipeline the value is written inline, not as a file path as on the command "
+           "line: a pipeline runs in other processes and on other machines (batch, Dask), so it "
+           "carries its data.")
+_TRACK_TYPE = "table { times = [s, ...], points = [[x, y, z], ...] }"
+_TRACK_EXAMPLE = {"times": [0.0, 1.0], "points": [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]]}
+
+
+# ------------------------------------------------------------------ the other passes' options
+# Keys are the commands' option names (dashes as underscores) in the commands' order; the
+# per-run options (input, -o, --report, --format, --in-place, --plot) are not pipeline options.
+# tests/cli/test_cli_pipeline.py checks every pass against its command.
+def _transition_options() -> tuple[OptionSpec, ...]:
+    from animtool.passes import transition as tx
+
+    rate = OptionSpec("rate", "number", None, "Bake rate.", unit="Hz",
+                      minimum=tx.RATE_RANGE[0], maximum=tx.RATE_RANGE[1],
+                      default_text=f"the clips' key rate, {tx.DEFAULT_RATE:g} Hz when they have "
+                      "none", example=30.0)
+    return (
+        OptionSpec("from", "string", None, "The clip to transition from (A).",
+                   field="from_clip", default_text="required", example="Walk"),
+        OptionSpec("to", "string", None, "The clip to transition to (B).", field="to_clip",
+                   default_text="required", example="Run"),
+        OptionSpec("at", "value", None, "Time in A where the window starts, or 'auto' to "
+                   "choose A's and B's frames by motion matching.", unit="s",
+                   type_note="seconds or 'auto'", range_note=">= 0", parse=_seconds_or_auto,
+                   default_text="the latest start: A's end minus the duration for crossfade, "
+                   "A's end otherwise", example="auto"),
+        OptionSpec("duration", "number", tx.DEFAULT_DURATION, "Window length (at most the "
+                   "clips' lengths).", unit="s", minimum=0.0, min_open=True),
+        OptionSpec("method", "choice", "crossfade", "crossfade: slerp/lerp A to B; "
+                   "inertialize: B plus A's offset and velocity decaying to zero (Bollo); "
+                   "dead-blend: A extrapolated with decaying velocity, faded to B (Holden).",
+                   choices=tx.METHODS),
+        OptionSpec("curve", "choice", "smootherstep", "Blend weight curve of crossfade and "
+                   "dead-blend.", choices=tx.CURVES),
+        OptionSpec("decay", "choice", "quintic", "Inertialization offset decay: Bollo's "
+                   "quintic, or a critically damped spring with half_life.",
+                   choices=tx.DECAYS),
+        OptionSpec("half_life", "number", None, "Half-life of inertialize's damped spring or "
+                   "dead-blend's extrapolated velocity.", unit="s", minimum=0.0,
+                   min_open=True, default_text="duration / 2", example=0.15),
+        OptionSpec("sync", "choice", "none", "phase: choose B's time so its locomotion phase "
+                   "(left foot touchdown = 0) matches A's at the window's start.",
+                   choices=tx.SYNCS),
+        OptionSpec("target_start", "value", None, "B's time at the window's start, or "
+                   "'auto'.", unit="s", type_note="seconds or 'auto'", range_note=">= 0",
+                   parse=_seconds_or_auto, default_text="auto with at = 'auto', else B's "
+                   "start", example=0.0),
+        OptionSpec("root", "choice", "align", "align: B continues from A's position and "
+                   "facing, the root's velocity is blended (when the clips travel or turn); "
+                   "none: local transforms only.", choices=tx.ROOT_MODES),
+        OptionSpec("hips", "string", None, "The hips bone.",
+                   default_text="found by name and shape", example="Hips"),
+        OptionSpec("velocity_time", "number", tx.DEFAULT_VELOCITY_TIME, "Weight of velocities "
+                   "in the motion-matching cost of 'auto' times: a velocity difference of 1 "
+                   "scene unit/s costs like this many scene units of pose.", unit="s",
+                   minimum=0.0),
+        rate,
+        OptionSpec("as", "string", None, "Name of the new clip.", field="name",
+                   default_text="<from>_to_<to>", example="Walk_to_Run"),
+    )
+
+
+def _blend_options() -> tuple[OptionSpec, ...]:
+    from animtool.passes import blend as bl
+    from animtool.passes import transition as tx
+
+    return (
+        OptionSpec("clips", "strings", None, "Clips to mix (the first is the base outside "
+                   "mask).", default_text="required", example=["Walk", "Run"]),
+        OptionSpec("weights", "numbers", None, "One weight per clip (>= 0), normalised to sum "
+                   "to 1.", default_text="required", example=[0.5, 0.5]),
+        OptionSpec("mask", "strings", None, "Mix only the subtrees of these bones; the rest "
+                   "plays the first clip.", default_text="every bone", example=["Spine"]),
+        OptionSpec("sync", "choice", "none", "none: every clip at the same normalised time "
+                   "(the leader, the largest weight, sets the length); phase: follow the "
+                   "leader's locomotion phase.", choices=bl.SYNCS),
+        OptionSpec("rate", "number", None, "Bake rate.", unit="Hz", minimum=tx.RATE_RANGE[0],
+                   maximum=tx.RATE_RANGE[1], default_text=f"the clips' key rate, "
+                   f"{tx.DEFAULT_RATE:g} Hz when they have none", example=30.0),
+        OptionSpec("as", "string", None, "Name of the new clip.", field="name",
+                   default_text="the clip names joined by _ plus _blend", example="Walk_Run"),
+    )
+
+
+def _look_at_options() -> tuple[OptionSpec, ...]:
+    from animtool.passes import look_at as la
+
+    return (
+        OptionSpec("clip", "string", None, "The clip to process.", default_text="required",
+                   example="Idle"),
+        OptionSpec("target", "numbers", None, "A fixed world point to look at, [x, y, z] in "
+                   "scene units (glTF: +Y up, +Z forward); one of target, target_node, "
+                   "target_track.", size=3, unit="scene units", default_text="one of the three "
+                   "targets is required", example=[0.0, 1.6, 2.0]),
+        OptionSpec("target_node", "string", None, "Look at this node's world position on "
+                   "every frame (animated by the clip, so a moving node is followed). It must "
+                   "not move with the chain.", default_text="see target", example="Target"),
+        OptionSpec("target_track", "value", None, "Look at points over time, linearly "
+                   "interpolated and held before the first and after the last time. " + _INLINE,
+                   type_note=_TRACK_TYPE, parse=_target_track, default_text="see target",
+                   example=_TRACK_EXAMPLE),
+        OptionSpec("chain", "value", "auto", "Chain bones from the head down (tip first), "
+                   "e.g. [\"Head\", \"Neck\", \"Spine2\", \"Spine1\"]; auto finds head, neck "
+                   "and two spine joints (Mixamo, Blender, Fox b_Head_05/b_Neck_04 ...).",
+                   type_note="'auto' or an array of bone names", parse=_names_or_auto,
+                   to_field=_auto_to_empty),
+        OptionSpec("weights", "numbers", None, "Per chain joint, tip first; a joint turns "
+                   "w / sum(w) of the gaze. Each > 0.",
+                   default_text="1, 0.6, 0.3, 0.15, then halving", example=[1.0, 0.6, 0.3]),
+        OptionSpec("weight", "number", 1.0, "Global weight of the gaze.", minimum=0.0,
+                   maximum=1.0),
+        OptionSpec("max_angle", "number", la.DEFAULT_MAX_ANGLE, "Limit on each chain joint's "
+                   "added rotation (the angle is cut to this, the axis kept).",
+                   unit="degrees", minimum=0.0, min_open=True, maximum=180.0),
+        OptionSpec("limits", "value", None, "Per-joint limits in degrees, e.g. { Head = 70, "
+                   "Neck = 45 }; joints not listed use max_angle. " + _INLINE,
+                   type_note="table of bone name to degrees", range_note="(0, 180]",
+                   parse=_limits, default_text="every joint: max_angle",
+                   example={"Head": 70.0, "Neck": 45.0}),
+        OptionSpec("forward", "value", "auto", "The head-local forward axis: auto (the "
+                   "head-local direction of the character's facing, +Z, in the rest pose), "
+                   "+x, -x, +y, -y, +z, -z or [x, y, z].",
+                   type_note="'auto', an axis or [x, y, z]", parse=_forward),
+        OptionSpec("eye_offset", "numbers", [0.0, 0.0, 0.0], "The eyes relative to the head, "
+                   "[x, y, z] in head-local units (the head node's own space, as the mesh is).",
+                   size=3, unit="head-local units"),
+        OptionSpec("blend_in", "number", 0.0, "Seconds of smoothstep ramp from no gaze to the "
+                   "full gaze after start.", unit="s", minimum=0.0),
+        OptionSpec("blend_out", "number", 0.0, "Seconds of smoothstep ramp back to no gaze "
+                   "before end.", unit="s", minimum=0.0),
+        OptionSpec("start", "number", None, "Where the gaze starts, within the clip.",
+                   unit="s", default_text="the clip's start", example=0.5),
+        OptionSpec("end", "number", None, "Where the gaze ends, within the clip.", unit="s",
+                   default_text="the clip's end", example=1.5),
+        OptionSpec("as", "string", None, "Write the result as a new clip of this name and "
+                   "keep the original.", field="new_name",
+                   default_text="the clip is changed in place", example="Idle_look"),
+        OptionSpec("rate", "number", la.DEFAULT_RATE, "Bake grid, besides the clip's own keys.",
+                   unit="Hz", minimum=0.0, min_open=True),
+    )
+
+
+def _ik_options() -> tuple[OptionSpec, ...]:
+    from animtool.passes import ik
+
+    return (
+        OptionSpec("clip", "string", None, "The clip to change.", default_text="required",
+                   example="Idle"),
+        OptionSpec("effector", "string", None, "The bone that reaches: a hand, a foot, a tail "
+                   "tip.", default_text="required", example="LeftHand"),
+        OptionSpec("target", "numbers", None, "A fixed world point to reach, [x, y, z] in "
+                   "scene units (glTF: +Y up); one of target, target_node, target_track.",
+                   size=3, unit="scene units", default_text="one of the three targets is "
+                   "required", example=[0.45, 1.2, 0.3]),
+        OptionSpec("target_node", "string", None, "Reach this node's world position on every "
+                   "frame (animated by the clip). It must not move with the chain.",
+                   default_text="see target", example="Target"),
+        OptionSpec("target_track", "value", None, "Reach points over time; linear, held "
+                   "before the first and after the last time. " + _INLINE,
+                   type_note=_TRACK_TYPE, parse=_target_track, default_text="see target",
+                   example=_TRACK_EXAMPLE),
+        OptionSpec("chain_length", "integer", None, "Bones turned above the effector.",
+                   minimum=1, default_text=f"{ik.DEFAULT_CHAIN_LENGTH}, e.g. upper arm and "
+                   "forearm", example=2),
+        OptionSpec("root", "string", None, "The topmost bone turned: the chain is every bone "
+                   "from it down to the effector's parent (instead of chain_length).",
+                   default_text="see chain_length", example="LeftArm"),
+        OptionSpec("solver", "choice", "auto", "two-bone (analytic, pole, softening), ccd (any "
+                   "length, limits), or auto: two-bone for 2-bone chains, else ccd.",
+                   choices=ik.SOLVERS),
+        OptionSpec("max_angle", "number", None, "CCD: each chain bone turns at most this many "
+                   "degrees from its limit_from pose.", unit="degrees", minimum=0.0,
+                   min_open=True, maximum=180.0, default_text="no limit", example=45.0,
+                   to_field=math.radians),
+        OptionSpec("limit_from", "choice", "input", "What max_angle is measured from: the "
+                   "animated pose or the rest pose.", field="limit_reference",
+                   choices=ik.LIMIT_REFERENCES),
+        OptionSpec("weight", "number", 1.0, "How much of the reach is applied.", minimum=0.0,
+                   maximum=1.0),
+        OptionSpec("start", "number", None, "Where the reach starts, within the clip.",
+                   unit="s", default_text="the clip's start", example=0.5),
+        OptionSpec("end", "number", None, "Where the reach ends, within the clip.", unit="s",
+                   default_text="the clip's end", example=1.5),
+        OptionSpec("blend", "number", 0.0, "Seconds of smoothstep easing in after start and "
+                   "out before end.", unit="s", minimum=0.0,
+                   range_note=">= 0, at most half the window"),
+        OptionSpec("pole", "numbers", None, "two-bone: world direction [x, y, z] the knee or "
+                   "elbow bends toward.", size=3, default_text="where the animation bends it",
+                   example=[0.0, 0.0, 1.0]),
+        OptionSpec("soften", "number", 1.0, "two-bone: fraction of the chain's reach where "
+                   "softening starts; below 1 the knee eases straight instead of popping (0.97 "
+                   "is typical).", minimum=0.0, min_open=True, maximum=1.0),
+        OptionSpec("effector_rotation", "choice", "local", "local: the effector turns with the "
+                   "chain; world: it keeps its animated world rotation.",
+                   choices=ik.EFFECTOR_ROTATIONS),
+        OptionSpec("iterations", "integer", 16, "CCD sweeps at most.",
+                   field="max_iterations", minimum=1),
+        OptionSpec("tolerance", "length", "0.001%", "A frame reaches its target within this "
+                   "distance (0.001% = 1e-5 x rig height).", unit="length"),
+        OptionSpec("rate", "number", ik.DEFAULT_RATE, "Grid solved in the window, besides the "
+                   "clip's own keys.", unit="Hz", minimum=0.0, min_open=True),
+    )
+
+
+def _foot_lock_options() -> tuple[OptionSpec, ...]:
+    from animtool.passes import foot_lock as fl
+
+    return (
+        OptionSpec("clip", "strings", [], "Clips to process, by name [default: every clip].",
+                   field="clips", example=["Walk"]),
+        OptionSpec("feet", "value", "auto", "The foot bones, or auto: the humanoid's feet by "
+                   "name and shape (Mixamo LeftFoot, Blender Foot.L controllers, Fox "
+                   "b_LeftFoot01_017 ...).", type_note="'auto' or an array of bone names",
+                   parse=_names_or_auto, to_field=_auto_to_empty),
+        OptionSpec("leg", "value", [], "Legs named by hand, each [thigh, shin, foot] (or "
+                   "\"THIGH,SHIN,FOOT\"): the thigh the shin's parent, the foot the shin's "
+                   "child or a foot controller beside the leg (Blender IK rigs) [default: "
+                   "found from feet].", field="legs",
+                   type_note="array of [thigh, shin, foot] bone names", parse=_legs),
+        OptionSpec("height", "length", "1.2%", "A foot is low when it is within this of its "
+                   "lowest point in the clip.", unit="length"),
+        OptionSpec("slow", "value", "20%/s", "A foot is slow when its speed over the ground "
+                   "(in place: relative to the ground, or within half the ground speed) is "
+                   "under this.", type_note="speed like '20%/s' (of rig height), '1.4m/s' or "
+                   "1.4 (scene units/s)", range_note="> 0", parse=_speed),
+        OptionSpec("speed", "value", None, "Ground speed of in-place clips.",
+                   type_note="speed like '1.4m/s', '80%/s' or 1.4 (scene units/s)",
+                   range_note="> 0", parse=_speed,
+                   default_text="estimated from the planted feet", example="1.4m/s"),
+        OptionSpec("mode", "choice", "auto", "travel: planted feet still in world space; "
+                   "in-place: they glide at the ground speed; auto: travel when the hips move "
+                   "a quarter of the rig height.", choices=fl.MODES),
+        OptionSpec("blend", "number", fl.DEFAULT_BLEND, "Seconds of easing in before and out "
+                   "after each contact.", unit="s", minimum=0.0),
+        OptionSpec("min_contact", "number", fl.DEFAULT_MIN_CONTACT, "Seconds a foot must stay "
+                   "low and slow to count as planted.", unit="s", minimum=0.0),
+        OptionSpec("soften", "number", fl.DEFAULT_SOFTEN, "Fraction of the leg's reach where "
+                   "the knee starts easing straight (1: exact, the knee may pop).",
+                   minimum=0.0, min_open=True, maximum=1.0),
+        OptionSpec("rate", "number", fl.DEFAULT_RATE, "Grid solved besides the clip's keys.",
+                   unit="Hz", minimum=0.0, min_open=True),
+    )
+
+
 ENTRIES: tuple[PassEntry, ...] = (
-    PassEntry("transition", "animtool.passes.transition", optional=True),
-    PassEntry("blend", "animtool.passes.blend", optional=True),
-    PassEntry("look-at", "animtool.passes.look_at", optional=True),
-    PassEntry("ik", "animtool.passes.ik", options_class="IKOptions", optional=True),
-    PassEntry("foot-lock", "animtool.passes.foot_lock", options_class="FootLockOptions",
+    PassEntry("transition", "animtool.passes.transition", _transition_options,
+              "TransitionOptions", optional=True),
+    PassEntry("blend", "animtool.passes.blend", _blend_options, "BlendOptions", optional=True),
+    PassEntry("look-at", "animtool.passes.look_at", _look_at_options, "LookAtOptions",
+              optional=True),
+    PassEntry("ik", "animtool.passes.ik", _ik_options, "IKOptions", optional=True),
+    PassEntry("foot-lock", "animtool.passes.foot_lock", _foot_lock_options, "FootLockOptions",
               optional=True),
     PassEntry("root-motion", "animtool.passes.root_motion", ROOT_MOTION_OPTIONS,
               "RootMotionOptions",
@@ -915,7 +1307,7 @@ def _parse_step(i: int, table: dict[str, Any], reg: Registry,
     to_key = {o.field: o.key for o in spec.options if o.field is not None}
     pass_problems = list(spec.check(settings)) if spec.check else []
     # only the options given go to the dataclass: the rest take the pass's own defaults
-    kwargs = {o.field: settings[o.key] for o in spec.options
+    kwargs = {o.field: o.field_value(settings[o.key]) for o in spec.options
               if o.field is not None and o.key in given}
     options = None
     try:

@@ -63,22 +63,24 @@ def test_registry_has_the_passes_with_cli_names_and_module_aliases() -> None:
 
 @pytest.mark.parametrize("name", pl.registry().names)
 def test_spec_defaults_are_the_pass_defaults(name: str) -> None:
-    """Every option's default, read as TOML, is the options dataclass's own default."""
+    """Every option's default, read as TOML and turned into the field as the command does, is
+    the options dataclass's own default (unset options are not passed: the pass's default
+    applies)."""
     spec = pl.registry().get(name)
     defaults = {f.name: (f.default if f.default is not dataclasses.MISSING else
                          f.default_factory() if f.default_factory is not dataclasses.MISSING
                          else None)
                 for f in dataclasses.fields(spec.options_class)}
     for o in spec.options:
-        if o.field is None:
+        assert o.help, (name, o.key)
+        if o.field is None or o.default is None:
             continue
         assert o.field in defaults, (name, o.key)
         want = defaults[o.field]
-        got = None if o.default is None else o.convert(o.default)
+        got = o.field_value(o.convert(o.default))
         if isinstance(want, tuple | list) and got is not None:
             want, got = list(want), list(got)
         assert got == want, (name, o.key, got, want)
-        assert o.help, (name, o.key)
 
 
 def test_optional_entries_need_their_module_and_never_hide_import_errors(
@@ -379,7 +381,7 @@ def test_meshopt_on_the_last_pass_writes_the_extension(tmp_path: Path) -> None:
 
 
 def test_the_passes_being_written_run_in_a_pipeline_too(tmp_path: Path) -> None:
-    """transition and look-at are registered from their options dataclasses when present."""
+    """transition and look-at run in a pipeline, with their commands' option names."""
     reg = pl.registry()
     missing = [n for n in ("transition", "look-at") if n not in reg.names]
     if missing:
@@ -387,9 +389,9 @@ def test_the_passes_being_written_run_in_a_pipeline_too(tmp_path: Path) -> None:
     p = pl.loads_pipeline(textwrap.dedent("""
         [[pass]]
         name = "transition"
-        from_clip = "Walk"
-        to_clip = "Run"
-        new_name = "WalkToRun"
+        from = "Walk"
+        to = "Run"
+        as = "WalkToRun"
         [[pass]]
         name = "look-at"
         clip = "WalkToRun"
@@ -401,3 +403,97 @@ def test_the_passes_being_written_run_in_a_pipeline_too(tmp_path: Path) -> None:
     assert [s.name for s in run.steps] == ["transition", "look-at", "compress"]
     assert [c.name for c in animtool.load(tmp_path / "out.glb").clips] == [
         "Idle", "Walk", "Run", "TurnLeft", "WalkToRun"]
+
+
+def test_the_commands_option_forms_in_a_pipeline() -> None:
+    """Keys and values as the commands take them: renamed fields, 'auto', degrees, speeds."""
+    p = pl.loads_pipeline(textwrap.dedent("""
+        [[pass]]
+        name = "transition"
+        from = "Walk"
+        to = "Run"
+        at = "auto"
+        as = "WalkRun"
+        [[pass]]
+        name = "look-at"
+        clip = "WalkRun"
+        target = [0.0, 1.6, 2.0]
+        chain = "Head,Neck"
+        limits = { Head = 70 }
+        forward = "z"
+        [[pass]]
+        name = "ik"
+        clip = "Idle"
+        effector = "LeftHand"
+        target = [0.4, 1.2, 0.3]
+        solver = "ccd"
+        max_angle = 90
+        limit_from = "rest"
+        iterations = 4
+        [[pass]]
+        name = "foot-lock"
+        leg = ["LeftUpLeg,LeftLeg,LeftFoot", ["RightUpLeg", "RightLeg", "RightFoot"]]
+        slow = "40cm/s"
+    """))
+    tx, la, ik, fl = (s.options for s in p.steps)
+    assert (tx.from_clip, tx.to_clip, tx.at, tx.name) == ("Walk", "Run", "auto", "WalkRun")
+    assert (la.chain, la.limits, la.forward) == (("Head", "Neck"), {"Head": 70.0}, "+z")
+    assert ik.max_angle == pytest.approx(1.5707963267948966)  # degrees in, radians to the pass
+    assert (ik.limit_reference, ik.max_iterations) == ("rest", 4)
+    assert fl.legs == (("LeftUpLeg", "LeftLeg", "LeftFoot"), ("RightUpLeg", "RightLeg",
+                                                              "RightFoot"))
+    assert fl.slow == Length(0.4)
+    assert pl.from_passes([("look-at", {"clip": "Idle", "target": [0, 1, 2]})]).steps[0] \
+        .options.chain == ()  # chain = "auto" (the default): found on the rig
+
+
+def test_the_commands_option_forms_are_checked_with_their_keys() -> None:
+    problems = _problems("""
+        [[pass]]
+        name = "foot-lock"
+        feet = ["LeftFoot"]
+        leg = [["LeftUpLeg", "LeftLeg", "LeftFoot"]]
+        slow = "fast"
+        [[pass]]
+        name = "look-at"
+        clip = "Idle"
+        target = [0.0, 1.6, 2.0]
+        limits = { Head = 270 }
+        forward = "up"
+        chain = ""
+        [[pass]]
+        name = "transition"
+        from = "Walk"
+        as = ""
+        at = -1
+        new_name = "old key"
+    """)
+    assert problems == [
+        "pass[0].slow: expected a length like '0.1mm', '3cm', '0.03' or '0.01%', got 'fast' "
+        "(per second)",
+        "pass[0].leg: the legs name their feet; give legs or feet, not both",
+        "pass[1].limits: expected degrees in (0, 180], got Head: 270",
+        "pass[1].forward: expected auto, +x, -x, +y, -y, +z, -z or [x, y, z], got 'up'",
+        "pass[1].chain: expected 'auto' or bone names like [\"Head\", \"Neck\"], got ''",
+        "pass[2].at: expected a time >= 0 s or 'auto', got -1",
+        "pass[2].new_name: unknown option of transition; expected one of from, to, at, "
+        "duration, method, curve, decay, half_life, sync, target_start, root, hips, "
+        "velocity_time, rate, as",
+        "pass[2].to: expected a clip name, got ''",
+        "pass[2].as: expected a clip name, got ''",
+    ]
+
+
+def test_foot_lock_legs_named_in_a_pipeline(tmp_path: Path) -> None:
+    from passes.foot_lock_helpers import LEFT_LEG, RIGHT_LEG, renamed_humanoid
+
+    src = renamed_humanoid(tmp_path / "renamed.glb")
+    p = pl.from_passes([("foot-lock", {"clip": ["Walk"], "leg": [list(LEFT_LEG),
+                                                                 ",".join(RIGHT_LEG)]})])
+    run = pl.run_file(p, src, tmp_path / "out.glb")
+    report = run.steps[0].report
+    assert [f["foot"] for f in report.feet] == ["Widget", "Whatsit"]
+    assert report.clips[0].skate_before > 0.01 and report.clips[0].skate_after < 1e-9
+    with pytest.raises(pl.StepFailed, match=r"pass\[0\] foot-lock: foot_lock: no feet found"):
+        pl.run_file(pl.from_passes(["foot-lock"]), src, tmp_path / "auto.glb")
+    assert not (tmp_path / "auto.glb").exists()

@@ -251,6 +251,21 @@ class _SpeedType(click.ParamType):
             self.fail(f"{exc} (per second)", param, ctx)
 
 
+class _LegType(click.ParamType):
+    """A leg: three bone names ``THIGH,SHIN,FOOT``."""
+
+    name = "THIGH,SHIN,FOOT"
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> tuple[str, str, str]:
+        if isinstance(value, tuple):
+            return value  # type: ignore[return-value]
+        names = tuple(n.strip() for n in str(value).split(","))
+        if len(names) != 3 or not all(names):
+            self.fail(f"expected three bone names THIGH,SHIN,FOOT, got {value!r}", param, ctx)
+        return names  # type: ignore[return-value]
+
+
 @click.command("foot-lock")
 @input_argument
 @click.option("-o", "--out", "output_path", required=True,
@@ -260,6 +275,10 @@ class _SpeedType(click.ParamType):
 @click.option("--feet", default="auto", show_default=True, metavar="auto|BONE,BONE",
               help="The foot bones, or auto: the humanoid's feet by name and shape (Mixamo "
                    "LeftFoot, Blender Foot.L controllers, Fox b_LeftFoot01_017 ...).")
+@click.option("--leg", "legs", type=_LegType(), multiple=True,
+              help="A leg named by hand, repeat for each: the shin a child of the thigh, the "
+                   "foot a child of the shin or a foot controller beside the leg (Blender IK "
+                   "rigs) [default: found from --feet]. Not with --feet.")
 @click.option("--height", type=LengthType(), default="1.2%", show_default=True,
               help="A foot is low when it is within this of its lowest point in the clip: a "
                    "length or a percentage of rig height. Range: > 0.")
@@ -276,6 +295,9 @@ class _SpeedType(click.ParamType):
                    "ground speed; auto: travel when the hips move a quarter of the rig height.")
 @click.option("--blend", type=NumberType(0.0, metavar="S"), default=0.1, show_default=True,
               help="Seconds of easing in before and out after each contact. Range: >= 0.")
+@click.option("--min-contact", type=NumberType(0.0, metavar="S"), default=0.05,
+              show_default=True,
+              help="Seconds a foot must stay low and slow to count as planted. Range: >= 0.")
 @click.option("--soften", type=NumberType(0.0, 1.0, low_open=True, metavar="R"),
               default=0.995, show_default=True,
               help="Fraction of the leg's reach where the knee starts easing straight (1: "
@@ -288,7 +310,8 @@ class _SpeedType(click.ParamType):
 @plot_option
 @format_option
 def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet: str,
-              height: Length, slow: Length, speed: Length | None, mode: str, blend: float,
+              legs: tuple[tuple[str, str, str], ...], height: Length, slow: Length,
+              speed: Length | None, mode: str, blend: float, min_contact: float,
               soften: float, rate: float, report_path: Path | None, in_place: bool,
               plot_path: Path | None, output_format: str) -> None:
     """Remove foot sliding: detect foot contacts (a foot near its lowest height and slow) and
@@ -296,8 +319,10 @@ def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet:
 
     Travelling clips hold a planted foot still in world space; in-place clips make it glide
     at the clip's ground speed, so it matches an engine moving the character. Only the legs
-    and feet change, and only around contacts. Exit 2 for bad options or an unknown clip or
-    bone; exit 1 when no feet or legs are found. Nothing is written on error.
+    and feet change, and only around contacts. The legs are found from the feet; name them
+    with --leg THIGH,SHIN,FOOT (once per leg) when the rig's names are not recognised. Exit 2
+    for bad options, an unknown clip or bone, or a --leg that is not a leg; exit 1 when no
+    feet or legs are found. Nothing is written on error.
     """
     from animtool.passes import foot_lock as fl
 
@@ -309,8 +334,11 @@ def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet:
         if not all(names):
             raise click.BadParameter(f"expected auto or bone names separated by commas, got "
                                      f"{feet!r}", param_hint="'--feet'")
-    options = fl.FootLockOptions(clips=tuple(clips), feet=names, height=height, slow=slow,
-                                 speed=speed, mode=mode, blend=blend, soften=soften, rate=rate)
+    if names and legs:
+        raise click.UsageError("expected --leg or --feet, got both (each --leg names its foot)")
+    options = fl.FootLockOptions(clips=tuple(clips), feet=names, legs=tuple(legs),
+                                 height=height, slow=slow, speed=speed, mode=mode, blend=blend,
+                                 min_contact=min_contact, soften=soften, rate=rate)
     problems = options.problems()
     if problems:
         raise UsageError(f"{fl.NAME}: " + "; ".join(problems))

@@ -139,9 +139,14 @@ _rate_option = click.option(
                    "blended (when the clips travel or turn); none: local transforms only.")
 @click.option("--hips", metavar="BONE", default=None,
               help="The hips bone [default: found by name and shape].")
+@click.option("--velocity-time", "velocity_time", type=click.FloatRange(min=0.0),
+              default=tx.DEFAULT_VELOCITY_TIME, show_default=True, metavar="S",
+              help="Weight of velocities in the motion-matching cost of 'auto' times: a "
+                   "velocity difference of 1 scene unit/s costs like this many scene units of "
+                   "pose. Range: >= 0.")
 @_rate_option
-@click.option("--name", metavar="NAME", default=None,
-              help="Name of the new clip [default: <from>_to_<to>].")
+@click.option("--as", "--name", "name", metavar="NAME", default=None,
+              help="Name of the new clip [default: <from>_to_<to>]; --name is the same.")
 @_report_option
 @_in_place_option
 @plot_option
@@ -149,9 +154,9 @@ _rate_option = click.option(
 def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str,
                at: float | str | None, duration: float, method: str, curve: str, decay: str,
                half_life: float | None, sync: str, target_start: float | str | None,
-               root: str, hips: str | None, rate: float | None, name: str | None,
-               report_path: Path | None, in_place: bool, plot_path: Path | None,
-               output_format: str) -> None:
+               root: str, hips: str | None, velocity_time: float, rate: float | None,
+               name: str | None, report_path: Path | None, in_place: bool,
+               plot_path: Path | None, output_format: str) -> None:
     """Bake a smooth transition from clip A to clip B as a new clip.
 
     The new clip plays A up to --at, blends into B over --duration seconds, then plays B
@@ -166,7 +171,7 @@ def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str
     options = tx.TransitionOptions(
         from_clip=from_clip, to_clip=to_clip, at=at, duration=duration, method=method,
         curve=curve, sync=sync, target_start=target_start, name=name, half_life=half_life,
-        decay=decay, rate=rate, root=root, hips=hips,
+        decay=decay, rate=rate, root=root, hips=hips, velocity_time=velocity_time,
     )
     asset = load_any(input_path)
     result, report = tx.run(asset, options)
@@ -190,8 +195,9 @@ def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str
               help="none: every clip at the same normalised time (the leader, the largest "
                    "weight, sets the length); phase: follow the leader's locomotion phase.")
 @_rate_option
-@click.option("--name", metavar="NAME", default=None,
-              help="Name of the new clip [default: the clip names joined by _ plus _blend].")
+@click.option("--as", "--name", "name", metavar="NAME", default=None,
+              help="Name of the new clip [default: the clip names joined by _ plus _blend]; "
+                   "--name is the same.")
 @_report_option
 @_in_place_option
 @format_option
@@ -251,9 +257,10 @@ def _transition_text(data: dict[str, Any]) -> list[str]:
         f"  peak acceleration {_num(q['peak_acceleration'])} (sources "
         f"{_num(q['source_peak_acceleration'])}); overshoot {_num(q['overshoot'])}"
         + ("" if q.get("offset_overshoot_rotation") is None else
-           f" (offsets past B or A's carried-on motion: {q['offset_overshoot_rotation']:.3g}"
+           f" (offsets past B's pose: {q['offset_overshoot_rotation']:.3g}"
            f" deg, {q['offset_overshoot_translation']:.3g}; "
-           f"{len(q['crossing_channels'])} channels follow A's motion through B's pose)")
+           f"{len(q['crossing_channels'])} channels where A was heading through B's pose "
+           "settle on it)")
         + "; "
         f"foot skate {_num(q['foot_skate'])} (A {_num(q['foot_skate_from'])}, B "
         f"{_num(q['foot_skate_to'])})",

@@ -12,13 +12,16 @@ CUBICSPLINE leg tracks are resampled to LINEAR and reported).
 
 How, per clip (vectorised over frames; Python loops over feet and contacts):
 
-1. **Feet and legs**: the humanoid's feet (:func:`animtool.core.humanoid.find_humanoid`) or the
-   bones named. A foot that ends its leg (``Hips > UpLeg > Leg > Foot``) is the effector of a
-   two-bone chain of its grandparent and parent. A foot controller beside the leg (Blender IK
-   rigs such as Wizard.glb export ``Foot.L`` as a child of the root) is paired with the leg
-   on its side (a leg-named child of the bone the legs hang from, down to its deepest bone);
-   the chain's effector is then the point of the shin that sits on the controller at rest, and
-   the controller itself is held by its translation.
+1. **Feet and legs**: the legs named (``legs``: thigh, shin, foot each), else the humanoid's
+   feet (:func:`animtool.core.humanoid.find_humanoid`) or the feet named. A foot that ends its
+   leg (``Hips > UpLeg > Leg > Foot``) is the effector of a two-bone chain of its grandparent
+   and parent. A foot controller beside the leg (Blender IK rigs such as Wizard.glb export
+   ``Foot.L`` as a child of the root) is paired with the leg on its side (a leg-named child of
+   the bone the legs hang from, down to its deepest bone); the chain's effector is then the
+   point of the shin that sits on the controller at rest, and the controller itself is held by
+   its translation. A named leg must be a parent line thigh -> shin -> foot, or thigh -> shin
+   with the foot a controller outside the shin's subtree (held as above); a bone that is not
+   there or breaks the line is a usage error naming it and the bones near it.
 2. **Contacts**: the foot's height above its lowest point in the clip is under ``height``
    (default 1.2% of rig height) and its horizontal speed, relative to the ground, under ``slow``
    (default 20% of rig height per second; in place, also anything within half the ground
@@ -44,6 +47,7 @@ IK residuals.
 
 from __future__ import annotations
 
+import difflib
 import math
 import time
 from dataclasses import dataclass, field
@@ -97,6 +101,10 @@ class FootLockOptions:
     Attributes:
         clips: names of the clips to process; empty: every clip.
         feet: foot bones; empty: the humanoid's left and right feet, found by name and shape.
+        legs: legs named by hand, each ``(thigh, shin, foot)``: the shin a child of the thigh,
+            the foot a child of the shin, or a foot controller outside the shin's subtree
+            (Blender IK rigs, held by its translation); empty: found from ``feet``. Not with
+            ``feet``.
         height: a foot is low when its height above its lowest point in the clip is under
             this (default 1.2% of rig height; scene units when absolute).
         slow: a foot is slow when its horizontal speed relative to the ground is under this
@@ -115,6 +123,7 @@ class FootLockOptions:
 
     clips: tuple[str, ...] = ()
     feet: tuple[str, ...] = ()
+    legs: tuple[tuple[str, str, str], ...] = ()
     height: Length = DEFAULT_HEIGHT
     slow: Length = DEFAULT_SLOW
     speed: Length | None = None  # per second
@@ -128,6 +137,9 @@ class FootLockOptions:
         for name in ("clips", "feet"):
             if isinstance(getattr(self, name), list):
                 object.__setattr__(self, name, tuple(getattr(self, name)))
+        if isinstance(self.legs, list | tuple):
+            object.__setattr__(self, "legs", tuple(
+                tuple(leg) if isinstance(leg, list) else leg for leg in self.legs))
 
     def problems(self) -> list[str]:
         out = []
@@ -135,6 +147,19 @@ class FootLockOptions:
             v = getattr(self, name)
             if not isinstance(v, tuple) or not all(isinstance(c, str) and c for c in v):
                 out.append(f"{name}: expected a tuple of names, got {v!r}")
+        legs = self.legs
+        if not isinstance(legs, tuple) or not all(
+                isinstance(leg, tuple) and len(leg) == 3 and
+                all(isinstance(n, str) and n for n in leg) for leg in legs):
+            out.append(f"legs: expected (thigh, shin, foot) bone names per leg, got {legs!r}")
+        else:
+            bones = [n for leg in legs for n in leg]
+            twice = sorted({n for n in bones if bones.count(n) > 1})
+            if twice:
+                out.append(f"legs: expected each bone in one leg once, got "
+                           f"{', '.join(map(repr, twice))} more than once")
+            if legs and self.feet:
+                out.append("legs: the legs name their feet; give legs or feet, not both")
         for name in ("height", "slow"):
             v = getattr(self, name)
             if not isinstance(v, Length) or not (v.value > 0 and math.isfinite(v.value)):
@@ -247,7 +272,71 @@ class _Leg:
                 "controller": self.controller}
 
 
-def _find_legs(sk: Skeleton, names: tuple[str, ...]) -> tuple[list[_Leg], list[str]]:
+def _nearby(sk: Skeleton, name: str, above: int | None) -> str:
+    """The bones a mistyped ``name`` may have meant, for an error message: the children of
+    ``above`` (the bone it should hang from) and bones of similar names; with neither, the
+    bones below the one the legs hang from."""
+    def listed(names: list[str]) -> str:
+        return ", ".join(names[:8]) + (" ..." if len(names) > 8 else "") if names else "none"
+
+    parts = []
+    if above is not None:
+        kids = [sk.names[int(k)] for k in sk.children(above)]
+        parts.append(f"children of {sk.names[above]!r}: {listed(kids)}")
+    low = name.lower()
+    close = [n for n in sk.names if low in n.lower() or n.lower() in low]
+    close += [n for n in difflib.get_close_matches(name, sk.names, n=5, cutoff=0.6)
+              if n not in close]
+    if close:
+        parts.append(f"similar: {', '.join(close[:5])}")
+    if not parts:
+        try:
+            root: int | None = find_humanoid(sk).legs_root
+        except LookupError:
+            root = None
+        if root is not None:
+            parts.append(f"bones below {sk.names[root]!r}: "
+                         f"{listed([sk.names[int(k)] for k in sk.children(root)])}")
+        else:
+            parts.append(f"bones: {listed(list(sk.names))}")
+    return "; " + "; ".join(parts)
+
+
+def _named_leg(sk: Skeleton, leg: tuple[str, str, str]) -> _Leg | str:
+    """The leg ``(thigh, shin, foot)`` as named, or why it is not one (naming the bone)."""
+    where = f"leg {','.join(leg)!r}"
+    bones: list[int] = []
+    for n in leg:
+        b = sk.get(n)
+        if b is None:
+            return f"{where}: no bone named {n!r}{_nearby(sk, n, bones[-1] if bones else None)}"
+        bones.append(b)
+    thigh, shin, foot = bones
+    if int(sk.parents[shin]) != thigh:
+        kids = [sk.names[int(k)] for k in sk.children(thigh)]
+        return (f"{where}: {leg[1]!r} is not a child of {leg[0]!r} (a leg is a parent line "
+                f"thigh -> shin -> foot; children of {leg[0]!r}: "
+                f"{', '.join(kids[:8]) or 'none'})")
+    if int(sk.parents[foot]) == shin:
+        return _Leg(foot, Chain(sk, np.asarray([thigh, shin], dtype=np.int64), foot), None,
+                    side_of(leg[2]))
+    below_shin = sk.subtree(shin)
+    if below_shin.start <= foot < below_shin.stop or foot in sk.chain(thigh):
+        kids = [sk.names[int(k)] for k in sk.children(shin)]
+        return (f"{where}: {leg[2]!r} is not a child of {leg[1]!r} nor a foot controller "
+                f"beside the leg (children of {leg[1]!r}: {', '.join(kids[:8]) or 'none'})")
+    # a foot controller beside the leg (Wizard's Foot.L): the shin's tip sits on it at rest
+    rest = sk.rest_world_matrices()
+    tip = (np.linalg.inv(rest[shin]) @ np.append(rest[foot, :3, 3], 1.0))[:3]
+    chain = Chain(sk, np.asarray([thigh, shin], dtype=np.int64), shin)
+    return _Leg(foot, chain, tip, side_of(leg[2]))
+
+
+def _find_legs(sk: Skeleton, names: tuple[str, ...],
+               named: tuple[tuple[str, str, str], ...] = ()) -> tuple[list[_Leg], list[str]]:
+    if named:
+        found = [_named_leg(sk, leg) for leg in named]
+        return [g for g in found if isinstance(g, _Leg)], [g for g in found if isinstance(g, str)]
     problems: list[str] = []
     feet: list[int] = []
     legs_root: int | None = None
@@ -272,7 +361,7 @@ def _find_legs(sk: Skeleton, names: tuple[str, ...]) -> tuple[list[_Leg], list[s
             feet = [f for f in (h.left_foot, h.right_foot) if f is not None]
     if not feet:
         return [], ["no feet found (no humanoid hips and feet by name or shape); name them "
-                    "with --feet"]
+                    "with --feet, or the legs with --leg THIGH,SHIN,FOOT"]
     legs = []
     for f in feet:
         leg = _leg_of(sk, f, legs_root)
@@ -340,8 +429,10 @@ def run(asset: Asset, options: FootLockOptions | None = None
     sk = asset.scene
     legs: list[_Leg] = []
     if not usage:
-        legs, why = _find_legs(sk, options.feet)
-        if why and options.feet and any(w.startswith("no bone named") for w in why):
+        legs, why = _find_legs(sk, options.feet, options.legs)
+        if why and options.legs:
+            usage += why  # legs named by hand: a usage error, each naming its bone
+        elif why and options.feet and any(w.startswith("no bone named") for w in why):
             usage += why
         elif why:
             raise PassError(f"{NAME}: " + "; ".join(why))

@@ -1,6 +1,5 @@
 """``animtool ik`` and ``animtool foot-lock``: reports, target kinds, validator-clean output,
-and one-line errors (exit 2, nothing written). The commands are registered on the group here
-when main.py does not register them yet."""
+and one-line errors (exit 2, nothing written)."""
 
 from __future__ import annotations
 
@@ -12,20 +11,12 @@ import numpy as np
 import pytest
 
 import animtool
-from animtool.cli.ik import foot_lock as foot_lock_command
-from animtool.cli.ik import ik as ik_command
-from animtool.cli.main import cli
 from animtool.core import quat
 from animtool.core.clip import Clip, Track, uniform_times
 from animtool.core.skeleton import Skeleton
 from animtool.io.build import new_asset
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
-
-if "ik" not in cli.commands:
-    cli.add_command(ik_command)
-if "foot-lock" not in cli.commands:
-    cli.add_command(foot_lock_command)
 
 
 def _one_line(err: str) -> str:
@@ -289,6 +280,13 @@ def test_foot_lock_output_passes_the_validator(run, tmp_path: Path) -> None:
     (["--height", "-2cm"], "'--height'"),
     (["--mode", "travel", "--speed", "1.4"], "speed: a ground speed applies to in-place clips"),
     (["--soften", "0"], "'--soften'"),
+    (["--leg", "LeftUpLeg,LeftLeg"], "expected three bone names THIGH,SHIN,FOOT, got "
+                                     "'LeftUpLeg,LeftLeg'"),
+    (["--leg", "LeftUpLeg,LeftLeg,LeftPaw"], "animtool: error: foot_lock: leg "
+     "'LeftUpLeg,LeftLeg,LeftPaw': no bone named 'LeftPaw'; children of 'LeftLeg': LeftFoot"),
+    (["--leg", "LeftUpLeg,LeftFoot,LeftToeBase"], "'LeftFoot' is not a child of 'LeftUpLeg'"),
+    (["--leg", "LeftUpLeg,LeftLeg,LeftFoot", "--feet", "LeftFoot"],
+     "expected --leg or --feet, got both"),
 ])
 def test_foot_lock_bad_input_exit_2(run, tmp_path: Path, args, message) -> None:
     out = tmp_path / "out.glb"
@@ -309,3 +307,28 @@ def test_foot_lock_without_feet_exit_1(run, tmp_path: Path) -> None:
     assert res.code == 1
     assert "no feet found" in _one_line(res.err)
     assert not out.exists()
+
+
+def test_foot_lock_named_legs_on_a_rig_whose_leg_names_mean_nothing(run, tmp_path: Path) -> None:
+    """Auto-detection fails in one line (exit 1); --leg gives the original's result."""
+    from passes.foot_lock_helpers import LEFT_LEG, RIGHT_LEG, renamed_humanoid
+
+    src, out = renamed_humanoid(tmp_path / "renamed.glb"), tmp_path / "out.glb"
+    res = run("foot-lock", src, "-o", out, "--clip", "Walk")
+    assert res.code == 1
+    assert _one_line(res.err) == ("animtool: error: foot_lock: no feet found (no humanoid hips "
+                                  "and feet by name or shape); name them with --feet, or the "
+                                  "legs with --leg THIGH,SHIN,FOOT")
+    assert not out.exists()
+    res = run("foot-lock", src, "-o", out, "--clip", "Walk", "--leg", ",".join(LEFT_LEG),
+              "--leg", ",".join(RIGHT_LEG), "--format", "json")
+    assert res.code == 0, res.err
+    named = json.loads(res.out)
+    res = run("foot-lock", SAMPLE, "-o", tmp_path / "original.glb", "--clip", "Walk",
+              "--format", "json")
+    original = json.loads(res.out)
+    assert [f["foot"] for f in named["feet"]] == [LEFT_LEG[2], RIGHT_LEG[2]]
+    (walk,), (walk_original,) = named["clips"], original["clips"]
+    assert walk["skate_before"] == walk_original["skate_before"] > 0.01
+    assert walk["skate_after"] == walk_original["skate_after"] < 1e-9
+    assert len(walk["contacts"]) == len(walk_original["contacts"]) == 4

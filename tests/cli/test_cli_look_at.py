@@ -1,7 +1,5 @@
 """``animtool look-at``: reports, outputs, target sources, and one-line errors with exit 1 or 2
 (nothing written).
-
-The command is registered on the ``animtool`` group here when main.py does not register it yet.
 """
 
 from __future__ import annotations
@@ -14,8 +12,6 @@ import numpy as np
 import pytest
 
 import animtool
-from animtool.cli.look_at import look_at as look_at_command
-from animtool.cli.main import cli
 from animtool.core import quat, transform
 from animtool.core.clip import Clip, Track
 from animtool.core.skeleton import Skeleton
@@ -24,9 +20,6 @@ from animtool.io.build import new_asset
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
 SHARED_GLTF = Path(__file__).resolve().parents[3] / "shared" / "assets" / "gltf"
 CHAIN = ["Head", "Neck", "Spine2", "Spine1"]
-
-if "look-at" not in cli.commands:
-    cli.add_command(look_at_command)
 
 
 def _one_line(err: str) -> str:

@@ -1,10 +1,9 @@
-"""``animtool run``, ``passes`` and ``batch``: byte-identical to the commands, exit codes, reports.
-
-The commands are registered on the ``animtool`` group here when main.py does not register them.
-"""
+"""``animtool run``, ``passes`` and ``batch``: byte-identical to the commands, exit codes, reports;
+every pass's pipeline options are its command's options."""
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import json
 import shutil
@@ -19,14 +18,10 @@ import animtool
 from animtool import batch as batch_mod
 from animtool import pipeline as pl
 from animtool.cli.main import cli
-from animtool.cli.pipeline import COMMANDS
+from animtool.cli.params import NumbersType, NumberType
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
 SHARED_GLTF = Path(__file__).resolve().parents[3] / "shared" / "assets" / "gltf"
-
-for _command in COMMANDS:
-    if _command.name not in cli.commands:
-        cli.add_command(_command)
 
 PIPELINE = """
 [[pass]]
@@ -37,9 +32,20 @@ position = "xz"
 name = "compress"
 max_error = "0.1mm"
 """
-# options of a pass command that are about files and output, not the pass
-# per-run outputs (files, formats, pictures), not pass settings a pipeline carries
+# options of a pass command that are per-run outputs (files, formats, pictures), not pass
+# settings a pipeline carries. Every other option of every pass command is a pipeline option.
+# (look-at's --limits and the --target-track of look-at and ik name a JSON file on the command
+# line; in a pipeline the same key takes that file's content inline, because batch re-reads the
+# pipeline in worker processes and on Dask machines where the path may not exist:
+# test_pipeline_values_give_the_commands_options checks the two give the same options.)
 IO_PARAMS = {"input_path", "output_path", "report_path", "in_place", "output_format", "plot_path"}
+# options a command requires: given so that click computes the others' defaults
+REQUIRED = {
+    "transition": ["--from", "Walk", "--to", "Run"],
+    "blend": ["--clips", "Walk,Run", "--weights", "1,1"],
+    "look-at": ["--clip", "Idle"],
+    "ik": ["--clip", "Idle", "--effector", "LeftHand"],
+}
 
 
 def _one_line(err: str) -> str:
@@ -138,24 +144,135 @@ def test_passes_reference_is_the_registry_reference_and_parses(run) -> None:
     assert [t["name"] for t in data["pass"]] == pl.registry().names
 
 
-@pytest.mark.parametrize("name", ["root-motion", "compress"])
-def test_pipeline_options_are_the_commands_options(name: str) -> None:
-    """Same names (dashes as underscores), defaults and choices as the pass's CLI command."""
+def _range(param_type: click.ParamType) -> tuple[float | None, bool, float | None] | None:
+    """``(low, low_open, high)`` of a command's number type, ``None`` when it has no range."""
+    if isinstance(param_type, NumberType):
+        return param_type.low, param_type.low_open, param_type.high
+    if isinstance(param_type, click.IntRange | click.FloatRange):
+        return param_type.min, param_type.min_open, param_type.max
+    return None
+
+
+def _matched(name: str) -> tuple[click.Command, dict[str, click.Option]]:
+    """The command and, per pipeline option key, the command's option of that name."""
     command = cli.commands[name]
-    params = {p.opts[-1]: p for p in command.params
-              if isinstance(p, click.Option) and p.name not in IO_PARAMS}
+    params = [p for p in command.params
+              if isinstance(p, click.Option) and p.name not in IO_PARAMS]
     spec = pl.registry().get(name)
-    assert sorted(params) == sorted(o.cli_name for o in spec.options)
+    matched = {o.key: [p for p in params if o.cli_name in p.opts] for o in spec.options}
+    unknown = [o.cli_name for o in spec.options if len(matched[o.key]) != 1]
+    assert not unknown, f"{name}: pipeline options the command does not have: {unknown}"
+    extra = [p.opts[-1] for p in params if not any(p in m for m in matched.values())]
+    assert not extra, f"{name}: command options the pipeline does not have: {extra}"
+    return command, {k: m[0] for k, m in matched.items()}
+
+
+def test_every_pass_is_a_command() -> None:
+    assert set(pl.registry().names) <= set(cli.commands)
+
+
+@pytest.mark.parametrize("name", pl.registry().names)
+def test_pipeline_options_are_the_commands_options(name: str) -> None:
+    """Same names (dashes as underscores), defaults, choices and ranges as the pass's command."""
+    command, params = _matched(name)
+    spec = pl.registry().get(name)
     # the values the command gets when no option is given (click's conversion applied)
-    values = command.make_context(name, [str(SAMPLE), "-o", "x.glb"]).params
+    values = command.make_context(name, [str(SAMPLE), "-o", "x.glb", *REQUIRED.get(name, [])]
+                                  ).params
     for o in spec.options:
-        param = params[o.cli_name]
+        param = params[o.key]
+        assert o.help, o.key
+        if param.required:
+            assert o.default is None and o.default_text == "required", o.key
+            continue
         want = None if o.default is None else o.convert(o.default)
         assert values[param.name] == want, (o.key, values[param.name], want)
-        if isinstance(param.type, click.Choice):
+        if isinstance(param.type, click.Choice) or o.kind == "choice":
+            assert isinstance(param.type, click.Choice), o.key
             assert tuple(param.type.choices) == o.choices, o.key
         if param.is_flag:
             assert o.kind == "bool", o.key
+        limits = _range(param.type)
+        if limits is not None:
+            assert (o.minimum, o.min_open, o.maximum) == limits, o.key
+        if isinstance(param.type, NumbersType):
+            assert o.kind == "numbers" and o.size == param.type.count, o.key
+
+
+# per pass, a pipeline setting (nearly) every option away from its default; the same values
+# on the command line must build the same options
+PIPELINE_VALUES: dict[str, dict[str, object]] = {
+    "transition": {"from": "Walk", "to": "Run", "at": "auto", "duration": 0.4,
+                   "method": "inertialize", "curve": "linear", "decay": "damped",
+                   "half_life": 0.1, "target_start": "auto", "root": "none", "hips": "Hips",
+                   "velocity_time": 0.2, "rate": 60.0, "as": "WalkRun"},
+    "blend": {"clips": ["Walk", "Run"], "weights": [0.25, 0.75], "mask": ["Spine"],
+              "sync": "phase", "rate": 24.0, "as": "Jog"},
+    "look-at": {"clip": "Idle", "target": [0.0, 1.6, 2.0], "chain": ["Head", "Neck"],
+                "weights": [1.0, 0.5], "weight": 0.8, "max_angle": 45.0,
+                "limits": {"Head": 70.0}, "forward": "+z", "eye_offset": [0.0, 0.1, 0.05],
+                "blend_in": 0.2, "blend_out": 0.3, "start": 0.1, "end": 1.5, "as": "IdleLook",
+                "rate": 24.0},
+    "ik": {"clip": "Idle", "effector": "LeftHand", "target_node": "Head", "root": "LeftArm",
+           "solver": "ccd", "max_angle": 45.0, "limit_from": "rest", "weight": 0.5,
+           "start": 0.2, "end": 1.6, "blend": 0.3, "effector_rotation": "world",
+           "iterations": 8, "tolerance": "0.1mm", "rate": 24.0},
+    "foot-lock": {"clip": ["Walk", "Run"],
+                  "leg": [["LeftUpLeg", "LeftLeg", "LeftFoot"], "RightUpLeg,RightLeg,RightFoot"],
+                  "height": "2cm", "slow": "0.3m/s", "speed": "1.2m/s", "mode": "in-place",
+                  "blend": 0.2, "min_contact": 0.1, "soften": 0.99, "rate": 30.0},
+    "root-motion": {"clip": ["Walk"], "root": "Hips", "position": "xyz", "rotation": "full",
+                    "reference": "first", "output": "extras", "loop": True},
+    "compress": {"max_error": "1mm", "shell": "3cm", "weights_tolerance": 0.01,
+                 "rotation_bits": 16, "keep_constant": True},
+}
+
+
+class _Captured(Exception):
+    def __init__(self, options: object) -> None:
+        super().__init__("captured")
+        self.options = options
+
+
+def _cli_args(params: dict[str, click.Option], values: dict[str, object],
+              tmp_path: Path) -> list[str]:
+    """The command-line form of pipeline values (tables become the JSON files the CLI reads)."""
+    args: list[str] = []
+    for key, value in values.items():
+        flag = "--" + key.replace("_", "-")
+        if params[key].multiple:
+            for item in value:  # type: ignore[union-attr]
+                args += [flag, item if isinstance(item, str) else ",".join(item)]
+        elif isinstance(value, bool):
+            args += [flag] if value else []
+        elif isinstance(value, list):
+            args += [flag, ",".join(str(v) for v in value)]
+        elif isinstance(value, dict):
+            path = tmp_path / f"{key}.json"
+            path.write_text(json.dumps(value))
+            args += [flag, str(path)]
+        else:
+            args += [flag, str(value)]
+    return args
+
+
+@pytest.mark.parametrize("name", pl.registry().names)
+def test_pipeline_values_give_the_commands_options(name: str, tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """A pipeline's values and the same values on the command line build equal options."""
+    command, params = _matched(name)
+    values = PIPELINE_VALUES[name]
+    assert set(values) <= set(params)
+    piped = pl.from_passes([(name, values)]).steps[0].options
+
+    def capture(asset: object, options: object) -> None:
+        raise _Captured(options)
+
+    monkeypatch.setattr(importlib.import_module(pl.registry().get(name).module), "run", capture)
+    with pytest.raises(_Captured) as got:
+        command.main([str(SAMPLE), "-o", str(tmp_path / "x.glb"),
+                      *_cli_args(params, values, tmp_path)], standalone_mode=False)
+    assert got.value.options == piped
 
 
 def _library(root: Path) -> Path:

@@ -1,7 +1,4 @@
-"""``animtool root-motion``: reports, outputs, and one-line errors with exit 1 or 2.
-
-The command is registered on the ``animtool`` group here when main.py does not register it yet.
-"""
+"""``animtool root-motion``: reports, outputs, and one-line errors with exit 1 or 2."""
 
 from __future__ import annotations
 
@@ -13,8 +10,6 @@ import numpy as np
 import pytest
 
 import animtool
-from animtool.cli.main import cli
-from animtool.cli.root_motion import root_motion as root_motion_command
 from animtool.core import quat
 from animtool.core.clip import Clip, Track
 from animtool.core.skeleton import Skeleton
@@ -24,9 +19,6 @@ from animtool.synth import humanoid_asset
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
 SHARED_GLTF = Path(__file__).resolve().parents[3] / "shared" / "assets" / "gltf"
-
-if "root-motion" not in cli.commands:
-    cli.add_command(root_motion_command)
 
 
 def _one_line(err: str) -> str:

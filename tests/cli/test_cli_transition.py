@@ -1,8 +1,5 @@
 """``animtool transition`` and ``animtool blend``: reports, written files, validator, and
 one-line errors with exit 2 (nothing written).
-
-The commands are registered on the ``animtool`` group here when main.py does not register them
-yet.
 """
 
 from __future__ import annotations
@@ -15,15 +12,8 @@ import numpy as np
 import pytest
 
 import animtool
-from animtool.cli.main import cli
-from animtool.cli.transition import blend as blend_command
-from animtool.cli.transition import transition as transition_command
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
-
-for _command in (transition_command, blend_command):
-    if _command.name not in cli.commands:
-        cli.add_command(_command)
 
 
 def _one_line(err: str) -> str:

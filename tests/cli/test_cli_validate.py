@@ -25,17 +25,7 @@ from test_validate import (
     make_rig,
 )
 
-from animtool.cli.main import cli
-from animtool.cli.validate import validate
 from animtool.validate import RULES, validate_file
-
-
-@pytest.fixture(autouse=True)
-def _validate_registered(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The command is registered in animtool.cli.main by the other engineer; until then the
-    tests add it to the group themselves."""
-    if "validate" not in cli.commands:
-        monkeypatch.setitem(cli.commands, "validate", validate)
 
 
 @pytest.fixture

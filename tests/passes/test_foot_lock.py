@@ -1,6 +1,7 @@
 """The foot_lock pass: contacts, skate cut on travelling and in-place clips (synthetic, BVH,
 Fox, Wizard's foot controllers, a baked transition), nothing above the hips moves, untouched
-frames outside the blends, continuous knees, validator-clean output, refusals."""
+frames outside the blends, continuous knees, validator-clean output, legs named by hand,
+refusals."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from pathlib import Path
 import khronos
 import numpy as np
 import pytest
+from passes.foot_lock_helpers import LEFT_LEG, RIGHT_LEG, SAMPLE, renamed_humanoid
 
 import animtool
 from animtool.core import quat
@@ -198,3 +200,74 @@ def test_refusals(asset):
 
     with pytest.raises(PassError, match="foot_lock: no feet found"):
         run(new_asset(sk, [clip]))
+
+
+# ---------------------------------------------------------------------------- named legs
+def _same_clips(a, b) -> None:
+    for ca, cb in zip(a.clips, b.clips, strict=True):
+        for ta, tb in zip(ca.tracks, cb.tracks, strict=True):
+            assert (ta.node, ta.path) == (tb.node, tb.path)
+            np.testing.assert_array_equal(ta.times, tb.times)
+            np.testing.assert_array_equal(ta.values, tb.values)
+
+
+def test_named_legs_on_a_rig_whose_leg_names_mean_nothing(tmp_path: Path):
+    """The sample with its leg bones renamed to nonsense: auto-detection fails cleanly; the
+    legs named by hand give exactly the original's result, planted feet held (skate ~0)."""
+    renamed = animtool.load(renamed_humanoid(tmp_path / "renamed.glb"))
+    with pytest.raises(PassError, match=r"^foot_lock: no feet found .* --leg THIGH,SHIN,FOOT$"):
+        run(renamed, FootLockOptions(clips=("Walk",)))
+    clips = ("Walk", "Run")
+    out, report = run(renamed, FootLockOptions(clips=clips, legs=(LEFT_LEG, RIGHT_LEG)))
+    original_out, original = run(animtool.load(SAMPLE), FootLockOptions(clips=clips))
+    assert report.feet == [{"foot": "Widget", "leg": ["Gadget", "Sprocket"], "controller": False},
+                           {"foot": "Whatsit", "leg": ["Gizmo", "Doohickey"],
+                            "controller": False}]
+    for named, auto in zip(report.clips, original.clips, strict=True):
+        assert [(c.start_frame, c.end_frame) for c in named.contacts] == \
+            [(c.start_frame, c.end_frame) for c in auto.contacts]
+        assert named.skate_before == auto.skate_before > 0.01  # m
+        assert named.skate_after == auto.skate_after
+        assert named.skate_after < 1e-9 * report.rig_height  # the planted feet do not move
+    _same_clips(out, original_out)
+
+
+def test_named_legs_equal_the_found_ones_on_wizard_foot_controllers():
+    asset = animtool.load(_shared("gltf/Wizard.glb"))
+    legs = (("UpperLeg.L", "LowerLeg.L", "Foot.L"), ("UpperLeg.R", "LowerLeg.R", "Foot.R"))
+    out, report = run(asset, FootLockOptions(clips=("Walk",), legs=legs))
+    auto_out, auto = run(asset, FootLockOptions(clips=("Walk",)))
+    assert report.feet == auto.feet and [f["controller"] for f in report.feet] == [True, True]
+    assert report.clips[0].skate_after == auto.clips[0].skate_after
+    _same_clips(out, auto_out)
+
+
+@pytest.mark.parametrize(("leg", "message"), [
+    (("LeftUpLeg", "LeftLeg", "LeftPaw"), "leg 'LeftUpLeg,LeftLeg,LeftPaw': no bone named "
+     "'LeftPaw'; children of 'LeftLeg': LeftFoot"),
+    (("LeftUpLeg", "LeftFoot", "LeftToeBase"), "leg 'LeftUpLeg,LeftFoot,LeftToeBase': "
+     "'LeftFoot' is not a child of 'LeftUpLeg' (a leg is a parent line thigh -> shin -> foot; "
+     "children of 'LeftUpLeg': LeftLeg)"),
+    (("LeftUpLeg", "LeftLeg", "LeftToeBase"), "leg 'LeftUpLeg,LeftLeg,LeftToeBase': "
+     "'LeftToeBase' is not a child of 'LeftLeg' nor a foot controller beside the leg "
+     "(children of 'LeftLeg': LeftFoot)"),
+    (("LeftUpLeg", "LeftLeg", "Hips"), "'Hips' is not a child of 'LeftLeg' nor a foot "
+     "controller"),
+])
+def test_a_bad_named_leg_is_a_usage_error_naming_the_bone(leg, message):
+    asset = animtool.load(SAMPLE)
+    with pytest.raises(UsageError) as info:
+        run(asset, FootLockOptions(legs=(("RightUpLeg", "RightLeg", "RightFoot"), leg)))
+    assert str(info.value).startswith("foot_lock: ")
+    assert message in str(info.value)
+
+
+def test_named_legs_option_checks():
+    legs = (LEFT_LEG,)
+    assert FootLockOptions(legs=[list(LEFT_LEG)]).legs == legs  # lists become tuples
+    assert FootLockOptions(legs=legs, feet=("Widget",)).problems() == [
+        "legs: the legs name their feet; give legs or feet, not both"]
+    assert FootLockOptions(legs=(("a", "b"),)).problems()[0].startswith(
+        "legs: expected (thigh, shin, foot) bone names per leg")
+    assert FootLockOptions(legs=(LEFT_LEG, LEFT_LEG)).problems()[0].startswith(
+        "legs: expected each bone in one leg once")
