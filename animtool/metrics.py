@@ -278,19 +278,22 @@ def peak_acceleration(positions: FloatArray, times: FloatArray, lo: int, hi: int
     return float(acc.max(initial=0.0))
 
 
-def offset_overshoot(offsets: FloatArray, extrapolated: FloatArray) -> FloatArray:
-    """Overshoot of an inertialized offset, per frame and channel ``(F, ...)``.
+def offset_overshoot(offsets: FloatArray, x0: FloatArray, v0: FloatArray) -> FloatArray:
+    """How far an inertialized offset goes past B's pose, per frame and channel ``(F, ...)``.
 
     ``offsets`` ``(F, ..., C)``: the result's offset from the target B at each window time
     (result - B for translations and scales, the rotation vector of ``result B^-1`` for
-    rotations); ``extrapolated`` ``(F, ..., C)``: the offset A's motion carried on from the
-    window's start would have, ``x0 + v0 s``. The result overshoots when its offset leaves the
-    segment between zero (B's pose) and the extrapolated offset: when it goes past B's pose
-    further than A's own motion heads (or crosses B when A's motion does not), or further
-    from B than A's carried-on motion. Returns the distance from that segment (0: none),
-    units of the channel (scene units, radians)."""
-    ext = np.asarray(extrapolated, dtype=np.float64)
-    return segment_distance(offsets, np.zeros_like(ext), ext)
+    rotations); ``x0``, ``v0`` ``(..., C)``: the offset at the window's start and its rate.
+    Each component should keep the sign it starts with (that of ``x0``, or of ``v0`` where
+    ``x0`` is zero; a component with neither should stay zero): the part of it on the other
+    side of zero has passed B's pose. Returns that overshoot's length over the components
+    (0: none), in the channel's units (scene units, radians).
+    """
+    off = np.asarray(offsets, dtype=np.float64)
+    x0 = np.asarray(x0, dtype=np.float64)
+    ref = np.where(x0 != 0.0, np.sign(x0), np.sign(np.asarray(v0, dtype=np.float64)))
+    past = np.where(ref == 0.0, np.abs(off), np.maximum(-ref * off, 0.0))
+    return np.linalg.norm(past, axis=-1)
 
 
 def box_overshoot(points: FloatArray, envelope: FloatArray) -> FloatArray:

@@ -35,16 +35,15 @@ translation and scale); channels a clip does not animate take the node's rest va
   ``A(at) - B(ts)`` (rotation vector of ``A B^-1`` for rotations) with its rate over the first
   frame (A and B each one frame ahead, by their own motion; the frame before at A's end) and
   decaying to exactly zero, with zero velocity and acceleration, at the window's end, always
-  over the full duration. ``decay="quintic"`` (default): ``(1 - smootherstep(s / duration))``
-  times the extrapolated offset ``x0 + v0 s`` (Bollo's quintic applied to A's carried-on
-  offset, :func:`quintic_offset`); ``decay="damped"``: that times a critically damped
-  envelope ``(1 + y s) exp(-y s)``, ``y = 2 ln 2 / half_life`` (default duration / 2).
-  No overshoot (:func:`animtool.metrics.offset_overshoot`): every channel's offset stays on
-  the segment between zero (B's pose) and A's extrapolated offset, so it crosses B's pose only
-  where A's own motion (relative to B's) heads through it inside the window, and never further
-  than that motion; the report lists those channels (``crossing_channels``). Keeping them
-  one-signed instead (Bollo's shortened decay) must stop the offset within a frame or two
-  when the crossing is that near: a velocity jump as large as a cut's.
+  over the full duration. ``decay="quintic"`` (default, :func:`quintic_offset`): per
+  component, a quintic from the offset and its rate with zero initial acceleration, or, when
+  the offset approaches zero fast, ``x0 (1 - s / T)^n`` matching the rate; ``decay="damped"``:
+  that times a critically damped envelope ``(1 + y s) exp(-y s)``, ``y = 2 ln 2 / half_life``
+  (default duration / 2). No overshoot (:func:`animtool.metrics.offset_overshoot`): no
+  component of any offset changes sign, so the result never passes B's pose; channels where
+  A's motion was heading through B's pose are stopped on it, and listed in the report
+  (``crossing_channels``). When that crossing is only a frame or two away, stopping costs a
+  velocity change of about the crossing speed, and the report's velocity jump shows it.
 - ``dead-blend`` (Holden): A extrapolated from its pose and velocity at ``at`` with decaying
   velocity, ``x0 + v0 / c (1 - exp(-c s))``, ``c = ln 2 / half_life`` (default duration / 2),
   crossfaded to B with the curve.
@@ -269,11 +268,12 @@ class TransitionQuality:
             mixed local channels can bulge slightly past it).
         overshoot_ab: the same against the box of A's and B's positions only.
         offset_overshoot_rotation, offset_overshoot_translation: inertialize only: how far any
-            bone's offset from B leaves the segment between zero and A's extrapolated offset
+            bone's offset from B goes past zero, i.e. past B's pose
             (:func:`animtool.metrics.offset_overshoot`), degrees and scene units (translation
             and scale); 0 means no overshoot.
-        crossing_channels: inertialize only: ``"<bone> rotation|translation"`` whose
-            extrapolated offset passes B's pose inside the window (the offset follows it).
+        crossing_channels: inertialize only: ``"<bone> rotation|translation"`` where A's
+            motion, carried on, would have passed B's pose inside the window (the offset
+            settles on B's pose instead).
         foot_skate: distance the feet slide horizontally while near the ground in the window.
         foot_skate_from, foot_skate_to: the same over A's and B's own windows (reference).
         max_deviation_before, max_deviation_after: largest world joint distance of the new
@@ -387,51 +387,58 @@ def _expand(s: FloatArray, ndim: int) -> FloatArray:
     return np.asarray(s, dtype=np.float64).reshape(-1, *([1] * ndim))
 
 
-def damped_offset(x0: FloatArray, v0: FloatArray, s: FloatArray, half_life: float,
-                  duration: float) -> FloatArray:
-    """Critically damped decay of vector offsets ``x0`` with rates ``v0`` ``(..., C)`` (units
-    and units/s) at times ``s`` ``(F,)`` (s): ``(F, ..., C)``.
-
-    ``x(s) = (1 + y s) exp(-y s) (1 - smootherstep(s / duration)) (x0 + v0 s)``,
-    ``y = 2 ln 2 / half_life``: the critically damped spring's response to a unit step (value
-    1, zero slope at the start) as the envelope of the extrapolated offset, faded out so it is
-    exactly zero, with zero slope and curvature, at ``duration``. Like :func:`quintic_offset`
-    it is a factor in [0, 1] times the extrapolated offset, so it never leaves the segment
-    between zero and ``x0 + v0 s`` (see :func:`animtool.metrics.offset_overshoot`).
-    """
-    x0 = np.asarray(x0, dtype=np.float64)
-    v0 = np.asarray(v0, dtype=np.float64)
-    y = 2.0 * math.log(2.0) / half_life
-    ss = _expand(s, x0.ndim)
-    envelope = (1.0 + y * ss) * np.exp(-y * ss) * (1.0 - smootherstep(ss / duration))
-    return envelope * (x0 + v0 * ss)
+ONE_SIGNED_ORDER = 2.5
+"""Approach rate (``n = -v0 T / x0``, the offset's speed toward zero in units of
+``|x0| / T``) from which a component decays as ``x0 (1 - u)^n``: below it the quintic's
+bracket stays one-signed."""
 
 
 def quintic_offset(x0: FloatArray, v0: FloatArray, s: FloatArray,
                    duration: float) -> FloatArray:
-    """Inertialization decay of vector offsets ``x0`` with rates ``v0`` ``(..., C)`` (units and
-    units/s) at times ``s`` ``(F,)`` (s): ``(F, ..., C)``.
+    """Inertialization decay of offsets ``x0`` with rates ``v0`` ``(..., C)`` (units and
+    units/s) at times ``s`` ``(F,)`` (s): ``(F, ..., C)``, component by component.
 
-    ``x(s) = (1 - smootherstep(s / T)) (x0 + v0 s)``, ``T = duration``: Bollo's quintic decay
-    ``1 - 10u^3 + 15u^4 - 6u^5`` (his polynomial for an offset at rest) applied to the
-    *extrapolated* offset ``x0 + v0 s``, the offset A's continued motion would have from B's
-    (a sextic in ``s``). It has the offset and its rate at the start, zero acceleration and
-    jerk from the rate there, and zero value, velocity and acceleration at ``T``, for any
-    ``x0`` and ``v0``, with the full duration.
+    Each component starts at ``x0`` with rate ``v0`` and reaches exactly zero, with zero rate
+    and acceleration, at ``T = duration``, and never changes sign: the result never passes
+    B's pose (Bollo's requirement, met without shortening the decay). With ``u = s / T``:
 
-    No overshoot: the offset is ``lambda(s) (x0 + v0 s)`` with ``lambda`` falling from 1 to 0,
-    so at every time and in every direction it lies between zero (B's pose) and the
-    extrapolated offset (A's pose carried on by its velocity, relative to B's): it crosses
-    zero only where, and only as far as, A's own motion heads past B's pose within the window
-    (it is then between A's extrapolated pose and B's, the way a limb swinging through the
-    target settles on it). Bollo's alternative of shortening the decay to ``-5 x0 / v0`` keeps
-    the offset one-signed but, when the crossing is near (``|v0| dt ~ |x0|``), stops the
-    offset's rate within a frame or two: a velocity jump as large as a hard cut's.
+    - ``(1 - u)^3 (x0 (1 + 3u + 6u^2) + v0 T (u + 3u^2))``: the quintic with zero initial
+      acceleration (``1 - smootherstep(u)`` when ``v0 = 0``). It is one-signed while the
+      offset heads away from zero, or toward it with ``n = -v0 T / x0 < 2.5``;
+    - ``x0 (1 - u)^n`` for faster approaches (``n >= 2.5``): the offset slows down to settle
+      on B's pose instead of crossing it. Its initial deceleration, ``(n - 1) v0^2 / (n x0)``,
+      is at most twice the least any curve that stops at zero can have (``v0^2 / 2 x0``).
+
+    When A's motion heads through B's pose within a frame or two (``|x0|`` small against
+    ``|v0| dt``), stopping at B costs a velocity change of about ``|v0|``; dead blending or
+    crossfade keep that motion instead (they blend poses, not offsets).
     """
     x0 = np.asarray(x0, dtype=np.float64)
     v0 = np.asarray(v0, dtype=np.float64)
-    ss = _expand(s, x0.ndim)
-    return (1.0 - smootherstep(ss / duration)) * (x0 + v0 * ss)
+    u = np.clip(_expand(s, x0.ndim) / duration, 0.0, 1.0)
+    vt = v0 * duration
+    quintic = (1.0 - u) ** 3 * (x0 * (1.0 + 3.0 * u + 6.0 * u * u) + vt * (u + 3.0 * u * u))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = np.where(x0 != 0.0, -vt / np.where(x0 != 0.0, x0, 1.0), 0.0)
+    fast = n >= ONE_SIGNED_ORDER
+    if not fast.any():
+        return quintic
+    power = x0 * (1.0 - u) ** np.where(fast, n, 3.0)
+    return np.where(fast, power, quintic)
+
+
+def damped_offset(x0: FloatArray, v0: FloatArray, s: FloatArray, half_life: float,
+                  duration: float) -> FloatArray:
+    """Critically damped inertialization of offsets ``x0`` with rates ``v0`` ``(..., C)`` at
+    times ``s`` ``(F,)``: ``(F, ..., C)``.
+
+    ``(1 + y s) exp(-y s)`` (the critically damped spring's response to a step: value 1, zero
+    slope at the start, ``y = 2 ln 2 / half_life``) times :func:`quintic_offset`: the same
+    start value and rate, exactly zero at ``duration``, and one-signed per component.
+    """
+    y = 2.0 * math.log(2.0) / half_life
+    ss = _expand(s, np.asarray(x0).ndim)
+    return (1.0 + y * ss) * np.exp(-y * ss) * quintic_offset(x0, v0, s, duration)
 
 
 def _kernel(decay: str, s: FloatArray, half_life: float, duration: float) -> FloatArray:
@@ -1213,6 +1220,13 @@ def run(asset: Asset, options: TransitionOptions) -> tuple[Asset, TransitionRepo
     if options.verify:
         quality = _measure(rig, options, a, b, clip, at, ts, n, s, sa, sb, frames_out, align,
                            rate)
+        if quality.crossing_channels:
+            notes.append(
+                f"inertialize: {len(quality.crossing_channels)} channel(s) where A was heading "
+                "through B's pose settle on it instead of passing it (no overshoot); when that "
+                "costs a velocity jump, dead-blend keeps the motion: "
+                + ", ".join(quality.crossing_channels[:4])
+                + (" ..." if len(quality.crossing_channels) > 4 else ""))
     report = TransitionReport(
         name=clip.name, from_clip=a.name, to_clip=b.name, method=options.method,
         curve=options.curve, decay=options.decay, sync=options.sync,
@@ -1494,18 +1508,18 @@ def _offset_figures(rig: _Rig, q: TransitionQuality, clip: Clip, b: Clip, at: fl
         bones = np.append(bones, rig.carrier)
     if not len(bones):
         return
-    g_t, g_r, g_s = x0t + v0t * ss, x0r + v0r * ss, x0s + v0s * ss
     o_t = so.t - sb.t
     o_s = so.s - sb.s
-    o_r = _log_near(quat.mul(so.r, quat.conj(sb.r)), 0.5 * g_r)
+    o_r = _log_near(quat.mul(so.r, quat.conj(sb.r)), x0r[None])
     q.offset_overshoot_translation = float(max(
-        offset_overshoot(o_t[:, bones], g_t[:, bones]).max(initial=0.0),
-        offset_overshoot(o_s[:, bones], g_s[:, bones]).max(initial=0.0)))
+        offset_overshoot(o_t[:, bones], x0t[bones], v0t[bones]).max(initial=0.0),
+        offset_overshoot(o_s[:, bones], x0s[bones], v0s[bones]).max(initial=0.0)))
     q.offset_overshoot_rotation = float(np.degrees(
-        offset_overshoot(o_r[:, bones], g_r[:, bones]).max(initial=0.0)))
-    names = []
-    for label, x0, g in (("rotation", x0r, g_r), ("translation", x0t, g_t)):
-        cross = np.sum(g[:, bones] * x0[None, bones], axis=-1).min(axis=0) < 0.0
+        offset_overshoot(o_r[:, bones], x0r[bones], v0r[bones]).max(initial=0.0)))
+    names = []  # channels where A's motion, carried on, would have passed B inside the window
+    for label, x0, v0 in (("rotation", x0r, v0r), ("translation", x0t, v0t)):
+        g = x0[None, bones] + v0[None, bones] * ss
+        cross = np.any(g * x0[None, bones] < 0.0, axis=(0, 2))
         names += [f"{rig.skeleton.names[bones[i]]} {label}" for i in np.flatnonzero(cross)]
     q.crossing_channels = names
 
