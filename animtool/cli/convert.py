@@ -28,10 +28,15 @@ from animtool.io.bvh import UNITS
                    "[default: auto, from the figure's height].")
 @click.option("--up", type=click.Choice(["y", "z"]), default=None,
               help="BVH input: the file's up axis; the output is always +Y up [default: y].")
+@click.option("--max-influences", type=click.Choice(["4", "8"]), default=None,
+              help="FBX input: joints kept per mesh vertex; 8 adds JOINTS_1/WEIGHTS_1 where a "
+                   "vertex needs them (not every viewer reads them) [default: 4, the largest, "
+                   "renormalised].")
 @click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 def convert(input_path: Path, output_path: Path, fps: float | None, scale: float | None,
-            units: str | None, up: str | None, in_place: bool, quiet: bool) -> None:
+            units: str | None, up: str | None, max_influences: str | None, in_place: bool,
+            quiet: bool) -> None:
     """Rewrite IN as OUT (.glb or .gltf) without changing any animation.
 
     Lossless for glTF input: every clip samples bit-identically, non-animation data is copied
@@ -47,7 +52,8 @@ def convert(input_path: Path, output_path: Path, fps: float | None, scale: float
         raise click.UsageError("--scale and --units are exclusive: give one")
     check_output_path(input_path, output_path, in_place)
     log = None if quiet else (lambda line: click.echo(line, err=True))
-    asset = load_any(input_path, fps=fps, scale=scale, units=units, up=up, log=log)
+    asset = load_any(input_path, fps=fps, scale=scale, units=units, up=up, log=log,
+                     max_influences=None if max_influences is None else int(max_influences))
     written = save(asset, output_path, overwrite_input=in_place)
     if not quiet:
         for path in written:

@@ -22,6 +22,7 @@ FBX_SUFFIXES = (".fbx",)
 GLTF_SUFFIXES = (".glb", ".gltf")
 SUFFIXES = GLTF_SUFFIXES + BVH_SUFFIXES + FBX_SUFFIXES
 _BVH_OPTIONS = ("scale", "units", "up", "fps", "mesh")
+_FBX_OPTIONS = (*_BVH_OPTIONS, "max_influences")
 
 
 def input_kind(path: str | Path) -> str:
@@ -53,17 +54,21 @@ def load_any(path: str | Path, *, log: Callable[[str], None] | None = None,
             (m per file unit), ``units`` (``auto``, ``m``, ``cm``, ``mm``, ``in``, ``cmu``),
             ``up`` (``y`` or ``z``), ``fps`` (Hz), ``mesh`` (bool). ``None`` values count as
             not given. FBX takes the same options, with ``units`` in ``auto`` (the file's
-            unit), ``m``, ``cm``, ``mm``, ``in``.
+            unit), ``m``, ``cm``, ``mm``, ``in``, and ``max_influences`` (4 or 8 joints per
+            mesh vertex).
 
     Raises :class:`InputError` for unreadable input (exit code 2) and :class:`UsageError` for
     options that do not apply.
     """
     given = {k: v for k, v in options.items() if v is not None}
-    unknown = sorted(set(given) - set(_BVH_OPTIONS))
+    unknown = sorted(set(given) - set(_FBX_OPTIONS))
     if unknown:
         raise UsageError(f"Unknown load option(s) {', '.join(unknown)}; expected "
-                         f"{', '.join(_BVH_OPTIONS)}")
+                         f"{', '.join(_FBX_OPTIONS)}")
     kind = input_kind(path)
+    if kind != "fbx" and "max_influences" in given:
+        raise UsageError(f"--max-influences applies to FBX input only; {Path(path).name} is "
+                         f"not FBX")
     if kind == "bvh":
         from animtool.io.bvh import load_bvh
 

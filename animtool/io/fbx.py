@@ -1,12 +1,19 @@
 """FBX import through the ``ufbx`` Python package (the optional extra ``animtool[fbx]``).
 
 :func:`load_fbx` reads an ``.fbx`` file into the same Asset a BVH import makes: the skeleton
-as glTF nodes ``0..B-1`` with a skin, an "Armature" node above them and a skinned stick mesh
-so viewers show the figure (built by :func:`animtool.io.bvh._document`), and one clip per
-animation stack.
+as glTF nodes ``0..B-1``, an "Armature" node above them, the file's skinned meshes and one
+clip per animation stack.
 
-- **Skeleton**: every bone (or limb) node, plus their ancestors up to (not including)
-  ufbx's synthetic scene root, depth first with children in file order.
+- **Meshes**: every skinned mesh of the file, with its positions, normals, UVs, triangles,
+  joints and weights (up to 4 per vertex, or 8 with ``max_influences=8``) and inverse bind
+  matrices from the skin clusters, in the same units and axes as the skeleton, each with its
+  own glTF skin over all the bones and one shared default material (see
+  :mod:`animtool.io.fbx_mesh` for the conversion and its limits: meshes without a skin are
+  skipped). A file without a skinned mesh gets a skinned stick mesh instead (built by
+  :func:`animtool.io.bvh._document`) so viewers show the figure.
+- **Skeleton**: every bone (or limb) node and every node a skin cluster binds, plus their
+  ancestors up to (not including) ufbx's synthetic scene root, depth first with children in
+  file order.
   Names are kept as written (Mixamo ``mixamorig:Hips`` stays ``mixamorig:Hips``); duplicate or
   empty names are made unique (``name_1``, ``node_<i>``). The rest pose is each node's local
   transform in the file (pivots and pre/post rotations folded in by ufbx).
@@ -22,7 +29,8 @@ animation stack.
   file's up axis (``"z"``: +Z up, -Y front). Left-handed files are refused.
 
 Every ufbx object is copied into numpy inside the ``with ufbx.load_file(...)`` block: they
-must not outlive the scene.
+must not outlive the scene (nor, in ufbx 0.0.5, be freed while it is open: they are held in
+:func:`_copy_scene`'s frame until it returns).
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track
 from animtool.core.skeleton import Skeleton
 from animtool.errors import InputError, UsageError
+from animtool.io import fbx_mesh
 
 FloatArray = NDArray[np.float64]
 
@@ -59,7 +68,10 @@ class FbxError(InputError):
 
 
 def _check_options(fps: float | None, scale: float | None, units: str | None,
-                   up: str | None) -> None:
+                   up: str | None, max_influences: int = fbx_mesh.MAX_INFLUENCES) -> None:
+    if isinstance(max_influences, bool) or max_influences not in fbx_mesh.INFLUENCE_LIMITS:
+        raise UsageError(f"Expected max_influences in {fbx_mesh.INFLUENCE_LIMITS} (joints per "
+                         f"vertex), got {max_influences!r}")
     for label, value in (("fps", fps), ("scale", scale)):
         if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)
                                   or not (math.isfinite(value) and value > 0)):
@@ -126,6 +138,8 @@ class _Read:
     axes: tuple[int, int, int]
     frame_rate: float
     stacks: list[_Stack]
+    meshes: list[fbx_mesh.MeshData] = dataclasses.field(default_factory=list)
+    mesh_note: str = ""  # why some meshes were not carried ("" when none were left out)
 
 
 def _trs(t: Any) -> tuple[tuple[float, float, float], tuple[float, float, float, float],
@@ -134,8 +148,9 @@ def _trs(t: Any) -> tuple[tuple[float, float, float], tuple[float, float, float,
     return ((tr.x, tr.y, tr.z), (r.x, r.y, r.z, r.w), (s.x, s.y, s.z))
 
 
-def _read(path: Path, fps: float | None) -> _Read:
-    """Everything load_fbx needs, copied out of the ufbx scene while it is alive."""
+def _read(path: Path, fps: float | None, geometry: bool = False) -> _Read:
+    """Everything load_fbx needs, copied out of the ufbx scene while it is alive (the
+    skinned meshes too when ``geometry``)."""
     try:
         import ufbx
     except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -144,7 +159,7 @@ def _read(path: Path, fps: float | None) -> _Read:
     if not path.is_file():
         raise FbxError(f"{path}: no such file")
     try:
-        scene_cm = ufbx.load_file(str(path), ignore_geometry=True,
+        scene_cm = ufbx.load_file(str(path), ignore_geometry=not geometry,
                                   inherit_mode_handling=ufbx.InheritModeHandling.COMPENSATE)
     except ufbx.UfbxError as exc:
         message = " ".join(str(exc).split()) or type(exc).__name__
@@ -154,14 +169,16 @@ def _read(path: Path, fps: float | None) -> _Read:
     failure = ""
     with scene_cm as scene:
         try:
-            return _copy_scene(ufbx, scene, path, fps)
+            return _copy_scene(ufbx, scene, path, fps, geometry)
         except FbxError as exc:
             failure = str(exc)
     raise FbxError(failure)
 
 
-def _copy_scene(ufbx: Any, scene: Any, path: Path, fps: float | None) -> _Read:
-    """The skeleton, rest pose and sampled stacks of an open ufbx scene, as numpy."""
+def _copy_scene(ufbx: Any, scene: Any, path: Path, fps: float | None,
+                geometry: bool = False) -> _Read:
+    """The skeleton, rest pose, sampled stacks (and with ``geometry`` the skinned meshes)
+    of an open ufbx scene, as numpy."""
     nodes = list(scene.nodes)
     index = {node.element_id: i for i, node in enumerate(nodes)}
     root_id = scene.root_node.element_id
@@ -172,8 +189,11 @@ def _copy_scene(ufbx: Any, scene: Any, path: Path, fps: float | None) -> _Read:
                          else index[parent.element_id])
     wanted = {index[n.element_id] for n in nodes
               if n.bone is not None and n.element_id != root_id}
-    # (skin clusters' bone nodes are not added: in ufbx 0.0.5, dropping the Node that
-    # ``SkinCluster.bone_node`` returns corrupts the scene's other Node objects)
+    # every node a skin cluster binds is a bone too (all nodes are materialised above: ufbx
+    # 0.0.5 lists must not hand out an element twice, see fbx_mesh)
+    skinned, mesh_note = fbx_mesh.collect_skins(scene, nodes, index)
+    root_index = index[root_id]
+    wanted |= {b for *_, bones in skinned for b in bones if b >= 0 and b != root_index}
     for i in list(wanted):
         p = parent_of[i]
         while p >= 0 and p not in wanted:
@@ -202,6 +222,12 @@ def _copy_scene(ufbx: Any, scene: Any, path: Path, fps: float | None) -> _Read:
     rate = float(fps) if fps is not None else float(settings.frames_per_second)
     if not (math.isfinite(rate) and rate > 0):
         rate = 30.0
+    meshes = []
+    for i, mesh, skin, clusters, bones in skinned if geometry else ():
+        got = fbx_mesh.read_mesh(nodes[i], mesh, skin, clusters,
+                                 [slot.get(b, -1) for b in bones])
+        if got is not None:
+            meshes.append(got)
     stacks = []
     for stack in scene.anim_stacks if bone_nodes else ():
         begin, end = float(stack.time_begin), float(stack.time_end)
@@ -230,6 +256,7 @@ def _copy_scene(ufbx: Any, scene: Any, path: Path, fps: float | None) -> _Read:
         rotation=np.array([r[1] for r in rest], dtype=np.float64).reshape(-1, 4),
         scale=np.array([r[2] for r in rest], dtype=np.float64).reshape(-1, 3),
         unit_meters=unit, axes=axes_t, frame_rate=rate, stacks=stacks,
+        meshes=meshes, mesh_note=mesh_note,
     )
 
 
@@ -274,6 +301,7 @@ def _bake_uniform_scales(data: _Read) -> None:
 
 def load_fbx(path: str | Path, *, fps: float | None = None, scale: float | None = None,
              units: str | None = None, up: str | None = None, mesh: bool = True,
+             max_influences: int = fbx_mesh.MAX_INFLUENCES,
              log: Callable[[str], None] | None = None) -> Asset:
     """Load an ``.fbx`` file as an Asset (see the module docstring).
 
@@ -282,15 +310,18 @@ def load_fbx(path: str | Path, *, fps: float | None = None, scale: float | None 
         scale: metres per file unit (exclusive with ``units``); default: the file's unit.
         units: ``m``, ``cm``, ``mm``, ``in`` or ``auto`` (the file's unit).
         up: ``"y"`` or ``"z"``: the file's up axis, overriding its axis settings.
-        mesh: add the skinned stick mesh.
+        mesh: carry the file's skinned meshes (see :mod:`animtool.io.fbx_mesh`), or a skinned
+            stick mesh when it has none; ``False``: no mesh.
+        max_influences: joints kept per mesh vertex, 4 (JOINTS_0, every viewer) or 8
+            (JOINTS_1 too, when some vertex has more than 4).
         log: called once with a one-line summary.
 
     Raises :class:`FbxError` (an :class:`InputError`) for an unreadable file and
     :class:`UsageError` for bad options.
     """
-    _check_options(fps, scale, units, up)
+    _check_options(fps, scale, units, up, max_influences)
     path = Path(path)
-    data = _read(path, fps)
+    data = _read(path, fps, geometry=mesh)
     if not data.names:
         raise FbxError(f"{path}: no skeleton (no bone, limb or skinned node)")
     if scale is not None:
@@ -335,18 +366,40 @@ def load_fbx(path: str | Path, *, fps: float | None = None, scale: float | None 
             name += "_"
         used.add(name)
         clips.append(Clip(name, tuple(tracks)))
+    primitives: list[fbx_mesh.Primitive] = []
+    if mesh and data.meshes:
+        world = skeleton.rest_world_matrices()
+        conversion = fbx_mesh.conversion_matrix(factor, axes)
+        for m in data.meshes:
+            prim = fbx_mesh.skinned_primitive(m, world, conversion, max_influences)
+            if prim is not None:
+                primitives.append(prim)
     if log is not None:
         frames = ", ".join(f"{len(s.times)}" for s in data.stacks) or "no"
+        shown = (f"; {len(primitives)} skinned mesh(es), "
+                 f"{sum(len(p.positions) for p in primitives)} vertices" if primitives
+                 else "; stick mesh" if mesh else "")
+        note = f" ({data.mesh_note})" if mesh and data.mesh_note else ""
+        over = sum(int(np.sum(m.weight_count > max_influences)) for m in data.meshes) \
+            if primitives else 0
+        if over:
+            note += (f"; {over} vertices have more than {max_influences} influences: the "
+                     f"{max_influences} largest are kept"
+                     + ("; --max-influences 8 keeps up to 8 (JOINTS_1)"
+                        if max_influences < max(fbx_mesh.INFLUENCE_LIMITS) else ""))
         log(f"{path}: {b} bones, {len(clips)} clip(s) ({frames} frames at "
-            f"{data.frame_rate:.6g} Hz); units {how} ({factor:.6g} m per unit)")
+            f"{data.frame_rate:.6g} Hz); units {how} ({factor:.6g} m per unit){shown}{note}")
     from animtool.io import container
     from animtool.io.bvh import _document
     from animtool.io.gltf import load_bytes
 
-    built = _document(skeleton, [], mesh)
-    doc = copy.deepcopy(built.source.document)
-    doc["asset"]["generator"] = "animtool (FBX import)"
-    asset = load_bytes(container.glb_bytes(doc, built.source.buffers[0]),
-                       source_name="<fbx import>")
+    if primitives:
+        asset = fbx_mesh.mesh_document(skeleton, primitives, "animtool (FBX import)")
+    else:
+        built = _document(skeleton, [], mesh)
+        doc = copy.deepcopy(built.source.document)
+        doc["asset"]["generator"] = "animtool (FBX import)"
+        asset = load_bytes(container.glb_bytes(doc, built.source.buffers[0]),
+                           source_name="<fbx import>")
     asset = asset.with_clips(clips) if clips else asset
     return dataclasses.replace(asset, source=dataclasses.replace(asset.source, path=path))

@@ -1,9 +1,10 @@
-"""FBX import (ufbx): skeleton, clips, world positions against assimp (impasse), glTF out.
+"""FBX import (ufbx): skeleton, clips, skinned meshes, against assimp (impasse) and ufbx, glTF out.
 
 The rigs are Debian's ``assimp-testmodels`` (``/usr/share/assimp/models``); tests that need
 them skip with a visible reason when the package is not installed. assimp is read through the
 ``impasse`` package (tests only). assimp keeps the file's unit (cm) and these files are +Y up,
-so its world positions times the file's unit (0.01 m) are animtool's.
+so its world positions times the file's unit (0.01 m) are animtool's. Both rigs carry one
+skinned mesh; animation_with_skeleton.fbx has vertices with 5 and 6 influences.
 """
 
 from __future__ import annotations
@@ -17,11 +18,14 @@ import pytest
 
 import animtool
 from animtool.core import quat, transform
+from animtool.core.skinning import joint_matrices, linear_blend_skinning
 from animtool.errors import InputError, UsageError
 from animtool.io.anyformat import input_kind, load_any
+from animtool.io.meshes import read_meshes
 
 ufbx = pytest.importorskip("ufbx", reason="ufbx not installed (pip install 'animtool[fbx]')")
 
+from animtool.io import fbx_mesh  # noqa: E402
 from animtool.io.fbx import FbxError, axes_matrix, load_fbx  # noqa: E402
 
 MODELS = Path("/usr/share/assimp/models/FBX")
@@ -280,3 +284,232 @@ def test_armature_scale_is_baked() -> None:
 def test_generator_names_fbx_import() -> None:
     asset = load_fbx(_rig("huesitos.fbx"))
     assert asset.source.document["asset"]["generator"] == "animtool (FBX import)"
+
+
+# ---------------------------------------------------------------------------- skinned meshes
+def _saved(asset: animtool.Asset, tmp_path: Path, name: str = "rig.glb") -> animtool.Asset:
+    out = tmp_path / name
+    animtool.save(asset, out)
+    return animtool.load(out)
+
+
+def _ufbx_mesh(path: Path, times: np.ndarray) -> dict[str, np.ndarray]:
+    """ufbx's own view of the file's (single) skinned mesh, file units.
+
+    ``bind``: control points ``(V, 3)`` placed by the mesh node at rest; ``posed``: ufbx's
+    skinned positions ``(T, V, 3)`` at ``times`` of the first stack (``evaluate_scene`` with
+    ``evaluate_skinning``); ``rest``: the mesh skinned in the unanimated scene by ufbx's cluster
+    matrices (``geometry_to_world``) with all weights normalised; ``influences``: ``(V,)``.
+    Every ufbx object lives in a function frame that returns before its scene is freed, and
+    is held there until it returns (ufbx 0.0.5 can crash otherwise).
+    """
+    def skinned(evaluated: Any) -> np.ndarray:
+        with evaluated as ev:
+            return skinned_in(ev)
+
+    def skinned_in(ev: Any) -> np.ndarray:
+        nodes = list(ev.nodes)  # held: a ufbx object freed while its scene is open may crash
+        node = next(n for n in nodes if n.mesh is not None)
+        mesh = node.mesh
+        got = np.array(mesh.skinned_position.values, dtype=np.float64)
+        if mesh.skinned_is_local:
+            g = fbx_mesh.matrix(node.geometry_to_world)
+            got = got @ g[:3, :3].T + g[:3, 3]
+        return got
+
+    def inner(scene: Any) -> dict[str, np.ndarray]:
+        nodes = list(scene.nodes)
+        node = next(n for n in nodes if n.mesh is not None)
+        mesh = node.mesh
+        skins = list(mesh.skin_deformers)
+        skin = skins[0]
+        clusters = list(skin.clusters)
+        cps = np.array(mesh.vertices, dtype=np.float64)
+        g = fbx_mesh.matrix(node.geometry_to_world)
+        sv = np.array(skin.vertices)
+        sw = np.array(skin.weights)
+        begin, count = sv[:, 0].astype(int), sv[:, 1].astype(int)
+        col = np.arange(count.max())
+        rows = np.minimum(begin[:, None] + col, len(sw) - 1)
+        valid = col < count[:, None]
+        cluster = np.where(valid, sw[rows, 0], 0).astype(int)
+        weight = np.where(valid, sw[rows, 1], 0.0)
+        weight /= weight.sum(axis=1, keepdims=True)
+        now = np.stack([fbx_mesh.matrix(c.geometry_to_world) for c in clusters])
+        blend = (weight[:, :, None, None] * now[cluster]).sum(axis=1)
+        rest = np.einsum("vij,vj->vi", blend[:, :3, :3], cps) + blend[:, :3, 3]
+        stacks = list(scene.anim_stacks)
+        anim = stacks[0].anim
+        posed = np.array([skinned(ufbx.evaluate_scene(scene, anim, float(t),
+                                                      evaluate_skinning=True)) for t in times])
+        return {"bind": cps @ g[:3, :3].T + g[:3, 3], "posed": posed, "rest": rest,
+                "influences": count}
+
+    with ufbx.load_file(str(path),
+                        inherit_mode_handling=ufbx.InheritModeHandling.COMPENSATE) as scene:
+        return inner(scene)
+
+
+def _gltf_skinned(asset: animtool.Asset, times: np.ndarray | None) -> tuple[Any, np.ndarray]:
+    """The written mesh part and its glTF linear-blend-skinned positions ``(T, V, 3)`` (m)
+    at ``times`` of the first clip (``None``: the rest pose)."""
+    parts = read_meshes(asset)
+    assert len(parts) == 1
+    part = parts[0]
+    sk = _skeleton(asset)
+    skin = next(s for s in sk.skins if s.index == part.skin)
+    if times is None:
+        world = sk.rest_world_matrices()[None]
+    else:
+        pose = asset.clips[0].sample(sk, times)
+        world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
+    mats = joint_matrices(world[:, skin.joints], skin.inverse_bind)
+    return part, linear_blend_skinning(part.positions, part.joints, part.weights, mats)
+
+
+def _nearest(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each row of ``a`` (N, 3): the index of the nearest row of ``b`` and its distance."""
+    d = np.linalg.norm(a[:, None] - b[None], axis=-1)
+    k = d.argmin(axis=1)
+    return k, d[np.arange(len(a)), k]
+
+
+def test_real_skinned_mesh_replaces_stick_mesh(rig: Path, tmp_path: Path) -> None:
+    logged: list[str] = []
+    asset = _saved(load_fbx(rig, log=logged.append), tmp_path)
+    doc = asset.source.document
+    assert [m["name"] for m in doc["meshes"]] == [{"huesitos.fbx": "Cylinder",
+                                                   "animation_with_skeleton.fbx": "Cube.001"}
+                                                  [rig.name]]
+    prim = doc["meshes"][0]["primitives"][0]
+    assert set(prim["attributes"]) == {"POSITION", "NORMAL", "TEXCOORD_0", "JOINTS_0",
+                                       "WEIGHTS_0"}
+    assert doc["accessors"][prim["attributes"]["JOINTS_0"]]["componentType"] == 5121
+    assert len(doc["materials"]) == 1
+    mesh_node = next(n for n in doc["nodes"] if "mesh" in n)
+    assert doc["skins"][mesh_node["skin"]]["joints"] == list(range(_skeleton(asset).bone_count
+                                                                   - 1))
+    part = read_meshes(asset)[0]
+    assert part.joints is not None and part.weights is not None
+    assert np.allclose(part.weights.sum(axis=1), 1.0, atol=1e-6)
+    assert part.joints.shape[1] == 4 and len(part.triangles) > 100
+    assert "1 skinned mesh(es)" in logged[0]
+    # the stick mesh is still there on request of a file without a mesh: mesh=False has none
+    assert "meshes" not in load_fbx(rig, mesh=False).source.document
+
+
+@pytest.mark.parametrize("influences", [4, 8])
+def test_skinned_mesh_matches_ufbx_evaluation(rig: Path, tmp_path: Path,
+                                              influences: int) -> None:
+    """glTF skinning of the written file against ufbx's, at 5 frames and at rest.
+
+    With 8 influences every vertex must match; with the default 4 the vertices with at most
+    4 influences must (the others lose their smallest weights: measured, not bounded here).
+    """
+    asset = _saved(load_fbx(rig, max_influences=influences), tmp_path)
+    times = np.unique(np.concatenate([t.times for t in asset.clips[0].tracks]))
+    times = times[np.linspace(0, len(times) - 1, 5).astype(int)]
+    theirs = _ufbx_mesh(rig, times)
+    part, mine = _gltf_skinned(asset, times)
+    cp, dist = _nearest(part.positions, UNIT * theirs["bind"])  # glTF vertex -> control point
+    height = _skeleton(asset).rig_height()
+    assert dist.max() <= TOL * height
+    exact = theirs["influences"][cp] <= influences
+    err = np.linalg.norm(mine - UNIT * theirs["posed"][:, cp], axis=-1)
+    assert err[:, exact].max() <= TOL * height, f"{err[:, exact].max():.3g} m of {height:.3g}"
+    moved = np.linalg.norm(theirs["posed"] - theirs["posed"][:1], axis=-1).max() * UNIT
+    assert moved > 0.05 * height  # the frames pose the mesh (not only the rest pose compared)
+    _, rest = _gltf_skinned(asset, None)
+    rest_err = np.abs(rest[0] - UNIT * theirs["rest"][cp])[exact].max()
+    assert rest_err <= TOL * height
+    if influences == 8:
+        assert exact.all()
+    elif rig.name == "animation_with_skeleton.fbx":
+        assert not exact.all()  # vertices with 5-6 influences exist, and lose the smallest
+
+
+def test_bind_mesh_matches_assimp(rig: Path, tmp_path: Path) -> None:
+    """The written bind-pose vertices and assimp's mesh (node world times its vertices)."""
+    asset = _saved(load_fbx(rig), tmp_path)
+    scene = _impasse_scene(rig)
+    found: list[np.ndarray] = []
+
+    def walk(node: Any, parent: np.ndarray) -> None:
+        world = parent @ np.asarray(node.transformation, dtype=np.float64)
+        for mesh in node.meshes:
+            v = np.asarray(mesh.vertices, dtype=np.float64)
+            found.append(v @ world[:3, :3].T + world[:3, 3])
+        for child in node.children:
+            walk(child, world)
+
+    walk(scene.root_node, np.eye(4))
+    assert len(found) == 1
+    theirs = UNIT * found[0]
+    mine = read_meshes(asset)[0].positions
+    height = _skeleton(asset).rig_height()
+    _, there = _nearest(mine, theirs)
+    _, back = _nearest(theirs, mine)
+    assert max(there.max(), back.max()) <= TOL * height
+
+
+def test_mesh_glb_passes_khronos_without_new_warnings(rig: Path, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    real = tmp_path / "real.glb"
+    animtool.save(load_fbx(rig, max_influences=8), real)
+    monkeypatch.setattr(fbx_mesh, "skinned_primitive", lambda *args: None)
+    stick = tmp_path / "stick.glb"
+    animtool.save(load_fbx(rig), stick)
+    monkeypatch.undo()
+    assert animtool.load(stick).source.document["meshes"][0]["name"] == "Bones"
+    available, why = khronos.validator_available()
+    if not available:
+        pytest.skip(f"Khronos glTF-Validator unavailable: {why}")
+    before, after = khronos.validate(stick), khronos.validate(real)
+    assert after["issues"]["numErrors"] == 0, khronos.format_issues(after)
+    assert khronos.new_problems(before, after) == [], khronos.format_issues(after)
+
+
+def test_eight_influences_add_joints_1_only_when_needed(tmp_path: Path) -> None:
+    wide = _saved(load_fbx(_rig("animation_with_skeleton.fbx"), max_influences=8), tmp_path)
+    attrs = wide.source.document["meshes"][0]["primitives"][0]["attributes"]
+    assert {"JOINTS_1", "WEIGHTS_1"} <= set(attrs)
+    narrow = _saved(load_fbx(_rig("huesitos.fbx"), max_influences=8), tmp_path, "h.glb")
+    attrs = narrow.source.document["meshes"][0]["primitives"][0]["attributes"]
+    assert "JOINTS_1" not in attrs  # no vertex has more than 4
+    with pytest.raises(UsageError, match="max_influences"):
+        load_fbx(_rig("huesitos.fbx"), max_influences=5)
+
+
+def test_every_packaged_fbx_loads_with_meshes_or_fails_cleanly() -> None:
+    if not MODELS.is_dir():
+        pytest.skip(f"{MODELS} is absent (install Debian's assimp-testmodels)")
+    skinned = 0
+    for path in sorted(p for p in MODELS.rglob("*") if p.suffix.lower() == ".fbx"):
+        try:
+            asset = load_fbx(path)
+        except InputError as exc:
+            assert "\n" not in str(exc)
+            continue
+        skinned += any(m["name"] != "Bones" for m in asset.source.document.get("meshes", []))
+    assert skinned >= len([n for n in RIGS if (MODELS / n).is_file()])
+
+
+def test_fan_triangles_and_top_influences() -> None:
+    faces = np.array([[0, 3], [3, 4], [7, 2], [9, 5]])
+    tris = fbx_mesh.fan_triangles(faces)
+    assert tris.tolist() == [[0, 1, 2], [3, 4, 5], [3, 5, 6],
+                             [9, 10, 11], [9, 11, 12], [9, 12, 13]]
+    # vertex 0: 6 weights on clusters 0..5 (cluster 5 binds no bone, clusters 3 and 4 share a
+    # bone); vertex 1: none
+    data = fbx_mesh.MeshData(
+        name="m", positions=np.zeros((2, 3)), corner_vertex=np.zeros(0, dtype=np.int64),
+        faces=np.zeros((0, 2), dtype=np.int64), normals=None, uvs=None,
+        reversed_winding=False, cluster_bones=np.array([7, 2, 5, 9, 9, -1]),
+        geometry_to_bone=np.zeros((6, 4, 4)), bind_to_world=np.zeros((6, 4, 4)),
+        bone_to_world=np.zeros((6, 4, 4)), weight_begin=np.array([0, 6]),
+        weight_count=np.array([6, 0]), weight_cluster=np.arange(6),
+        weight_value=np.array([0.4, 0.1, 0.3, 0.2, 0.15, 0.5]))
+    joints, weights = fbx_mesh.top_influences(data, data.cluster_bones, 4)
+    assert joints[0].tolist() == [7, 9, 5, 2]  # 0.4, 0.2 + 0.15, 0.3, 0.1
+    assert np.allclose(weights[0], np.array([0.4, 0.35, 0.3, 0.1]) / 1.15)
+    assert weights[1].tolist() == [0, 0, 0, 0] and joints[1].tolist() == [0, 0, 0, 0]
