@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import animtool
 
@@ -62,3 +63,31 @@ def test_convert_missing_output_folder(run, shared_gltf: Path, tmp_path: Path) -
     res = run("convert", shared_gltf / "Fox.glb", "-o", tmp_path / "no" / "such" / "fox.glb")
     assert res.code == 2 and "does not exist" in res.err
     assert not (tmp_path / "no").exists()
+
+
+FBX_RIG = Path("/usr/share/assimp/models/FBX/animation_with_skeleton.fbx")
+
+
+def test_convert_max_influences_is_for_fbx_only(run, tmp_path: Path) -> None:
+    sample = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
+    res = run("convert", sample, "-o", tmp_path / "x.glb", "--max-influences", "8")
+    assert res.code == 2 and len(res.err.strip().splitlines()) == 1
+    assert "FBX input only" in res.err
+    assert not (tmp_path / "x.glb").exists()
+
+
+@pytest.mark.skipif(not FBX_RIG.is_file(), reason=f"{FBX_RIG} not found (assimp-testmodels)")
+def test_convert_fbx_max_influences(run, tmp_path: Path) -> None:
+    pytest.importorskip("ufbx", reason="ufbx not installed (pip install 'animtool[fbx]')")
+    four, eight = tmp_path / "four.glb", tmp_path / "eight.glb"
+    res = run("convert", FBX_RIG, "-o", four)
+    assert res.code == 0, res.err
+    assert "more than 4 influences" in res.err and "--max-influences 8" in res.err
+    res = run("convert", FBX_RIG, "-o", eight, "--max-influences", "8")
+    assert res.code == 0, res.err
+    attrs = [set(p["attributes"]) for m in animtool.load(four).source.document["meshes"]
+             for p in m["primitives"]]
+    assert all("JOINTS_0" in a and "JOINTS_1" not in a for a in attrs)
+    attrs = [set(p["attributes"]) for m in animtool.load(eight).source.document["meshes"]
+             for p in m["primitives"]]
+    assert any({"JOINTS_1", "WEIGHTS_1"} <= a for a in attrs)
