@@ -251,7 +251,8 @@ def _add_output(tr: Track, new_data: _NewData) -> int:
             filtered = (mo.quaternion_rows_for(flat, fmt.bits), "QUATERNION")
         elif fmt.filter == "EXPONENTIAL" and fmt_type == FLOAT:
             filtered = (mo.exponential_rows(flat, fmt.bits), "EXPONENTIAL")
-    return new_data.add(flat, fmt_type, normalized, _OUTPUT_TYPE[tr.path], filtered)
+    return new_data.add(flat, fmt_type, normalized, _OUTPUT_TYPE[tr.path], filtered,
+                        order=(tr.node, tr.path))
 
 
 class _NewData:
@@ -271,12 +272,15 @@ class _NewData:
         self.views = views
         self.blobs = blobs
         self.compress = compress
-        # (row bytes, filter) -> [view index, plain chunks, codec row chunks, rows, bytes]
+        # (row bytes, filter) -> [view index, [(order, arrival, bytes, codec rows, accessor)]]
         self._groups: dict[tuple[int, str | None], list[Any]] = {}
 
     def add(self, values: np.ndarray, component_type: int, normalized: bool, type_: str,
-            filtered: tuple[np.ndarray, str] | None = None) -> int:
-        """Index of a new accessor holding ``values`` ``(N, C)``; filtered rows when given."""
+            filtered: tuple[np.ndarray, str] | None = None, order: Any = ()) -> int:
+        """Index of a new accessor holding ``values`` ``(N, C)``; filtered rows when given.
+
+        ``order``: where the rows go in a packed view (sorted by it, then by arrival), so
+        similar tracks (one node's across clips) sit together and delta-code well."""
         data, lo, hi = encode(values, component_type, normalized)
         stride = len(data) // max(len(values), 1)
         acc: dict[str, Any] = {"bufferView": None, "componentType": component_type,
@@ -288,15 +292,10 @@ class _NewData:
                 np.frombuffer(data, np.uint8).reshape(len(values), stride), None)
             group = self._groups.get((rows.shape[1], name))
             if group is None:
-                group = self._groups[(rows.shape[1], name)] = [len(self.views), [], [], 0, 0]
+                group = self._groups[(rows.shape[1], name)] = [len(self.views), []]
                 self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": 0})
             acc["bufferView"] = group[0]
-            if group[4]:
-                acc["byteOffset"] = group[4]
-            group[1].append(data)
-            group[2].append(np.ascontiguousarray(rows))
-            group[3] += len(rows)
-            group[4] += len(data)
+            group[1].append((order, len(group[1]), data, np.ascontiguousarray(rows), acc))
         else:
             acc["bufferView"] = len(self.views)
             self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
@@ -306,10 +305,18 @@ class _NewData:
 
     def finish(self) -> None:
         """Encode every packed view (stored plainly when the codec would not save bytes)."""
-        for (stride, name), (view_index, chunks, row_chunks, count, _) in self._groups.items():
-            data = b"".join(chunks)
+        for (stride, name), (view_index, chunks) in self._groups.items():
+            chunks.sort(key=lambda c: (c[0], c[1]))
+            offset = 0
+            for _, _, data, _, acc in chunks:
+                if offset:
+                    acc["byteOffset"] = offset
+                offset += len(data)
+            data = b"".join(c[2] for c in chunks)
+            rows = np.concatenate([c[3] for c in chunks])
+            count = len(rows)
             self.views[view_index]["byteLength"] = len(data)
-            stream = mo.encode_rows(np.concatenate(row_chunks))
+            stream = mo.encode_rows(rows)
             # filtered values are fixed points of their filter, so plain data decodes the same
             compressed = (stream, stride, count, name) if len(stream) < len(data) else None
             self.blobs[view_index] = _Blob(data, 0, compressed)
