@@ -186,7 +186,8 @@ def repeated(step: Callable[[], str | None], repeat: int) -> tuple[list[float], 
     return times, None
 
 
-def run_peer(steps: list[list[str]], out: Path, repeat: int, meshopt: bool, work: Path) -> Run:
+def run_peer(steps: list[list[str]], out: Path, repeat: int, meshopt: bool, work: Path,
+             animtool_output: bool = False) -> Run:
     """Run a pipeline of commands (timed together); decode meshopt output when asked."""
     run = Run()
     logs: list[str] = []
@@ -212,10 +213,14 @@ def run_peer(steps: list[list[str]], out: Path, repeat: int, meshopt: bool, work
     if meshopt:
         decoded = work / (out.stem + ".decoded.glb")
         _, _, err = run_cmd(["node", str(DECODE_MESHOPT), str(out), str(decoded)])
-        if err is not None:
+        if err is None:
+            run.measure_path = decoded
+        elif animtool_output:  # e.g. a missing image the peer decoder insists on reading
+            run.extra["decoder_note"] = ("decoded by animtool's reader (meshoptimizer's "
+                                         f"decoder); the peer decoder failed: {err[:60]}")
+        else:
             run.error = f"decode_meshopt: {err}"
             return run
-        run.measure_path = decoded
     return run
 
 
@@ -490,6 +495,8 @@ def measure(orig_asset: Any, orig_doc: dict[str, Any], report: Any, run: Run) ->
                              "dropped_tracks": 0, "unmatched_animated": set()}
     clips = []
     flags: list[str] = []
+    if run.extra.get("decoder_note"):
+        flags.append(run.extra["decoder_note"])
     total_bytes = total_decoded = 0
     worst = p99 = weights = 0.0
     peer_used = set()
@@ -580,7 +587,7 @@ def bench_asset(path: Path, repeat: int, use_cli: bool) -> dict[str, Any]:
         animtool_exe = shutil.which("animtool") or "animtool"
         runs["animtool --meshopt"] = run_peer(
             [[animtool_exe, "compress", str(path), "-o", str(out("at_mo")), "--meshopt"]],
-            out("at_mo"), repeat, True, work)
+            out("at_mo"), repeat, True, work, animtool_output=True)
         runs["gltfpack -af 0"] = run_peer(
             [[gp, "-i", str(path), "-o", str(out("gp_af0")), "-af", "0"]],
             out("gp_af0"), repeat, False, work)
