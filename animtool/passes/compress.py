@@ -76,6 +76,7 @@ _VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1
 MESHOPT_QUAT_BITS = (6, 8, 10, 12, 14, 16)  # quaternion filter bits tried, per track
 MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bits tried
 MESHOPT_ROTATION_EXP_BITS = (18, 21)  # for rotations finer than the quaternion filter's 16 bits
+FILTER_LEVELS_TRIED = 2  # bit levels of a filter tried, from the first (fewest bits) that fits
 MESHOPT_STREAM_BYTES = 33  # a meshopt stream's header and tail that a packed track does not pay
 
 
@@ -541,7 +542,10 @@ class _Context:
                 stages.add("drop-rest")
                 return _TrackPlan(None, stages)
         best: tuple[float, Track] | None = None
+        passed: dict[str | None, int] = {}  # filter -> bit levels that passed so far
         for fmt in self._formats(tr, reference):
+            if fmt.filter is not None and passed.get(fmt.filter, 0) >= FILTER_LEVELS_TRIED:
+                continue  # more bits only cost more bytes per key
             qkey = (tr, fmt)
             values = self._quantized.get(qkey)
             if values is None:
@@ -549,6 +553,8 @@ class _Context:
             lossless = fmt == OutputFormat()  # float32 storage of float32 data
             if not lossless and error(values, reference).max() > tol * QUANTIZATION_SHARE:
                 continue
+            if fmt.filter is not None:
+                passed[fmt.filter] = passed.get(fmt.filter, 0) + 1
             kept = self._reduce(tr.times, values, reference, tol, mode, error)
             shared_by = self._sharing.get(tr.times.tobytes(), 1)
             every = np.arange(tr.key_count)
