@@ -30,15 +30,15 @@ ErrorFn = Callable[[FloatArray, FloatArray], FloatArray]
 def rotation_error(a: FloatArray, b: FloatArray) -> FloatArray:
     """Angle between rotations, radians ``(N,)``, double-cover aware.
 
-    ``2 atan2(|vec(a* b)|, |a . b|)`` with ``|vec(a* b)|^2 = |a|^2 |b|^2 - (a . b)^2``
-    (no quaternion product: the inner loop of every reduction), good to ~1e-8 relative at the
-    angles budgets use (1e-5 rad and up) and exact to rounding elsewhere; see
-    :func:`animtool.core.quat.angle` for the general form.
+    ``4 asin(|a' - b'| / 2)`` for the unit quaternions ``a'``, ``b'`` on one hemisphere: no
+    quaternion product (this is the inner loop of every reduction), and the difference keeps
+    small angles exact to rounding; :func:`animtool.core.quat.angle` is the general form.
     """
-    dot = np.einsum("ij,ij->i", a, b)
-    na = np.einsum("ij,ij->i", a, a)
-    nb = np.einsum("ij,ij->i", b, b)
-    return 2.0 * np.arctan2(np.sqrt(np.maximum(na * nb - dot * dot, 0.0)), np.abs(dot))
+    a = a / np.sqrt(np.einsum("ij,ij->i", a, a))[:, None]
+    b = b / np.sqrt(np.einsum("ij,ij->i", b, b))[:, None]
+    side = np.where(np.einsum("ij,ij->i", a, b) < 0.0, -1.0, 1.0)
+    d = a - b * side[:, None]
+    return 4.0 * np.arcsin(np.minimum(0.5 * np.sqrt(np.einsum("ij,ij->i", d, d)), 1.0))
 
 
 def distance_error(a: FloatArray, b: FloatArray) -> FloatArray:
