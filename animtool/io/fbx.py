@@ -30,7 +30,9 @@ clip per animation stack.
 
 Every ufbx object is copied into numpy inside the ``with ufbx.load_file(...)`` block: they
 must not outlive the scene (nor, in ufbx 0.0.5, be freed while it is open: they are held in
-:func:`_copy_scene`'s frame until it returns).
+:func:`_copy_scene`'s frame until it returns). Even so ufbx 0.0.5 can crash the interpreter,
+so the file is read in a child process (:mod:`animtool.io.fbx_worker`, about 0.4 s): a crash
+is one error line for that file.
 """
 
 from __future__ import annotations
@@ -148,9 +150,47 @@ def _trs(t: Any) -> tuple[tuple[float, float, float], tuple[float, float, float,
     return ((tr.x, tr.y, tr.z), (r.x, r.y, r.z, r.w), (s.x, s.y, s.z))
 
 
+READ_TIMEOUT_S = 600.0  # a reading child that takes longer is stopped
+
+
 def _read(path: Path, fps: float | None, geometry: bool = False) -> _Read:
+    """Everything load_fbx needs (:func:`read_here`), read in a child process.
+
+    ufbx 0.0.5's Python binding can crash the interpreter (freeing objects in the wrong
+    order, many meshes alive at once); in a child, a crash is one error line for this file,
+    not the end of the caller (a batch of thousands, a test run). The child sends the numpy
+    copies back pickled; it is our own process running our own code.
+    """
+    import importlib.util
+    import pickle
+    import subprocess
+    import sys
+
+    if importlib.util.find_spec("ufbx") is None:
+        raise UsageError("FBX input needs the ufbx package: pip install 'animtool[fbx]'")
+    if not path.is_file():
+        raise FbxError(f"{path}: no such file")
+    cmd = [sys.executable, "-m", "animtool.io.fbx_worker", str(path),
+           "" if fps is None else repr(float(fps)), "1" if geometry else "0"]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, timeout=READ_TIMEOUT_S, check=False)
+    except subprocess.TimeoutExpired:
+        raise FbxError(f"{path}: reading took over {READ_TIMEOUT_S:g} s; stopped") from None
+    if proc.returncode != 0 or not proc.stdout:
+        detail = proc.stderr.decode("utf-8", "replace").strip().splitlines()
+        why = (f"signal {-proc.returncode}" if proc.returncode < 0 else
+               detail[-1] if detail else f"exit {proc.returncode}")
+        raise FbxError(f"{path}: the FBX reader (ufbx) failed on this file ({why})")
+    status, payload = pickle.loads(proc.stdout)
+    if status == "ok":
+        return payload
+    kind, message = payload
+    raise (UsageError if kind == "usage" else FbxError)(message)
+
+
+def read_here(path: Path, fps: float | None, geometry: bool = False) -> _Read:
     """Everything load_fbx needs, copied out of the ufbx scene while it is alive (the
-    skinned meshes too when ``geometry``)."""
+    skinned meshes too when ``geometry``), in this process (see :func:`_read`)."""
     try:
         import ufbx
     except ImportError as exc:  # pragma: no cover - depends on the environment
