@@ -382,10 +382,6 @@ def test_meshopt_on_the_last_pass_writes_the_extension(tmp_path: Path) -> None:
 
 def test_the_passes_being_written_run_in_a_pipeline_too(tmp_path: Path) -> None:
     """transition and look-at run in a pipeline, with their commands' option names."""
-    reg = pl.registry()
-    missing = [n for n in ("transition", "look-at") if n not in reg.names]
-    if missing:
-        pytest.skip(f"not in this version: {', '.join(missing)}")
     p = pl.loads_pipeline(textwrap.dedent("""
         [[pass]]
         name = "transition"

@@ -59,3 +59,39 @@ def new_asset(skeleton: Skeleton, clips: Sequence[Clip] = (), generator: str = "
         doc["skins"] = [{"joints": list(range(b)), "inverseBindMatrices": 0}]
     asset = load_bytes(glb_bytes(doc, binary or None), source_name="<new asset>")
     return asset.with_clips(clips) if clips else asset
+
+
+class DataWriter:
+    """Appends arrays to one binary buffer as buffer views and accessors (4-byte aligned).
+
+    ``binary``, ``views`` and ``accessors`` are the growing buffer and the document's lists;
+    pass the document's own lists to extend them in place.
+    """
+
+    def __init__(self, binary: bytearray, views: list[dict[str, Any]],
+                 accessors: list[dict[str, Any]]) -> None:
+        self.binary = binary
+        self.views = views
+        self.accessors = accessors
+
+    def add(self, array: np.ndarray, ctype: int, type_: str, target: int | None,
+            bounds: bool = False) -> int:
+        """Index of a new accessor over ``array`` ``(N, C)`` (already in the stored dtype);
+        ``target``: the view's ARRAY_BUFFER / ELEMENT_ARRAY_BUFFER, or None; ``bounds``: write
+        ``min``/``max`` (required for POSITION)."""
+        self.binary.extend(b"\0" * (-len(self.binary) % 4))
+        raw = np.ascontiguousarray(array)
+        view: dict[str, Any] = {"buffer": 0, "byteOffset": len(self.binary),
+                                "byteLength": raw.nbytes}
+        if target is not None:
+            view["target"] = target
+        self.binary.extend(raw.tobytes())
+        self.views.append(view)
+        acc: dict[str, Any] = {"bufferView": len(self.views) - 1, "componentType": ctype,
+                               "count": len(raw), "type": type_}
+        if bounds:
+            acc["min"] = [float(v) for v in raw.min(axis=0)]
+            acc["max"] = [float(v) for v in raw.max(axis=0)]
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+

@@ -761,7 +761,7 @@ def load_bvh(path: str | Path, *, scale: float | None = None, units: str | None 
 # ---------------------------------------------------------------------------- the document
 def _document(skeleton: Skeleton, clips: list[Clip], mesh: bool) -> Asset:
     """``new_asset`` (nodes, skin) plus, when asked, a skinned stick mesh at the scene root."""
-    from animtool.io.build import new_asset
+    from animtool.io.build import DataWriter, new_asset
     from animtool.io.gltf import load_bytes
 
     base = new_asset(skeleton, (), generator="animtool (BVH import)")
@@ -780,22 +780,7 @@ def _document(skeleton: Skeleton, clips: list[Clip], mesh: bool) -> Asset:
     accessors = doc.setdefault("accessors", [])
     views = doc.setdefault("bufferViews", [])
 
-    def add(array: NDArray[Any], ctype: int, type_: str, target: int | None,
-            bounds: bool = False) -> int:
-        binary.extend(b"\0" * (-len(binary) % 4))
-        raw = np.ascontiguousarray(array)
-        view: dict[str, Any] = {"buffer": 0, "byteOffset": len(binary), "byteLength": raw.nbytes}
-        if target is not None:
-            view["target"] = target
-        binary.extend(raw.tobytes())
-        views.append(view)
-        acc: dict[str, Any] = {"bufferView": len(views) - 1, "componentType": ctype,
-                               "count": len(raw), "type": type_}
-        if bounds:
-            acc["min"] = [float(v) for v in raw.min(axis=0)]
-            acc["max"] = [float(v) for v in raw.max(axis=0)]
-        accessors.append(acc)
-        return len(accessors) - 1
+    add = DataWriter(binary, views, accessors).add
 
     positions, normals, bones, indices = geometry
     joint_type, joint_dtype = ((UNSIGNED_BYTE, np.uint8) if skeleton.bone_count <= 256

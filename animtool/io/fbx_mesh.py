@@ -401,7 +401,7 @@ def mesh_document(skeleton: Skeleton, primitives: list[Primitive], generator: st
                   source_name: str = "<fbx import>") -> Asset:
     """An Asset of the skeleton (nodes ``0..B-1``), an "Armature" node above its roots and
     one skinned mesh node (with its own skin) per primitive at the scene root."""
-    from animtool.io.build import new_asset
+    from animtool.io.build import DataWriter, new_asset
     from animtool.io.bvh import _unique_name
     from animtool.io.gltf import load_bytes
 
@@ -414,22 +414,7 @@ def mesh_document(skeleton: Skeleton, primitives: list[Primitive], generator: st
     accessors: list[dict[str, Any]] = []
     views: list[dict[str, Any]] = []
 
-    def add(array: NDArray[Any], ctype: int, type_: str, target: int | None,
-            bounds: bool = False) -> int:
-        binary.extend(b"\0" * (-len(binary) % 4))
-        raw = np.ascontiguousarray(array)
-        view: dict[str, Any] = {"buffer": 0, "byteOffset": len(binary), "byteLength": raw.nbytes}
-        if target is not None:
-            view["target"] = target
-        binary.extend(raw.tobytes())
-        views.append(view)
-        acc: dict[str, Any] = {"bufferView": len(views) - 1, "componentType": ctype,
-                               "count": len(raw), "type": type_}
-        if bounds:
-            acc["min"] = [float(v) for v in raw.min(axis=0)]
-            acc["max"] = [float(v) for v in raw.max(axis=0)]
-        accessors.append(acc)
-        return len(accessors) - 1
+    add = DataWriter(binary, views, accessors).add
 
     skins, meshes = [], []
     for prim in primitives:
