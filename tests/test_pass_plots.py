@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pictures import needs_matplotlib, pixels, png_size, run_cli
+from pictures import SHARED_GLTF, needs_matplotlib, pixels, png_size, run_cli
 
 from animtool.before_after import facing, ground_speed, world
 from animtool.core.transform import trs_to_matrix
@@ -81,6 +81,35 @@ def test_bad_plot_path_or_failed_pass_writes_nothing(capsys, tmp_path: Path,
                                tmp_path / "pic.png")
         assert code == 2 and text in err and len(err.strip().splitlines()) == 1, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.png"]
+
+
+# the same pictures of shared assets: (command, file under ../shared/assets, arguments)
+SHARED_CASES = [
+    ("compress", "gltf/Fox.glb", ()),
+    ("root-motion", "bvh/131_01.bvh", ()),  # CMU motion capture that travels 2.6 m
+    ("look-at", "gltf/Wizard.glb", ("--clip", "Idle", "--target", "0.8,1.7,2")),
+    ("transition", "gltf/Fox.glb", ("--from", "Walk", "--to", "Run")),
+    ("foot-lock", "gltf/Wizard.glb", ("--clip", "Walk")),
+]
+
+
+@needs_matplotlib
+@pytest.mark.parametrize("command,name,args", SHARED_CASES)
+def test_plot_of_a_shared_asset(capsys, tmp_path: Path, command: str, name: str,
+                                args: tuple[str, ...]) -> None:
+    path = SHARED_GLTF.parent / name
+    if not path.is_file():
+        pytest.skip(f"shared asset missing: {path}")
+    pic = tmp_path / "pic.png"
+    code, stdout, err = run_cli(capsys, command, path, "-o", tmp_path / "out.glb", *args,
+                                "--plot", pic)
+    assert code == 0, err
+    assert f"wrote plot {pic}" in stdout
+    w, h = png_size(pic.read_bytes())
+    assert w == COMMANDS[command][1] and h >= 250
+    img = pixels(pic.read_bytes())[..., :3]
+    assert img.std() > 0.05
+    assert ((img.max(axis=-1) - img.min(axis=-1)) > 0.3).sum() > 300
 
 
 def test_plot_option_is_listed_in_help(capsys) -> None:
