@@ -39,7 +39,12 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import importlib.util
 import math
+import os
+import pickle
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -161,19 +166,17 @@ def _read(path: Path, fps: float | None, geometry: bool = False) -> _Read:
     not the end of the caller (a batch of thousands, a test run). The child sends the numpy
     copies back pickled; it is our own process running our own code.
     """
-    import importlib.util
-    import pickle
-    import subprocess
-    import sys
-
     if importlib.util.find_spec("ufbx") is None:
         raise UsageError("FBX input needs the ufbx package: pip install 'animtool[fbx]'")
     if not path.is_file():
         raise FbxError(f"{path}: no such file")
     cmd = [sys.executable, "-m", "animtool.io.fbx_worker", str(path),
            "" if fps is None else repr(float(fps)), "1" if geometry else "0"]
+    # the child imports the same animtool as this process, installed or not
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
     try:
-        proc = subprocess.run(cmd, capture_output=True, timeout=READ_TIMEOUT_S, check=False)
+        proc = subprocess.run(cmd, capture_output=True, timeout=READ_TIMEOUT_S, check=False,
+                              env=env)
     except subprocess.TimeoutExpired:
         raise FbxError(f"{path}: reading took over {READ_TIMEOUT_S:g} s; stopped") from None
     if proc.returncode != 0 or not proc.stdout:
