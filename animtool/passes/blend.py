@@ -20,9 +20,11 @@ How (vectorised over frames; Python loops only over clips and bones):
    running slerp along the shortest path (``q = slerp(q, q_k, w_k / (w_1 + ... + w_k))``,
    exact weighted slerp for two clips). Channels a clip does not animate take the rest value.
    The root (the topmost animated node of the hips' chain, when a clip travels or turns)
-   mixes *velocity*, not position, over the ground: each clip's ground displacement over its
-   step of local time is weighted and integrated from the mixed start (heights are mixed),
-   so a clip whose cycles wrap under ``sync="phase"`` never snaps the character back.
+   mixes *velocity*, not position, over the ground: each clip's hips step over its step of
+   local time, in that clip's facing frame, is weighted, turned by the blend's own facing and
+   integrated from the mixed start (heights are mixed). A walk blended with a turn walks the
+   curve it faces, and a clip whose cycles wrap under ``sync="phase"`` never snaps the
+   character back.
 4. **Mask** (bone names): only the subtrees of those bones are mixed; every other bone plays
    the first clip (the base) as it is, e.g. ``--clips Walk,Wave --weights 0,1 --mask Spine``.
 5. **Bake**: LINEAR tracks at ``rate`` Hz (default: the clips' key rate, 30 Hz when they have
@@ -52,6 +54,7 @@ from animtool.errors import UsageError
 from animtool.passes import transition as tx
 
 NAME = "blend"
+FACING_WINDOW = 0.5  # s: the hips' yaw averaged over about a step is the facing
 
 FloatArray = NDArray[np.float64]
 
@@ -243,7 +246,8 @@ def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
         inside[sk.subtree(sk.find(m))] = True
     if not options.mask:
         inside[:] = True
-    notes_root = _mix_root_velocity(asset, sk, clips, weights, local_times, mixed_t, inside)
+    notes_root = _mix_root_velocity(asset, sk, clips, weights, local_times, mixed_t, mixed_r,
+                                    mixed_s, inside, 1.0 / rate)
     notes += notes_root
     base = poses[0]
     t = np.where(inside[None, :, None], mixed_t, base.translation)
@@ -290,28 +294,34 @@ def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
 
 
 def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: FloatArray,
-                       local_times: list[FloatArray], mixed_t: FloatArray,
-                       inside: NDArray[np.bool_]) -> list[str]:
-    """Mix the root's ground velocity instead of its position, in place in ``mixed_t``
-    ``(F, B, 3)``.
+                       local_times: list[FloatArray], mixed_t: FloatArray, mixed_r: FloatArray,
+                       mixed_s: FloatArray, inside: NDArray[np.bool_], dt: float) -> list[str]:
+    """Mix the character's ground velocity, in its own facing frame, instead of the root's
+    position; in place in ``mixed_t`` ``(F, B, 3)``.
 
-    The root carrier (the topmost animated node of the hips' chain, when a clip travels or
-    turns) gets, over each output frame, the weighted sum of each clip's own ground-plane
-    displacement over its step of local time (a step that wraps around a clip's cycles is
-    taken as the clip's nominal step at that time, not as the jump back), integrated from the
-    mixed start position; its height stays the weighted mix of heights. For clips played
-    straight through this equals the position mix; with ``sync="phase"`` wrapping a clip's
-    cycles it is what keeps the character from snapping back."""
+    Over each output frame, each clip's hips step over the ground (over its step of local time;
+    a step that wraps around a clip's cycles is taken as the clip's nominal step there, not as
+    the jump back) is expressed in that clip's facing frame (the hips' yaw), weighted, summed,
+    turned by the blended pose's own facing and integrated from the mixed start: the root
+    carrier (the topmost animated node of the hips' chain, when a clip travels or turns) is
+    moved to follow that path; heights stay the weighted mix. So a walk blended with a turn
+    walks a curve where it faces, and phase-synced cycles that wrap never snap back.
+    """
     rig = tx._build_rig(asset, clips, None, "align", NAME)
     k = rig.carrier
-    if k is None or not inside[k] or len(mixed_t) < 2:
+    if k is None or not inside[k] or len(mixed_t) < 2 or rig.hips is None:
         return []
     lin = rig.parent_world[:3, :3]
     inv = np.linalg.inv(lin)
-    ground = np.array([1.0, 0.0, 1.0])
-    disp = np.zeros((len(mixed_t) - 1, 3))
+    local_step = np.zeros((len(mixed_t) - 1, 3))
     wrapped = False
-    for c, w, lt in zip(clips, weights, local_times, strict=True):
+    # facing frames only when some clip turns: straight clips mix their steps as they are
+    # (exactly the position mix when they play straight through)
+    yaws = [np.unwrap(tx._trajectory(rig, sk.world_matrices(*_pose(c, sk, lt)))[1])
+            for c, lt in zip(clips, local_times, strict=True)]
+    turning = any(w > 0 and abs(y[-1] - y[0]) > tx.TRAVEL_TURN
+                  for w, y in zip(weights, yaws, strict=True))
+    for c, w, lt, yaw in zip(clips, weights, local_times, yaws, strict=True):
         if w <= 0:
             continue
         d = np.diff(lt)
@@ -323,16 +333,45 @@ def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: F
         late = t1 > c.end + 1e-9  # the step runs past the clip's end: take it before the next
         t0[late], t1[late] = lt[1:][late] - step[late], lt[1:][late]
         t0 = np.clip(t0, c.start, c.end)
-        p0 = c.sample(sk, t0).translation[:, k]
-        p1 = c.sample(sk, t1).translation[:, k]
-        disp += w * (p1 - p0)
-    world_disp = (disp @ lin.T) * ground
-    start = mixed_t[0, k] @ lin.T
-    path = start * ground + np.concatenate([np.zeros((1, 3)), np.cumsum(world_disp, axis=0)])
-    height = (mixed_t[:, k] @ lin.T) * (1.0 - ground)
-    mixed_t[:, k] = (path + height) @ inv.T
-    return ["root: the clips' ground velocities are mixed and integrated (a clip's cycles "
-            "wrap; its position would snap back)"] if wrapped else []
+        c0, _ = tx._trajectory(rig, sk.world_matrices(*_pose(c, sk, t0)))
+        c1, _ = tx._trajectory(rig, sk.world_matrices(*_pose(c, sk, t1)))
+        if turning:
+            facing_c = _smooth(yaw, FACING_WINDOW / max(float(np.median(np.abs(d))), 1e-9))
+            local_step += w * quat.rotate(tx._yaw_quat(-facing_c[:-1]), c1 - c0)
+        else:
+            local_step += w * (c1 - c0)
+    # the blended pose's own ground position and facing (the carrier's translation aside)
+    here, yaw = tx._trajectory(rig, sk.world_matrices(mixed_t, mixed_r, mixed_s))
+    if turning:
+        steps = quat.rotate(tx._yaw_quat(_smooth(yaw, FACING_WINDOW / dt)[:-1]), local_step)
+    else:
+        steps = local_step
+    path = here[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    mixed_t[:, k] += (path - here) @ inv.T  # the carrier moves everything below it rigidly
+    notes = ["root: the clips' ground velocities are mixed in their facing frames and "
+             "integrated along the blend's facing"] if turning else []
+    if wrapped:
+        notes.append("root: the clips' ground velocities are mixed and integrated (a clip's "
+                     "cycles wrap; its position would snap back)")
+    return notes
+
+
+def _smooth(yaw: FloatArray, frames: float) -> FloatArray:
+    """``yaw`` ``(F,)`` (radians, unwrapped) averaged over a centred window of about
+    ``frames`` frames (edges use what there is): the facing without the hips' sway."""
+    yaw = np.unwrap(yaw)
+    n = round(frames) // 2
+    if n < 1 or len(yaw) < 3:
+        return yaw
+    pad = np.pad(yaw, n, mode="edge")
+    cum = np.concatenate([[0.0], np.cumsum(pad)])
+    return (cum[2 * n + 1:] - cum[:-2 * n - 1]) / (2 * n + 1)
+
+
+def _pose(clip: Clip, sk: Skeleton, times: FloatArray) -> tuple[FloatArray, FloatArray,
+                                                                  FloatArray]:
+    pose = clip.sample(sk, times)
+    return pose.translation, pose.rotation, pose.scale
 
 
 def _phase_times(asset: Asset, clips: list[Clip], leader: Clip, times: FloatArray,

@@ -512,3 +512,23 @@ def test_blend_mixes_root_velocity_so_wrapped_cycles_do_not_snap_back(asset) -> 
     assert speed.min() > 0.9 * want and speed.max() < 1.02 * want, (speed.min(), speed.max())
     assert any("ground velocities" in n for n in rep.notes)
     assert abs(hips[-1, 0] - hips[0, 0]) < 0.01  # straight along +Z (a little sway)
+
+
+def test_blend_of_a_walk_and_a_turn_walks_where_it_faces(asset) -> None:
+    """Steps are mixed in each clip's facing frame and laid along the blend's facing: Walk
+    (straight +Z) half-and-half with TurnLeft (+90 degrees on the spot) walks a left curve,
+    not straight on while the body turns (a crab walk)."""
+    out, rep = bl.run(asset, bl.BlendOptions(("Walk", "TurnLeft"), (0.5, 0.5)))
+    clip = out.clip("Walk_TurnLeft_blend")
+    sk = asset.skeletons[0]
+    t = np.linspace(clip.start, clip.end, 61)
+    pose = clip.sample(sk, t)
+    hips = sk.world_matrices(pose.translation, pose.rotation, pose.scale)[:, sk.find("Hips")]
+    step = np.diff(hips[:, :3, 3], axis=0)
+    heading = np.degrees(np.arctan2(step[:, 0], step[:, 2]))
+    facing = np.degrees(np.arctan2(hips[1:, 0, 2], hips[1:, 2, 2]))
+    late = slice(40, None)
+    assert facing[-1] == pytest.approx(45.0, abs=6.0)  # half of TurnLeft's quarter turn
+    assert np.abs(np.median(heading[late]) - np.median(facing[late])) < 12.0
+    assert np.median(heading[late]) > 30.0  # the path turned left with the body
+    assert any("facing frames" in n for n in rep.notes)
