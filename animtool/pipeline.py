@@ -70,7 +70,7 @@ from typing import Any
 
 from animtool.core.asset import Asset
 from animtool.errors import AnimtoolError, OutputError, UsageError
-from animtool.units import Length, parse_length
+from animtool.units import Length, parse_length, parse_speed
 
 __all__ = [
     "ENTRIES",
@@ -741,13 +741,7 @@ def _speed(value: Any) -> Length:
     """A length per second: ``"20%/s"``, ``"1.4m/s"``, ``"1.4"`` or ``1.4`` (scene units/s)."""
     if isinstance(value, bool) or not isinstance(value, str | int | float):
         raise ValueError(f"expected a speed like '20%/s', '1.4m/s' or 1.4, got {show(value)}")
-    text = value.strip() if isinstance(value, str) else value
-    if isinstance(text, str) and text.endswith("/s"):
-        text = text[:-2]
-    try:
-        return parse_length(text)
-    except ValueError as exc:
-        raise ValueError(f"{exc} (per second)") from None
+    return parse_speed(value)
 
 
 def _seconds_or_auto(value: Any) -> float | str:
@@ -759,23 +753,13 @@ def _seconds_or_auto(value: Any) -> float | str:
     raise ValueError(f"expected a time >= 0 s or 'auto', got {show(value)}")
 
 
-_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
-
-
 def _forward(value: Any) -> str | tuple[float, ...]:
     """``"auto"``, a signed axis (``"+z"``; ``"z"`` is ``"+z"``) or a non-zero [x, y, z]."""
-    if isinstance(value, str):
-        text = value.strip().lower()
-        if text == "auto" or text in _AXES:
-            return text
-        if text in ("x", "y", "z"):
-            return "+" + text
-    elif isinstance(value, list) and len(value) == 3 and all(_is_number(v) and math.isfinite(v)
-                                                              for v in value):
-        if any(value):
-            return tuple(float(v) for v in value)
-        raise ValueError("expected a non-zero vector, got [0, 0, 0]")
-    raise ValueError(f"expected auto, {', '.join(_AXES)} or [x, y, z], got {show(value)}")
+    from animtool.passes.look_at import AXES, parse_forward
+
+    if isinstance(value, str) and "," in value:  # a TOML value names a vector as an array
+        raise ValueError(f"expected auto, {', '.join(AXES)} or [x, y, z], got {show(value)}")
+    return parse_forward(value, "[x, y, z]")
 
 
 def _limits(value: Any) -> dict[str, float]:

@@ -48,3 +48,17 @@ def parse_length(text: str | float) -> Length:
     if unit == "%":
         return Length(value / 100.0, relative=True)
     return Length(value * _UNITS[unit])
+
+
+def parse_speed(value: str | float) -> Length:
+    """A length per second: ``'20%/s'``, ``'1.4m/s'``, ``'1.4'`` or ``1.4`` (scene units/s);
+    ValueError on anything else (as :func:`parse_length`, "per second")."""
+    if isinstance(value, bool) or not isinstance(value, str | int | float):
+        raise ValueError(f"expected a speed like '20%/s', '1.4m/s' or 1.4, got {value!r}")
+    text = value.strip() if isinstance(value, str) else value
+    if isinstance(text, str) and text.endswith("/s"):
+        text = text[:-2]
+    try:
+        return parse_length(text)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (per second)") from None

@@ -21,7 +21,7 @@ from animtool.io import save
 from animtool.io.anyformat import load_any
 from animtool.passes import ik as ik_pass
 from animtool.passes.look_at import TargetTrack
-from animtool.units import Length, parse_length
+from animtool.units import Length, parse_speed
 
 MAX_TRACK_BYTES = 64 << 20  # a target track file larger than this is refused
 
@@ -243,12 +243,10 @@ class _SpeedType(click.ParamType):
                 ctx: click.Context | None) -> Length:
         if isinstance(value, Length):
             return value
-        text = str(value).strip()
-        text = text[:-2] if text.endswith("/s") else text
         try:
-            return parse_length(text)
+            return parse_speed(str(value))
         except ValueError as exc:
-            self.fail(f"{exc} (per second)", param, ctx)
+            self.fail(str(exc), param, ctx)
 
 
 class _LegType(click.ParamType):

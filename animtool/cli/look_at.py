@@ -28,19 +28,10 @@ class ForwardType(click.ParamType):
                 ctx: click.Context | None) -> str | tuple[float, ...]:
         if isinstance(value, tuple):
             return value
-        text = str(value).strip().lower()
-        if text == "auto":
-            return "auto"
-        if text in la.AXES:
-            return text
-        if text in ("x", "y", "z"):
-            return "+" + text
-        if "," in text:
-            vec = NumbersType(3).convert(text, param, ctx)
-            if not any(vec):
-                self.fail("expected a non-zero vector", param, ctx)
-            return vec
-        self.fail(f"expected auto, {', '.join(la.AXES)} or X,Y,Z, got {value!r}", param, ctx)
+        try:
+            return la.parse_forward(str(value))
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
 
 
 def _read_json(path: Path, what: str) -> Any:

@@ -99,6 +99,32 @@ _CHAIN_WORDS = frozenset({"head", "neck", "spine", "chest", "torso", "abdomen", 
 _END_WORDS = frozenset({"end", "top", "nub", "tip", "null", "site"})
 
 
+def parse_forward(value: Any, vector_form: str = "X,Y,Z") -> str | tuple[float, ...]:
+    """A forward axis as the CLI and pipelines take it: ``"auto"``, a signed axis (``"+z"``;
+    ``"z"`` is ``"+z"``), or a non-zero vector (``"X,Y,Z"`` text or 3 numbers). ValueError
+    otherwise, naming the vector as ``vector_form``."""
+    given = value
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text == "auto" or text in AXES:
+            return text
+        if text in ("x", "y", "z"):
+            return "+" + text
+        parts = text.split(",") if "," in text else None
+        if parts is not None:
+            try:
+                value = [float(p) for p in parts]
+            except ValueError:
+                value = None
+    if isinstance(value, list | tuple) and len(value) == 3 and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value):
+        if any(value):
+            return tuple(float(v) for v in value)
+        raise ValueError("expected a non-zero vector, got [0, 0, 0]")
+    raise ValueError(f"expected auto, {', '.join(AXES)} or {vector_form}, got {given!r}")
+
+
 # ---------------------------------------------------------------------------- options
 @dataclass(frozen=True, eq=False)
 class TargetTrack:
