@@ -8,6 +8,15 @@
   under DIR, with the same extension (``.bvh`` becomes ``.glb``). The plan is checked before any
   file is touched: two inputs with one output, or an output that is an input, are usage errors;
   files under DIR are never taken as inputs.
+- **URLs**: inputs and DIR may be fsspec URLs (``s3://bucket/lib``, ``gs://...``,
+  ``file:///shared/lib``, ``memory://...``; fsspec comes with ``animtool[dask]``, and each
+  protocol may need its own package, such as ``s3fs``: a missing one is a one-line usage error
+  before any work). Folders are listed with ``fs.find`` and globs with ``fs.glob``, with the same
+  layout, checks and order as local ones; a glTF's buffers and images are read beside it by the
+  local rule (inside its folder, never from the network), ``.bvh``/``.fbx`` through a temporary
+  local copy; outputs (a ``.gltf`` with its ``.bin``) are written whole (see
+  :mod:`animtool.io.fsspec_paths`). Workers open the URLs themselves. ``memory://`` lives in
+  one process: it runs with ``jobs=1`` or an in-process Dask cluster only.
 - **Isolation**: each file is loaded, run through the pipeline and written on its own; a file
   that fails is recorded (file, pass or stage, message) and the rest go on. Outputs are written
   to temporary files renamed into place, so a failure or an interrupt leaves no partial file.
@@ -15,7 +24,7 @@
   file at a time), or a Dask distributed cluster (``scheduler``: an address such as
   ``tcp://HOST:8786``, or a ``distributed.Client``; optional extra ``animtool[dask]``). Dask
   workers read and write the paths themselves, so inputs and DIR must be on a file system they
-  share, at the same absolute paths.
+  share, at the same absolute paths, or be URLs they can open (``s3://...``).
 - **Interrupts** (Ctrl-C): pool workers ignore SIGINT and finish the file they hold; files not
   started are dropped. ``skip_existing`` then resumes, skipping every file whose output exists.
 - **Progress** on stderr: a live bar (done, rate, ETA) on a terminal, plain lines every
@@ -34,6 +43,7 @@ import os
 import shutil
 import signal
 import sys
+import tempfile
 import time
 import uuid
 import xml.etree.ElementTree as ET
@@ -43,19 +53,24 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any, TextIO
 
 from animtool import __version__
-from animtool.errors import AnimtoolError, UsageError
+from animtool.errors import AnimtoolError, OutputError, UsageError
+from animtool.io import fsspec_paths as fsp
 from animtool.io.anyformat import SUFFIXES
 from animtool.pipeline import (
+    FileRun,
     Pipeline,
     StageFailed,
     StepFailed,
+    StepReport,
+    check_output,
     output_files,
     parse_pipeline,
     run_file,
+    run_pipeline,
 )
 
 DASK_HINT = "install the dask extra: pip install 'animtool[dask]'"
@@ -80,7 +95,8 @@ class BatchInterrupted(KeyboardInterrupt):
 # ---------------------------------------------------------------------------- the plan
 @dataclass(frozen=True)
 class Job:
-    """One file of a batch: ``input``/``output`` as shown, ``src``/``dst`` absolute."""
+    """One file of a batch: ``input``/``output`` as shown, ``src``/``dst`` absolute (a URL
+    stays the URL)."""
 
     index: int
     input: str
@@ -112,26 +128,41 @@ def _walk(root: str, exclude: str) -> list[str]:
     return out
 
 
-def _glob_base(pattern: str) -> str:
-    """The directory part of a glob before its first wildcard (``lib`` for ``lib/**/*.glb``)."""
-    parts = Path(pattern).parts
+def _glob_base(pattern: str, posix: bool = False) -> str:
+    """The directory part of a glob before its first wildcard (``lib`` for ``lib/**/*.glb``);
+    ``posix``: ``/``-separated whatever the OS (a path on a URL's filesystem)."""
+    flavor = PurePosixPath if posix else Path
+    parts = flavor(pattern).parts
     fixed = []
     for part in parts[:-1]:
         if _GLOB_CHARS & set(part):
             break
         fixed.append(part)
-    return str(Path(*fixed)) if fixed else "."
+    return str(flavor(*fixed)) if fixed else "."
 
 
 def expand_inputs(inputs: Iterable[str | Path], out_dir: str | Path) -> list[tuple[str, str]]:
     """``(path, relative output path)`` for INPUTS: files, directories and globs.
 
     Files under ``out_dir`` are left out of directories and globs. The same file named twice
-    is taken once. UsageError for an argument that names nothing.
+    is taken once. UsageError for an argument that names nothing. URL arguments give URLs
+    (:func:`animtool.io.fsspec_paths.expand`).
     """
-    out_real = os.path.realpath(out_dir)
+    out_dir = str(out_dir)
+    out_url = fsp.is_url(out_dir)
+    out_local = fsp.local_path(out_dir) if out_url else out_dir
+    out_real = os.path.realpath(out_local) if out_local is not None else "\0"  # "\0": no path
+    out_key = fsp.key(out_dir) if out_url else os.path.normcase(out_real)
     found: list[tuple[str, str]] = []
     for arg in map(str, inputs):
+        if fsp.is_url(arg):
+            urls, named = fsp.expand(arg, out_key, SUFFIXES, _GLOB_CHARS,
+                                      lambda p: _glob_base(p, posix=True))
+            if not named:
+                raise UsageError(f"no files match {arg!r}" if _GLOB_CHARS & set(arg) else
+                                 f"no such file or directory: {arg!r}")
+            found += urls
+            continue
         if os.path.lexists(arg):
             matches, base = [arg], None
         elif _GLOB_CHARS & set(arg):
@@ -161,7 +192,7 @@ def expand_inputs(inputs: Iterable[str | Path], out_dir: str | Path) -> list[tup
     seen: set[str] = set()
     unique = []
     for path, rel in found:
-        key = os.path.realpath(path)
+        key = fsp.key(path) if fsp.is_url(path) else os.path.realpath(path)
         if key not in seen:
             seen.add(key)
             unique.append((path, rel))
@@ -176,19 +207,48 @@ def output_name(rel: str) -> str:
     return str(path if path.suffix.lower() in (".glb", ".gltf") else path.with_suffix(".glb"))
 
 
+def _key(location: str) -> str:
+    """What two names of one file share: the real path, or the URL as fsspec spells it."""
+    return (fsp.key(location) if fsp.is_url(location) else
+            os.path.normcase(os.path.realpath(location)))
+
+
+def _output_files(dst: str) -> list[str]:
+    """The files an output writes (``.gltf`` also writes a ``.bin`` beside it)."""
+    if not fsp.is_url(dst):
+        return [str(f) for f in output_files(Path(dst))]
+    stem, dot, suffix = dst.rpartition(".")
+    return [dst, f"{stem}.bin"] if dot and suffix.lower() == "gltf" else [dst]
+
+
+def require_urls(inputs: Iterable[str | Path], out_dir: str | Path) -> None:
+    """One-line UsageError when a URL among ``inputs`` or ``out_dir`` cannot be opened here
+    (fsspec or the protocol's package not installed)."""
+    for location in (*map(str, inputs), str(out_dir)):
+        if fsp.is_url(location):
+            fsp.require(location)
+
+
 def plan(inputs: Iterable[str | Path], out_dir: str | Path) -> list[Job]:
     """The jobs of a batch, checked: no two inputs share an output, no output is an input."""
-    out_dir = Path(out_dir)
+    inputs = list(inputs)
+    require_urls(inputs, out_dir)
     pairs = expand_inputs(inputs, out_dir)
     jobs = []
     for i, (path, rel) in enumerate(pairs):
-        dst = out_dir / output_name(rel)
-        jobs.append(Job(i, path, str(dst), os.path.abspath(path), os.path.abspath(dst)))
+        if fsp.is_url(str(out_dir)):
+            dst = fsp.join(str(out_dir), output_name(rel))
+            absolute = dst
+        else:
+            dst = str(Path(out_dir) / output_name(rel))
+            absolute = os.path.abspath(dst)
+        jobs.append(Job(i, path, dst, path if fsp.is_url(path) else os.path.abspath(path),
+                        absolute))
     owners: dict[str, Job] = {}
     clashes = []
     for job in jobs:
-        for f in output_files(Path(job.dst)):
-            key = os.path.normcase(os.path.realpath(f))
+        for f in _output_files(job.dst):
+            key = _key(f)
             if key in owners:
                 clashes.append(f"{owners[key].input} and {job.input} -> {f}")
             owners[key] = job
@@ -196,7 +256,7 @@ def plan(inputs: Iterable[str | Path], out_dir: str | Path) -> list[Job]:
         more = f" (and {len(clashes) - 3} more)" if len(clashes) > 3 else ""
         raise UsageError(f"two inputs would write the same output: {'; '.join(clashes[:3])}"
                          f"{more}; rename one or run them into different --out-dir")
-    sources = {os.path.normcase(os.path.realpath(j.src)): j for j in jobs}
+    sources = {_key(j.src): j for j in jobs}
     over = [(sources[k], owners[k]) for k in owners if k in sources]
     if over:
         src, job = over[0]
@@ -237,6 +297,8 @@ def _pipeline(data: dict[str, Any]) -> Pipeline:
 
 
 def _size(path: str) -> int:
+    if fsp.is_url(path):
+        return fsp.size(path)
     try:
         return os.path.getsize(path)
     except OSError:
@@ -249,7 +311,10 @@ def process_job(pipeline_data: dict[str, Any], job: Job) -> FileResult:
     result = FileResult(job.index, job.input, job.output, FAILED, bytes_in=_size(job.src),
                         worker=f"pid {os.getpid()}")
     try:
-        run = run_file(_pipeline(pipeline_data), job.src, job.dst, make_dirs=True)
+        if fsp.is_url(job.src) or fsp.is_url(job.dst):
+            run: FileRun | UrlRun = run_url_file(_pipeline(pipeline_data), job.src, job.dst)
+        else:
+            run = run_file(_pipeline(pipeline_data), job.src, job.dst, make_dirs=True)
     except StepFailed as exc:
         result.error = {"stage": "pass", "pass": exc.pass_name, "index": exc.index,
                         "message": exc.detail}
@@ -267,6 +332,67 @@ def process_job(pipeline_data: dict[str, Any], job: Job) -> FileResult:
         result.passes = [s.as_dict(full=False) for s in run.steps]
     result.seconds = time.perf_counter() - start
     return result
+
+
+@dataclass
+class UrlRun:
+    """One file through a pipeline when its input or output is a URL (as :class:`FileRun`)."""
+
+    steps: list[StepReport]
+    written: list[str]
+    bytes_in: int
+    bytes_out: int
+
+
+def run_url_file(pipeline: Pipeline, src: str, dst: str) -> UrlRun:
+    """:func:`animtool.pipeline.run_file` for a URL input or output (the other may be local).
+
+    The asset is read as :func:`animtool.io.fsspec_paths.load_url` says, and saved by the usual
+    writer into a private temporary folder, whose files are then written to ``dst`` whole
+    (:func:`animtool.io.fsspec_paths.write_url`): the bytes are those of a local run. Errors as
+    ``run_file``'s: :class:`StageFailed` (load, save), :class:`StepFailed` (a pass).
+    """
+    from animtool.io import save
+    from animtool.io.anyformat import load_any
+
+    check_output(Path(dst.rpartition("/")[2]))
+    with tempfile.TemporaryDirectory(prefix="animtool-batch-") as tmp:
+        try:
+            if fsp.is_url(src):
+                read = fsp.load_url(src, Path(tmp) / "in")
+                asset, sources, bytes_in = read.asset, read.sources, read.bytes_in
+            else:
+                asset = load_any(src)
+                files = [Path(src), *(getattr(asset.source, "buffer_files", None) or [])]
+                sources = [str(p) for p in files]
+                bytes_in = sum(p.stat().st_size for p in files if p.is_file())
+        except AnimtoolError as exc:
+            raise StageFailed("load", exc) from exc
+        taken = {_key(s) for s in sources}
+        clash = [f for f in _output_files(dst) if _key(f) in taken]
+        if clash:
+            raise StageFailed("save", OutputError(
+                f"Refusing to overwrite the input {clash[0]}: name another output"))
+        result, steps = run_pipeline(asset, pipeline)
+        try:
+            if fsp.is_url(dst):
+                out = Path(tmp) / "out"
+                out.mkdir()
+                local = save(result, out / dst.rpartition("/")[2], meshopt=pipeline.write_mode)
+                blobs = {dst.rpartition("/")[0] + "/" + p.name: p.read_bytes() for p in local}
+                fsp.write_url(blobs)
+                written = list(blobs)
+                bytes_out = sum(map(len, blobs.values()))
+            else:
+                Path(dst).parent.mkdir(parents=True, exist_ok=True)
+                local = save(result, Path(dst), meshopt=pipeline.write_mode)
+                written = [str(p) for p in local]
+                bytes_out = sum(p.stat().st_size for p in local)
+        except AnimtoolError as exc:
+            raise StageFailed("save", exc) from exc
+        except OSError as exc:
+            raise StageFailed("save", OutputError(f"Cannot write {dst}: {exc}")) from exc
+    return UrlRun(steps, written, bytes_in, bytes_out)
 
 
 def _failed(job: Job, stage: str, message: str) -> FileResult:
@@ -567,8 +693,16 @@ def run_batch(pipeline: Pipeline, inputs: Iterable[str | Path], out_dir: str | P
     if scheduler is not None:
         require_dask()
     all_jobs = plan(inputs, out_dir)
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
     workers = min(jobs or cpu_count(), len(all_jobs))
+    if scheduler is None and workers > 1 and any(
+            fsp.is_url(loc) and "memory" in fsp.protocols(loc)
+            for loc in (str(out_dir), *(j.src for j in all_jobs))):
+        raise UsageError("memory:// URLs live in this process only: run them with --jobs 1 "
+                         "(or a Dask cluster in this process)")
+    if fsp.is_url(str(out_dir)):
+        fsp.makedirs(str(out_dir))
+    else:
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
     results: dict[int, FileResult] = {}
     if progress is None:
         progress = (_Quiet if quiet else Progress)(len(all_jobs))
@@ -585,7 +719,8 @@ def run_batch(pipeline: Pipeline, inputs: Iterable[str | Path], out_dir: str | P
 
     todo = []
     for job in all_jobs:
-        if skip_existing and os.path.exists(job.dst):
+        if skip_existing and (fsp.exists(job.dst) if fsp.is_url(job.dst) else
+                              os.path.exists(job.dst)):
             on_result(FileResult(job.index, job.input, job.output, SKIPPED,
                                  bytes_in=_size(job.src), bytes_out=_size(job.dst)))
         else:

@@ -6,11 +6,13 @@ import hashlib
 import io
 import json
 import os
+import posixpath
 import shutil
 import signal
 import subprocess
 import sys
 import time
+import uuid
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -295,3 +297,178 @@ def test_ctrl_c_leaves_no_partial_output_and_skip_existing_resumes(tmp_path: Pat
     assert report.count("skipped") == len(done)
     assert report.count("ok") == count - len(done)
     assert sorted(p.name for p in out.iterdir()) == [f"h{i}.glb" for i in range(count)]
+
+
+# ---------------------------------------------------------------------------- fsspec URLs
+# a part of the pooled library: a GLB, a .gltf with its .bin in a subfolder, a corrupt GLB
+URL_NAMES = ("humanoid.glb", "walk/deep/humanoid.gltf", "walk/deep/humanoid.bin",
+             "broken/corrupt.glb")
+
+
+@pytest.fixture
+def memory_fs():
+    """fsspec's in-process ``memory://`` filesystem and a fresh root folder on it."""
+    fsspec = pytest.importorskip("fsspec", reason="fsspec not installed (animtool[dask])")
+    fs = fsspec.filesystem("memory")
+    root = f"/animtool-{uuid.uuid4().hex[:8]}"
+    yield fs, root
+    if fs.exists(root):
+        fs.rm(root, recursive=True)
+
+
+def _memory_digest(fs, root: str) -> dict[str, bytes]:
+    return {posixpath.relpath(p, root): fs.cat_file(p) for p in fs.find(root)}
+
+
+def test_memory_urls_give_the_local_bytes_and_skip_existing(pooled, memory_fs) -> None:
+    fs, root = memory_fs
+    fs.pipe({f"{root}/lib/{n}": (pooled["lib"] / n).read_bytes() for n in URL_NAMES})
+    lib, out = f"memory://{root}/lib", f"memory://{root}/out"
+    report = batch.run_batch(COMPRESS, [lib], out, jobs=1, quiet=True)
+    # the local layout and order (a folder's files before its subfolders)
+    assert [f.input for f in report.files] == [f"memory://{root}/lib/{n}" for n in (
+        "humanoid.glb", "broken/corrupt.glb", "walk/deep/humanoid.gltf")]
+    assert report.files[0].output == f"memory://{root}/out/humanoid.glb"
+    (bad,) = report.failed
+    assert bad.input.endswith("/broken/corrupt.glb") and bad.error["stage"] == "load"
+    assert "truncated GLB" in bad.error["message"] and "\n" not in bad.error["message"]
+    written = _memory_digest(fs, f"{root}/out")
+    assert set(written) == {"humanoid.glb", "walk/deep/humanoid.gltf", "walk/deep/humanoid.bin"}
+    assert written == {n: (pooled["out"] / n).read_bytes() for n in written}  # the local bytes
+    local = {Path(f.input).relative_to(pooled["lib"]).as_posix(): f
+             for f in pooled["report"].files}
+    for f in report.files:
+        want = local[f.input.rpartition("/lib/")[2]]
+        assert (f.status, f.bytes_in, f.bytes_out) == (want.status, want.bytes_in, want.bytes_out)
+    assert _memory_digest(fs, f"{root}/lib") == {n: (pooled["lib"] / n).read_bytes()
+                                                 for n in URL_NAMES}
+    # --skip-existing asks the filesystem
+    fs.rm_file(f"{root}/out/humanoid.glb")
+    again = batch.run_batch(COMPRESS, [lib], out, jobs=1, skip_existing=True, quiet=True)
+    assert [f.status for f in again.files] == ["ok", "failed", "skipped"]
+    assert again.files[2].bytes_out == len(written["walk/deep/humanoid.gltf"])
+    assert _memory_digest(fs, f"{root}/out") == written
+
+
+def test_url_plan_globs_collisions_and_overwrites(memory_fs, tmp_path: Path) -> None:
+    fs, root = memory_fs
+    fs.pipe({f"{root}/lib/{p}": b"x" for p in ("a/one.glb", "a/b/two.glb", "three.glb",
+                                                "a/.hidden.glb", "notes.txt")})
+    lib, out = f"memory://{root}/lib", f"memory://{root}/out"
+    jobs = batch.plan([f"{lib}/a/**/*.glb", f"{lib}/three.glb"], out)
+    assert [(j.input, j.output) for j in jobs] == [
+        (f"memory://{root}/lib/a/b/two.glb", f"memory://{root}/out/b/two.glb"),
+        (f"memory://{root}/lib/a/one.glb", f"memory://{root}/out/one.glb"),
+        (f"memory://{root}/lib/three.glb", f"memory://{root}/out/three.glb")]
+    assert len(batch.plan([f"{lib}/three.glb", f"memory://{root}/lib/three.glb"], out)) == 1
+    fs.pipe_file(f"{root}/lib/three.bvh", b"HIERARCHY\n")
+    with pytest.raises(UsageError, match="two inputs would write the same output"):
+        batch.plan([lib], out)
+    fs.rm_file(f"{root}/lib/three.bvh")
+    with pytest.raises(UsageError, match="refusing to overwrite the input"):
+        batch.plan([lib], lib)
+    fs.pipe_file(f"{root}/lib/out/old.glb", b"x")  # an --out-dir inside the inputs is not read
+    assert all("old.glb" not in j.input for j in batch.plan([lib], f"{lib}/out"))
+    with pytest.raises(UsageError, match="no such file or directory"):
+        batch.plan([f"{lib}/missing"], out)
+    with pytest.raises(UsageError, match="no files match"):
+        batch.plan([f"{lib}/*.nope"], out)
+    with pytest.raises(UsageError, match=r"memory:// URLs live in this process only"):
+        batch.run_batch(COMPRESS, [lib], out, jobs=2, quiet=True)
+    assert not fs.exists(f"{root}/out")
+    # a file:// URL and a local path are one file
+    shutil.copy(SAMPLES / "humanoid.glb", tmp_path / "h.glb")
+    assert len(batch.plan([tmp_path / "h.glb", f"file://{tmp_path}/h.glb"], out)) == 1
+    with pytest.raises(UsageError, match="refusing to overwrite the input"):
+        batch.plan([f"file://{tmp_path}/h.glb"], tmp_path)
+
+
+def test_file_urls_on_a_process_pool_give_the_local_bytes(pooled, tmp_path: Path) -> None:
+    pytest.importorskip("fsspec", reason="fsspec not installed (animtool[dask])")
+    lib, out = tmp_path / "lib", tmp_path / "out"
+    for n in URL_NAMES[:3]:
+        (lib / n).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(pooled["lib"] / n, lib / n)
+    report = batch.run_batch(COMPRESS, [f"file://{lib}"], f"file://{out}", jobs=2, quiet=True)
+    assert [f.status for f in report.files] == ["ok", "ok"]
+    assert all(f.worker != f"pid {os.getpid()}" for f in report.files)  # workers opened them
+    assert _digest(out) == {n: _digest(pooled["out"])[n] for n in URL_NAMES[:3]}
+    assert not list(out.rglob(".*"))  # no temporary names left
+
+
+def test_dask_in_process_cluster_reads_and_writes_memory_urls(pooled, memory_fs) -> None:
+    distributed = pytest.importorskip(
+        "distributed", reason="dask.distributed not installed (pip install 'animtool[dask]')")
+    fs, root = memory_fs
+    names = ("humanoid.glb", "broken/corrupt.glb")
+    fs.pipe({f"{root}/lib/{n}": (pooled["lib"] / n).read_bytes() for n in names})
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        report = batch.run_batch(COMPRESS, [f"memory://{root}/lib"], f"memory://{root}/out",
+                                 scheduler=cluster.scheduler_address, quiet=True)
+    assert [f.status for f in report.files] == ["ok", "failed"]
+    assert _memory_digest(fs, f"{root}/out") == {
+        "humanoid.glb": (pooled["out"] / "humanoid.glb").read_bytes()}
+
+
+def test_url_gltf_buffers_stay_inside_its_folder(memory_fs, monkeypatch) -> None:
+    fs, root = memory_fs
+    doc = json.loads((SAMPLES / "humanoid.gltf").read_bytes())
+    bin_bytes = (SAMPLES / "humanoid.bin").read_bytes()
+    files = {f"{root}/x.bin": bin_bytes}
+    for name, uri in (("up.gltf", "../x.bin"), ("net.gltf", "https://example.com/x.bin"),
+                      ("gone.gltf", "gone.bin")):
+        doc["buffers"][0]["uri"] = uri
+        files[f"{root}/lib/{name}"] = json.dumps(doc).encode()
+    fs.pipe(files)
+    read: list[str] = []
+    real = type(fs).cat_file
+    monkeypatch.setattr(type(fs), "cat_file", lambda self, path, *a, **k: (
+        read.append(path), real(self, path, *a, **k))[1])
+    report = batch.run_batch(COMPRESS, [f"memory://{root}/lib"], f"memory://{root}/out",
+                             jobs=1, quiet=True)
+    assert f"{root}/x.bin" not in read  # never read, nor anything from the network
+    messages = {f.input.rpartition("/")[2]: f.error["message"] for f in report.failed}
+    lib = f"memory://{root}/lib"
+    assert messages == {
+        "up.gltf": f"{lib}/up.gltf: Refusing URI '../x.bin': it points outside the asset's "
+                   "folder (at /buffers/0/uri)",
+        "net.gltf": f"{lib}/net.gltf: Refusing URI 'https://example.com/x.bin': only relative "
+                    "paths inside the asset's folder are read (at /buffers/0/uri)",
+        "gone.gltf": f"{lib}/gone.gltf: Missing buffer file 'gone.bin' (expected "
+                     f"{lib}/gone.bin) (at /buffers/0/uri)"}
+
+
+def test_url_uri_rule_is_the_local_rule(tmp_path: Path) -> None:
+    from animtool.errors import InputError
+    from animtool.io.container import resolve_local_uri
+    from animtool.io.fsspec_paths import resolve_uri
+
+    for uri in ("a.bin", "sub/a.bin", "./a.bin", "sub/../a.bin", "a%20b.bin", "C:/x.bin", "",
+                "../x.bin", "sub/../../x.bin", "%2e%2e/x.bin", "..%2Fx.bin", "/etc/passwd",
+                "\\\\host\\x.bin", "http://h/x.bin", "https://h/x", "file:///x.bin",
+                "a%00.bin"):
+        try:
+            local = resolve_local_uri(uri, tmp_path, "/buffers/0/uri")
+        except InputError:
+            assert resolve_uri(uri) is None, uri
+        else:
+            assert resolve_uri(uri) == local.relative_to(tmp_path.resolve()).as_posix(), uri
+
+
+def test_url_writes_are_whole_or_nothing(tmp_path: Path, monkeypatch) -> None:
+    fsspec = pytest.importorskip("fsspec", reason="fsspec not installed (animtool[dask])")
+    from animtool.errors import OutputError
+    from animtool.io.fsspec_paths import write_url
+
+    out = f"file://{tmp_path}/o"
+    write_url({f"{out}/a.bin": b"bin", f"{out}/a.gltf": b"{}"})
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["a.bin", "a.gltf"]
+
+    def broken(self, *args, **kwargs):
+        raise OSError("disk on fire")
+
+    monkeypatch.setattr(fsspec.implementations.local.LocalFileSystem, "mv", broken)
+    with pytest.raises(OutputError, match=r"Cannot write .*/b\.glb: disk on fire"):
+        write_url({f"{out}/b.glb": b"glb"})
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["a.bin", "a.gltf"]

@@ -119,16 +119,18 @@ def passes(reference: bool, output_format: str) -> None:
 @click.command("batch")
 @pipeline_argument
 @click.argument("inputs", nargs=-1, required=True, metavar="INPUTS...")
-@click.option("--out-dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+@click.option("--out-dir", required=True, type=click.Path(file_okay=False),
               help="Where outputs go, keeping each input's path relative to the directory "
-                   "given (a glob's fixed prefix; a file's name). Inputs are never overwritten.")
+                   "given (a glob's fixed prefix; a file's name). Inputs are never overwritten. "
+                   "Inputs and --out-dir may be fsspec URLs (s3://bucket/lib, file:///shared; "
+                   "needs fsspec, from animtool[dask], and the protocol's package, e.g. s3fs).")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=None,
               help=f"Worker processes [default: the CPU count, {batch_mod.cpu_count()} here]; "
                    "1 runs in this process. Range: >= 1.")
 @click.option("--scheduler", metavar="ADDR", default=None,
               help="Run on a Dask distributed cluster (tcp://HOST:8786; needs animtool[dask]). "
                    "Workers read and write the paths: inputs and --out-dir must be on a file "
-                   "system they share.")
+                   "system they share, or URLs they can open.")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Write the report to FILE instead of stdout (a summary goes to stderr).")
 @click.option("--format", "output_format", type=click.Choice(["text", "json", "junit"]),
@@ -137,10 +139,10 @@ def passes(reference: bool, output_format: str) -> None:
 @click.option("--skip-existing", is_flag=True,
               help="Skip files whose output exists (resume an interrupted batch).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
-def batch(pipeline_path: Path, inputs: tuple[str, ...], out_dir: Path, jobs: int | None,
+def batch(pipeline_path: Path, inputs: tuple[str, ...], out_dir: str, jobs: int | None,
           scheduler: str | None, report_path: Path | None, output_format: str,
           skip_existing: bool, quiet: bool) -> None:
-    """Run PIPELINE.toml on every file of INPUTS (files, directories, quoted globs).
+    """Run PIPELINE.toml on every file of INPUTS (files, directories, quoted globs, URLs).
 
     Each file is independent: one that fails is reported (file, pass, message) and the rest go
     on. Progress goes to stderr (a bar on a terminal, plain lines otherwise). Exit 1 when any

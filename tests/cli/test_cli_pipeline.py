@@ -355,3 +355,54 @@ def test_batch_scheduler_without_dask_says_which_extra(run, toml, tmp_path: Path
     assert _one_line(res.err) == ("animtool: error: --scheduler needs Dask distributed; install "
                                   "the dask extra: pip install 'animtool[dask]'")
     assert not (tmp_path / "o").exists()
+
+
+def test_batch_memory_urls_exit_1_with_one_line_for_a_buffer_outside_its_folder(
+        run, toml) -> None:
+    fsspec = pytest.importorskip("fsspec", reason="fsspec not installed (animtool[dask])")
+    fs = fsspec.filesystem("memory")
+    root = "/animtool-cli-batch"
+    doc = json.loads((SAMPLE.parent / "humanoid.gltf").read_text())
+    doc["buffers"][0]["uri"] = "../x.bin"
+    fs.pipe({f"{root}/lib/a.glb": SAMPLE.read_bytes(),
+             f"{root}/lib/up.gltf": json.dumps(doc).encode(),
+             f"{root}/x.bin": (SAMPLE.parent / "humanoid.bin").read_bytes()})
+    try:
+        res = run("batch", toml('[[pass]]\nname = "compress"\n'), f"memory://{root}/lib",
+                  "--out-dir", f"memory://{root}/out", "--jobs", "1", "--format", "json")
+        assert res.code == 1
+        (line,) = [x for x in res.err.splitlines() if x.startswith("batch: FAILED memory:")]
+        assert line == (f"batch: FAILED memory://{root}/lib/up.gltf: load: memory://{root}/lib/"
+                        "up.gltf: Refusing URI '../x.bin': it points outside the asset's folder "
+                        "(at /buffers/0/uri)")
+        files = {f["input"]: f for f in json.loads(res.out)["files"]}
+        ok = files[f"memory://{root}/lib/a.glb"]
+        assert ok["status"] == "ok" and ok["output"] == f"memory://{root}/out/a.glb"
+        assert fs.find(f"{root}/out") == [f"{root}/out/a.glb"]
+    finally:
+        fs.rm(root, recursive=True)
+
+
+def test_batch_url_without_its_package_says_what_to_install(
+        run, toml, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("fsspec", reason="fsspec not installed (animtool[dask])")
+    from animtool.io import fsspec_paths
+
+    p = toml('[[pass]]\nname = "compress"\n')
+    missing = [(proto, pkg) for proto, pkg in (("s3", "s3fs"), ("gs", "gcsfs"), ("abfs", "adlfs"))
+               if importlib.util.find_spec(pkg) is None]
+    if not missing:
+        pytest.skip("s3fs, gcsfs and adlfs are all installed")
+    proto, pkg = missing[0]
+    res = run("batch", p, SAMPLE, "--out-dir", f"{proto}://bucket/out")
+    assert res.code == 2
+    assert _one_line(res.err) == (f"animtool: error: {proto}://bucket/out: {proto}:// URLs need "
+                                  f"the {pkg} package: pip install {pkg}")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(fsspec_paths.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "fsspec" else real(name, *a))
+    res = run("batch", p, "memory://lib", "--out-dir", tmp_path / "o")
+    assert res.code == 2
+    assert _one_line(res.err) == ("animtool: error: memory://lib: URLs need fsspec; install "
+                                  "fsspec: pip install 'animtool[dask]' (or pip install fsspec)")
+    assert not (tmp_path / "o").exists()  # nothing touched
