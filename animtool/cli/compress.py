@@ -12,7 +12,9 @@ from animtool.cli.options import (
     check_output_path,
     emit_report,
     format_option,
+    in_place_option,
     input_argument,
+    report_option,
 )
 from animtool.cli.params import LengthType
 from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
@@ -49,9 +51,8 @@ from animtool.units import Length
 @click.option("--meshopt-fallback", is_flag=True,
               help="With --meshopt: keep plain data beside the compressed streams, so readers "
                    "without the extension still load the file (the extension is then optional).")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the JSON report to this file.")
-@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@report_option
+@in_place_option
 @plot_option
 @format_option
 def compress(input_path: Path, output_path: Path, max_error: Length, shell: Length | None,

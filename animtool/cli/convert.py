@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from animtool.cli.options import check_output_path, input_argument
+from animtool.cli.options import check_output_path, in_place_option, input_argument
 from animtool.io import save
 from animtool.io.anyformat import load_any
 from animtool.io.bvh import UNITS
@@ -32,7 +32,7 @@ from animtool.io.bvh import UNITS
               help="FBX input: joints kept per mesh vertex; 8 adds JOINTS_1/WEIGHTS_1 where a "
                    "vertex needs them (not every viewer reads them) [default: 4, the largest, "
                    "renormalised].")
-@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@in_place_option
 @click.option("-q", "--quiet", is_flag=True, help="Print nothing on success.")
 def convert(input_path: Path, output_path: Path, fps: float | None, scale: float | None,
             units: str | None, up: str | None, max_influences: str | None, in_place: bool,

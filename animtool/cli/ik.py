@@ -13,7 +13,14 @@ import click
 import numpy as np
 
 from animtool import before_after
-from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
+from animtool.cli.options import (
+    check_output_path,
+    emit_report,
+    format_option,
+    in_place_option,
+    input_argument,
+    report_option,
+)
 from animtool.cli.params import LengthType, NumbersType, NumberType
 from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.errors import UsageError
@@ -168,9 +175,8 @@ def _csv_rows(text: str, where: str) -> tuple[list[float], list[list[float]]]:
 @click.option("--rate", type=NumberType(0.0, low_open=True, metavar="HZ"),
               default=ik_pass.DEFAULT_RATE, show_default=True,
               help="Grid solved in the window, besides the clip's own keys. Range: > 0.")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the JSON report to this file.")
-@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@report_option
+@in_place_option
 @format_option
 def ik(input_path: Path, output_path: Path, clip: str, effector: str,
        target: tuple[float, ...] | None, target_node: str | None, target_track: Path | None,
@@ -302,9 +308,8 @@ class _LegType(click.ParamType):
                    "exact, the knee may pop). Range: (0, 1].")
 @click.option("--rate", type=NumberType(0.0, low_open=True, metavar="HZ"), default=60.0,
               show_default=True, help="Grid solved besides the clip's keys. Range: > 0.")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the JSON report to this file.")
-@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@report_option
+@in_place_option
 @plot_option
 @format_option
 def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet: str,

@@ -10,7 +10,14 @@ from typing import Any
 import click
 
 from animtool import before_after
-from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
+from animtool.cli.options import (
+    check_output_path,
+    emit_report,
+    format_option,
+    in_place_option,
+    input_argument,
+    report_option,
+)
 from animtool.cli.params import NumbersType, NumberType
 from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.errors import UsageError
@@ -117,9 +124,8 @@ def _limits(path: Path | None) -> dict[str, float]:
 @click.option("--rate", type=NumberType(0.0, low_open=True, metavar="HZ"),
               default=la.DEFAULT_RATE, show_default=True,
               help="Bake grid in Hz, besides the clip's own keys. Range: > 0.")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the JSON report to this file.")
-@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@report_option
+@in_place_option
 @plot_option
 @format_option
 def look_at(input_path: Path, output_path: Path, clip: str, target: tuple[float, ...] | None,

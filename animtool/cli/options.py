@@ -15,6 +15,11 @@ input_argument = click.argument(
     type=click.Path(exists=True, dir_okay=False, path_type=Path),
 )
 
+report_option = click.option(
+    "--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
+    help="Also write the JSON report to this file.")
+in_place_option = click.option("--in-place", is_flag=True,
+                               help="Allow the output to be the input file.")
 format_option = click.option(
     "--format",
     "output_format",

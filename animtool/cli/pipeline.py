@@ -17,7 +17,13 @@ import click
 
 from animtool import batch as batch_mod
 from animtool import pipeline as pl
-from animtool.cli.options import check_output_path, echo_json, format_option, input_argument
+from animtool.cli.options import (
+    check_output_path,
+    echo_json,
+    format_option,
+    in_place_option,
+    input_argument,
+)
 from animtool.errors import AnimtoolError
 from animtool.io.container import atomic_write
 
@@ -41,7 +47,7 @@ pipeline_argument = click.argument(
               type=click.Path(dir_okay=False, path_type=Path), help="Output .glb or .gltf.")
 @click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Also write the JSON report (every pass's full report) to this file.")
-@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@in_place_option
 @format_option
 def run(pipeline_path: Path, input_path: Path, output_path: Path, report_path: Path | None,
         in_place: bool, output_format: str) -> None:

@@ -12,7 +12,9 @@ from animtool.cli.options import (
     check_output_path,
     emit_report,
     format_option,
+    in_place_option,
     input_argument,
+    report_option,
 )
 from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.io import save
@@ -48,9 +50,8 @@ from animtool.passes import root_motion as rm
 @click.option("--loop", is_flag=True,
               help="Make the in-place clip's last pose equal its first (lossy; the root keeps "
                    "the full travel).")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the JSON report to this file.")
-@click.option("--in-place", is_flag=True, help="Allow the output to be the input file.")
+@report_option
+@in_place_option
 @plot_option
 @format_option
 def root_motion(input_path: Path, output_path: Path, clips: tuple[str, ...], source: str | None,

@@ -8,7 +8,14 @@ from typing import Any
 import click
 
 from animtool import before_after
-from animtool.cli.options import check_output_path, emit_report, format_option, input_argument
+from animtool.cli.options import (
+    check_output_path,
+    emit_report,
+    format_option,
+    in_place_option,
+    input_argument,
+    report_option,
+)
 from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
 from animtool.io import save
 from animtool.io.anyformat import load_any
@@ -89,11 +96,6 @@ class _Numbers(click.ParamType):
 _output_option = click.option(
     "-o", "--out", "output_path", required=True,
     type=click.Path(dir_okay=False, path_type=Path), help="Output .glb or .gltf.")
-_report_option = click.option(
-    "--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-    help="Also write the JSON report to this file.")
-_in_place_option = click.option("--in-place", is_flag=True,
-                                help="Allow the output to be the input file.")
 _rate_option = click.option(
     "--rate", type=click.FloatRange(tx.RATE_RANGE[0], tx.RATE_RANGE[1]), default=None,
     metavar="HZ",
@@ -147,8 +149,8 @@ _rate_option = click.option(
 @_rate_option
 @click.option("--as", "--name", "name", metavar="NAME", default=None,
               help="Name of the new clip [default: <from>_to_<to>]; --name is the same.")
-@_report_option
-@_in_place_option
+@report_option
+@in_place_option
 @plot_option
 @format_option
 def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str,
@@ -198,8 +200,8 @@ def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str
 @click.option("--as", "--name", "name", metavar="NAME", default=None,
               help="Name of the new clip [default: the clip names joined by _ plus _blend]; "
                    "--name is the same.")
-@_report_option
-@_in_place_option
+@report_option
+@in_place_option
 @format_option
 def blend(input_path: Path, output_path: Path, clips: tuple[str, ...],
           weights: tuple[float, ...], mask: tuple[str, ...] | None, sync: str,
