@@ -183,6 +183,11 @@ def _read(path: Path, fps: float | None, geometry: bool = False) -> _Read:
         detail = proc.stderr.decode("utf-8", "replace").strip().splitlines()
         why = (f"signal {-proc.returncode}" if proc.returncode < 0 else
                detail[-1] if detail else f"exit {proc.returncode}")
+        if geometry:  # ufbx's crashes come from its mesh objects: the rest may still read
+            data = _read(path, fps, geometry=False)
+            data.mesh_note = (f"the meshes could not be read (ufbx failed: {why}); a stick "
+                              "mesh stands in")
+            return data
         raise FbxError(f"{path}: the FBX reader (ufbx) failed on this file ({why})")
     status, payload = pickle.loads(proc.stdout)
     if status == "ok":

@@ -469,3 +469,24 @@ def test_fan_triangles_and_top_influences() -> None:
     assert joints[0].tolist() == [7, 9, 5, 2]  # 0.4, 0.2 + 0.15, 0.3, 0.1
     assert np.allclose(weights[0], np.array([0.4, 0.35, 0.3, 0.1]) / 1.15)
     assert weights[1].tolist() == [0, 0, 0, 0] and joints[1].tolist() == [0, 0, 0, 0]
+
+
+def test_a_reader_crash_on_the_meshes_falls_back_to_the_stick_mesh(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """ufbx 0.0.5 can crash on mesh objects: the reading child dies, the file is read again
+    without geometry, and the import goes on with a stick mesh and says why."""
+    import animtool.io.fbx as fbx_module
+
+    real_run = subprocess.run
+
+    def crash_with_geometry(cmd: list[str], **kw: Any) -> Any:
+        if cmd[-1] == "1":  # the child asked for the meshes: it "segfaults"
+            return subprocess.CompletedProcess(cmd, -11, b"", b"")
+        return real_run(cmd, **kw)
+
+    monkeypatch.setattr(fbx_module.subprocess, "run", crash_with_geometry)
+    logged: list[str] = []
+    asset = load_fbx(_rig("huesitos.fbx"), log=logged.append)
+    assert len(asset.clips) == 1 and _skeleton(asset).bone_count > 10
+    assert "the meshes could not be read (ufbx failed: signal 11)" in logged[0]
+    assert [m["name"] for m in asset.source.document["meshes"]] == ["Bones"]
