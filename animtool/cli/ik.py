@@ -15,17 +15,14 @@ import numpy as np
 from animtool import before_after
 from animtool.cli.options import (
     check_output_path,
-    emit_report,
     format_option,
     in_place_option,
     input_argument,
     report_option,
 )
 from animtool.cli.params import LengthType, NumbersType, NumberType
-from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
+from animtool.cli.plotting import check_png_path, plot_option, run_pass
 from animtool.errors import UsageError
-from animtool.io import save
-from animtool.io.anyformat import load_any
 from animtool.passes import ik as ik_pass
 from animtool.passes.look_at import TargetTrack
 from animtool.units import Length, parse_speed
@@ -214,10 +211,8 @@ def ik(input_path: Path, output_path: Path, clip: str, effector: str,
     problems = options.problems()
     if problems:  # before reading the asset: bad options alone
         raise UsageError(f"{ik_pass.NAME}: " + "; ".join(problems))
-    asset = load_any(input_path)
-    result, report = ik_pass.run(asset, options)
-    save(result, output_path, overwrite_input=in_place)
-    emit_report(report.as_dict(), input_path, output_path, report_path, output_format, _text)
+    run_pass(input_path, output_path, lambda asset: ik_pass.run(asset, options),
+             in_place=in_place, report_path=report_path, output_format=output_format, text=_text)
 
 
 def _text(d: dict[str, Any]) -> list[str]:
@@ -345,12 +340,9 @@ def foot_lock(input_path: Path, output_path: Path, clips: tuple[str, ...], feet:
     problems = options.problems()
     if problems:
         raise UsageError(f"{fl.NAME}: " + "; ".join(problems))
-    asset = load_any(input_path)
-    result, report = fl.run(asset, options)
-    png = render_plot(plot_path, lambda: before_after.foot_lock_png(asset, result, report))
-    save(result, output_path, overwrite_input=in_place)
-    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
-                report_path, output_format, _foot_text)
+    run_pass(input_path, output_path, lambda asset: fl.run(asset, options), in_place=in_place,
+             report_path=report_path, output_format=output_format, text=_foot_text,
+             plot_path=plot_path, draw=before_after.foot_lock_png)
 
 
 def _foot_text(d: dict[str, Any]) -> list[str]:

@@ -12,17 +12,14 @@ import click
 from animtool import before_after
 from animtool.cli.options import (
     check_output_path,
-    emit_report,
     format_option,
     in_place_option,
     input_argument,
     report_option,
 )
 from animtool.cli.params import NumbersType, NumberType
-from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
+from animtool.cli.plotting import check_png_path, plot_option, run_pass
 from animtool.errors import UsageError
-from animtool.io import save
-from animtool.io.anyformat import load_any
 from animtool.passes import look_at as la
 
 
@@ -169,12 +166,9 @@ def look_at(input_path: Path, output_path: Path, clip: str, target: tuple[float,
         eye_offset=eye_offset, blend_in=blend_in, blend_out=blend_out,
         start=start, end=end, new_name=new_name, rate=rate,
     )
-    asset = load_any(input_path)
-    result, report = la.run(asset, options)
-    png = render_plot(plot_path, lambda: before_after.look_at_png(asset, result, report))
-    save(result, output_path, overwrite_input=in_place)
-    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
-                report_path, output_format, _text)
+    run_pass(input_path, output_path, lambda asset: la.run(asset, options), in_place=in_place,
+             report_path=report_path, output_format=output_format, text=_text,
+             plot_path=plot_path, draw=before_after.look_at_png)
 
 
 def _text(data: dict[str, Any]) -> list[str]:

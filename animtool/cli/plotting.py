@@ -9,6 +9,8 @@ follow one order, so a bad path or a failed pass writes nothing::
     png = render_plot(plot_path, lambda: draw(asset, result, report))
     save(result, output_path)
     data = write_plot(plot_path, png, report.as_dict())   # the picture, and "plot" in the report
+
+:func:`run_pass` is that order for a command whose pass reads one file and writes one.
 """
 
 from __future__ import annotations
@@ -67,3 +69,23 @@ def write_plot(path: Path | None, png: bytes | None, data: dict[str, Any]) -> di
         atomic_write({path: png})
         data["plot"] = str(path)
     return data
+
+
+def run_pass(input_path: Path, output_path: Path, run: Callable[[Any], tuple[Any, Any]], *,
+             in_place: bool, report_path: Path | None, output_format: str,
+             text: Callable[[dict[str, Any]], list[str]], plot_path: Path | None = None,
+             draw: Callable[[Any, Any, Any], bytes] | None = None) -> None:
+    """Load ``input_path``, ``run(asset) -> (result, report)``, draw ``draw(asset, result,
+    report)`` when a picture was asked for, save the result, then the picture, then print the
+    report: a failure at any step leaves nothing written after it."""
+    from animtool.cli.options import emit_report
+    from animtool.io import save
+    from animtool.io.anyformat import load_any
+
+    asset = load_any(input_path)
+    result, report = run(asset)
+    png = None if draw is None else render_plot(plot_path, lambda: draw(asset, result, report))
+    save(result, output_path, overwrite_input=in_place)
+    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
+                report_path, output_format, text)
+

@@ -10,15 +10,12 @@ import click
 from animtool import before_after
 from animtool.cli.options import (
     check_output_path,
-    emit_report,
     format_option,
     in_place_option,
     input_argument,
     report_option,
 )
-from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
-from animtool.io import save
-from animtool.io.anyformat import load_any
+from animtool.cli.plotting import check_png_path, plot_option, run_pass
 from animtool.passes import root_motion as rm
 
 
@@ -72,12 +69,9 @@ def root_motion(input_path: Path, output_path: Path, clips: tuple[str, ...], sou
         clips=tuple(clips), source=source, position=position, rotation=rotation,
         reference=reference, output=output_mode, loop=loop,
     )
-    asset = load_any(input_path)
-    result, report = rm.run(asset, options)
-    png = render_plot(plot_path, lambda: before_after.root_motion_png(asset, result, report))
-    save(result, output_path, overwrite_input=in_place)
-    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
-                report_path, output_format, _text)
+    run_pass(input_path, output_path, lambda asset: rm.run(asset, options), in_place=in_place,
+             report_path=report_path, output_format=output_format, text=_text,
+             plot_path=plot_path, draw=before_after.root_motion_png)
 
 
 def _text(data: dict[str, Any]) -> list[str]:

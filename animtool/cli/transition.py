@@ -10,15 +10,12 @@ import click
 from animtool import before_after
 from animtool.cli.options import (
     check_output_path,
-    emit_report,
     format_option,
     in_place_option,
     input_argument,
     report_option,
 )
-from animtool.cli.plotting import check_png_path, plot_option, render_plot, write_plot
-from animtool.io import save
-from animtool.io.anyformat import load_any
+from animtool.cli.plotting import check_png_path, plot_option, run_pass
 from animtool.passes import blend as bl
 from animtool.passes import transition as tx
 
@@ -175,12 +172,9 @@ def transition(input_path: Path, output_path: Path, from_clip: str, to_clip: str
         curve=curve, sync=sync, target_start=target_start, name=name, half_life=half_life,
         decay=decay, rate=rate, root=root, hips=hips, velocity_time=velocity_time,
     )
-    asset = load_any(input_path)
-    result, report = tx.run(asset, options)
-    png = render_plot(plot_path, lambda: before_after.transition_png(asset, result, report))
-    save(result, output_path, overwrite_input=in_place)
-    emit_report(write_plot(plot_path, png, report.as_dict()), input_path, output_path,
-                report_path, output_format, _transition_text)
+    run_pass(input_path, output_path, lambda asset: tx.run(asset, options), in_place=in_place,
+             report_path=report_path, output_format=output_format, text=_transition_text,
+             plot_path=plot_path, draw=before_after.transition_png)
 
 
 @click.command("blend")
@@ -216,11 +210,8 @@ def blend(input_path: Path, output_path: Path, clips: tuple[str, ...],
     check_output_path(input_path, output_path, in_place)
     options = bl.BlendOptions(clips=clips, weights=weights, mask=mask or (), name=name,
                               rate=rate, sync=sync)
-    asset = load_any(input_path)
-    result, report = bl.run(asset, options)
-    save(result, output_path, overwrite_input=in_place)
-    emit_report(report.as_dict(), input_path, output_path, report_path, output_format,
-                _blend_text)
+    run_pass(input_path, output_path, lambda asset: bl.run(asset, options), in_place=in_place,
+             report_path=report_path, output_format=output_format, text=_blend_text)
 
 
 def _num(value: float | None, fmt: str = ".3g") -> str:
