@@ -22,13 +22,14 @@ import argparse
 import hashlib
 import json
 import os
-import platform
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _common import machine_line
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared" / "assets" / "gltf"
@@ -105,8 +106,7 @@ def main() -> None:
         toml = opts.pipeline or tmp_path / "compress.toml"
         if opts.pipeline is None:
             toml.write_text('[[pass]]\nname = "compress"\n')
-        print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
-              f"{platform.python_version()}; {files} files ({opts.copies} copies of "
+        print(f"{machine_line()}; {files} files ({opts.copies} copies of "
               f"{'the shared assets + ' if SHARED.is_dir() else ''}the sample humanoid"
               f"{', 1 corrupt' if not opts.no_corrupt else ''}); pipeline {toml.name}")
         print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (the "

@@ -18,15 +18,11 @@ Also the shared CMU files (``../shared/assets/bvh``) when present.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import statistics
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from _common import machine_line, median_time
 
 import animtool
 from animtool.io.bvh import load_bvh, read_bvh
@@ -35,13 +31,6 @@ SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "assets" / "bvh
 TARGET_S = 0.5
 
 
-def median_time(fn: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def synthetic_bvh(joints: int = 31, frames: int = 3000, rate: float = 120.0,
@@ -103,8 +92,7 @@ def main() -> None:
     parser.add_argument("--joints", type=int, default=31)
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
-    print(f"machine: {platform.machine()} {platform.processor() or ''} cores={os.cpu_count()} "
-          f"python {platform.python_version()} numpy {np.__version__}")
+    print(machine_line(numpy=True))
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "synthetic.bvh"
         path.write_text(synthetic_bvh(args.joints, args.frames))

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import subprocess
 import sys
 from pathlib import Path
+
+from _common import machine_line
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "assets" / "gltf"
 
@@ -59,8 +59,7 @@ def main() -> None:
     parser.add_argument("--bones", type=int, default=100)
     parser.add_argument("--frames", type=int, default=10_000)
     args = parser.parse_args()
-    print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
-          f"{platform.python_version()}")
+    print(machine_line())
     rows = []
     if SHARED.is_dir():
         for path in sorted(SHARED.rglob("*.gl*")):

@@ -13,29 +13,18 @@ threads), so the figure is per core.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import statistics
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from animtool.synth import chain_rig
+from _common import machine_line, median_time
 
 import animtool
 from animtool.core import transform
+from animtool.synth import chain_rig
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "assets" / "gltf"
 
 
-def median_time(fn: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -45,8 +34,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
 
-    print(f"machine: {platform.machine()} {platform.processor() or ''} cores={os.cpu_count()} "
-          f"python {platform.python_version()} numpy {np.__version__}")
+    print(machine_line(numpy=True))
 
     if SHARED.is_dir():
         print("\nload (median of", args.repeat, "runs)")

@@ -9,23 +9,11 @@ chain (0.25 m bones, random reachable targets), both from random start poses. Me
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import statistics
-import time
 
 import numpy as np
+from _common import machine_line, median_time
 
 from animtool.core import ik, quat
-
-
-def median_time(fn, repeat: int = 3) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -33,8 +21,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=10_000)
     args = parser.parse_args()
     f = args.frames
-    print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
-          f"{platform.python_version()}")
+    print(machine_line())
     rng = np.random.default_rng(0)
     leg = np.array([[0.0, -0.45, 0.0], [0.0, -0.45, 0.0]])
     start = quat.normalize(rng.normal(size=(f, 2, 4)) * 0.1 + [0, 0, 0, 1])

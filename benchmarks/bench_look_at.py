@@ -9,9 +9,9 @@ and to the side; times the whole pass (``animtool.passes.look_at.run``: sampling
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import time
+
+from _common import machine_line
 
 from animtool import synth
 from animtool.passes import look_at as la
@@ -21,8 +21,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=10_000)
     args = parser.parse_args()
-    print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
-          f"{platform.python_version()}")
+    print(machine_line())
     asset = synth.humanoid_asset()
     idle = synth.idle_clip(asset.skeletons[0], duration=args.frames / 30.0, name="LongIdle")
     asset = asset.with_clips([idle])

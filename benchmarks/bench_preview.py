@@ -13,11 +13,11 @@ when a 16-pose skeleton sheet (front, or all three views) takes 3 s or more.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
+
+from _common import machine_line
 
 from animtool.io.anyformat import load_any
 from animtool.preview import preview_png
@@ -48,8 +48,7 @@ def main() -> int:
     asset = load_any(args.asset)
     clip = args.clip or ("Run" if "Run" in [c.name for c in asset.clips] else asset.clips[0].name)
     sk = max(asset.skeletons, key=lambda s: s.bone_count)
-    lines = [f"machine: {platform.machine()} cores={os.cpu_count()} python "
-             f"{platform.python_version()}",
+    lines = [machine_line(),
              f"rig: {args.asset.name} ({sk.bone_count} bones, {len(sk.joint_bones())} joints), "
              f"clip {clip!r}, {POSES} poses, best of {args.repeat}"]
     preview_png(asset, clip, POSES, view="front")  # warm-up: imports, fonts, FK compile

@@ -9,10 +9,10 @@ asset, with the per-clip seconds the report gives, and on the humanoid sample wi
 
 from __future__ import annotations
 
-import os
-import platform
 import time
 from pathlib import Path
+
+from _common import machine_line
 
 import animtool
 from animtool import synth
@@ -37,8 +37,7 @@ def run(label: str, asset: animtool.Asset) -> None:
 
 
 def main() -> None:
-    print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
-          f"{platform.python_version()}")
+    print(machine_line())
     for path in sorted(SHARED.rglob("*.gl*")) if SHARED.is_dir() else []:
         run(path.name, animtool.load(path))
     humanoid = synth.humanoid_asset()

@@ -9,17 +9,16 @@ every frame pair by motion matching (``at="auto"``) and bakes crossfade and iner
 
 from __future__ import annotations
 
-import os
-import platform
 import time
+
+from _common import machine_line
 
 from animtool import synth
 from animtool.passes import transition as tx
 
 
 def main() -> None:
-    print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
-          f"{platform.python_version()}")
+    print(machine_line())
     base = synth.humanoid_asset()
     sk = base.skeletons[0]
     for frames in (1_000, 10_000):

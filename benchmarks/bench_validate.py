@@ -10,12 +10,12 @@ node process per file, as CI runs it) when Node and the npm package are present.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from _common import machine_line
 
 from animtool.validate import validate_file
 
@@ -30,8 +30,7 @@ def main() -> None:
     files = sorted(SHARED.rglob("*.gl*"))
     if not files:
         sys.exit(f"no assets under {SHARED}")
-    print(f"machine: {platform.machine()} cores={os.cpu_count()} python "
-          f"{platform.python_version()}; {len(files)} files")
+    print(f"{machine_line()}; {len(files)} files")
     t0 = time.perf_counter()
     for _ in range(args.repeat):
         for f in files:
