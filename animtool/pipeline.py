@@ -70,7 +70,20 @@ from typing import Any
 
 from animtool.core.asset import Asset
 from animtool.errors import AnimtoolError, OutputError, UsageError
-from animtool.units import Length, parse_length, parse_speed
+from animtool.options import (
+    _UNSET,
+    KINDS,  # noqa: F401 (re-exported)
+    LENGTH_HELP,
+    BadValue,
+    OptionSpec,
+    _is_number,
+    declared_options,
+    kind_of,
+    length_text,
+    show,
+    toml_value,
+)
+from animtool.units import Length, parse_speed
 
 __all__ = [
     "ENTRIES",
@@ -95,15 +108,6 @@ __all__ = [
     "run_file",
     "run_pipeline",
 ]
-
-KINDS = ("length", "number", "integer", "bool", "choice", "string", "strings", "numbers", "value")
-_KIND_TEXT = {
-    "length": "length", "number": "number", "integer": "integer", "bool": "true/false",
-    "choice": "string", "string": "string", "strings": "array of strings",
-    "numbers": "array of numbers", "value": "any TOML value",
-}
-LENGTH_HELP = "'0.1mm', '3cm', '0.03' (scene units, metres) or '0.01%' (of rig height)"
-
 
 class PipelineError(UsageError):
     """A pipeline that cannot run: every problem, each with its TOML path (exit 2)."""
@@ -136,226 +140,6 @@ class StepFailed(AnimtoolError):
         self.index = index
         self.pass_name = pass_name
         self.detail = detail
-
-
-class _Bad(Exception):
-    """One option value that cannot be used (message without the TOML path)."""
-
-
-# ---------------------------------------------------------------------------- option specs
-_UNSET: Any = object()
-
-
-@dataclass(frozen=True)
-class OptionSpec:
-    """One option of a pass, as written in a pipeline file.
-
-    Attributes:
-        key: the TOML key: the CLI option name with dashes as underscores (``max_error``).
-        kind: one of ``KINDS``: ``length`` (``'0.1mm'``, ``'0.01%'``, a number in scene units),
-            ``number``, ``integer``, ``bool``, ``choice`` (a string of ``choices``), ``string``,
-            ``strings`` / ``numbers`` (arrays), ``value`` (passed on as given; the pass checks).
-        default: the default as it would be written in TOML (``"0.01%"``); ``None``: unset (the
-            pass decides, as ``default_text`` describes).
-        help: what the option does.
-        field: the options dataclass field it sets; ``None`` for options used by a hook only
-            (compress's ``meshopt_fallback`` chooses the writer mode).
-        unit: of numbers (``Hz``, ``scene units``); ``length`` for lengths.
-        choices: allowed values (``choice``, or a short list of integers).
-        minimum, maximum, min_open, max_open: the range of a number or integer.
-        default_text: how an unset default is chosen.
-        example: a valid value, shown (commented out) in the reference for unset options.
-        size: the length of a ``numbers`` array (``None``: any).
-        range_note: the range in words, when the numbers above do not say it all.
-        type_note: the type in words, in place of the kind's (``"seconds or 'auto'"``).
-        parse: converts the TOML value in place of the kind's rules (for ``value`` options
-            with a form of their own: ``"auto"`` or bone names, a speed ``"20%/s"``); raises
-            ``ValueError`` saying what was expected. Its result is what the command's option
-            gives (``"auto"``, a tuple of names).
-        to_field: the options dataclass value of a converted value, as the command turns
-            its option into the field (``"auto"`` -> ``()``, degrees -> radians); ``None``:
-            the value itself.
-    """
-
-    key: str
-    kind: str
-    default: Any
-    help: str
-    field: str | None = _UNSET
-    unit: str = ""
-    choices: tuple[Any, ...] = ()
-    minimum: float | None = None
-    maximum: float | None = None
-    min_open: bool = False
-    max_open: bool = False
-    default_text: str = ""
-    example: Any = None
-    size: int | None = None
-    range_note: str = ""
-    type_note: str = ""
-    parse: Callable[[Any], Any] | None = None
-    to_field: Callable[[Any], Any] | None = None
-
-    def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"OptionSpec {self.key}: expected kind in {KINDS}, got {self.kind!r}")
-        if self.field is _UNSET:
-            object.__setattr__(self, "field", self.key)
-
-    @property
-    def cli_name(self) -> str:
-        return "--" + self.key.replace("_", "-")
-
-    @property
-    def type_text(self) -> str:
-        if self.type_note:
-            return self.type_note
-        if self.kind == "choice":
-            return "one of " + ", ".join(str(c) for c in self.choices)
-        if self.kind == "numbers" and self.size:
-            return f"array of {self.size} numbers"
-        return _KIND_TEXT[self.kind]
-
-    @property
-    def range_text(self) -> str:
-        if self.range_note:
-            return self.range_note
-        if self.kind == "length":
-            return "> 0"
-        if self.choices and self.kind != "choice":
-            return " or ".join(str(c) for c in self.choices)
-        parts = []
-        if self.minimum is not None:
-            parts.append(f"{'>' if self.min_open else '>='} {self.minimum:g}")
-        if self.maximum is not None:
-            parts.append(f"{'<' if self.max_open else '<='} {self.maximum:g}")
-        return ", ".join(parts)
-
-    @property
-    def default_description(self) -> str:
-        if self.default is None:
-            return f"unset ({self.default_text})" if self.default_text else "unset"
-        return toml_value(self.default)
-
-    def convert(self, value: Any) -> Any:
-        """The Python value for the TOML ``value``; ``_Bad`` with the reason when it is not one."""
-        kind = self.kind
-        if self.parse is not None:
-            try:
-                return self.parse(value)
-            except ValueError as exc:
-                raise _Bad(str(exc)) from None
-        if kind == "value":
-            return value
-        if kind == "length":
-            if isinstance(value, bool) or not isinstance(value, str | int | float):
-                raise _Bad(f"expected a length like '0.1mm', '3cm', '0.03' or '0.01%', got "
-                           f"{show(value)}")
-            try:
-                return parse_length(value)
-            except ValueError as exc:
-                raise _Bad(str(exc)) from None
-        if kind == "bool":
-            if not isinstance(value, bool):
-                raise _Bad(f"expected true or false, got {show(value)}")
-            return value
-        if kind in ("number", "integer"):
-            return self._number(value)
-        if kind == "choice":
-            if not isinstance(value, str) or value not in self.choices:
-                raise _Bad(f"expected one of {', '.join(map(str, self.choices))}, got "
-                           f"{show(value)}")
-            return value
-        if kind == "string":
-            if not isinstance(value, str):
-                raise _Bad(f"expected a string, got {show(value)}")
-            return value
-        if kind == "strings":
-            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-                raise _Bad(f"expected an array of strings like [\"Walk\"], got {show(value)}")
-            return tuple(value)
-        # numbers
-        if not isinstance(value, list) or not all(_is_number(v) for v in value):
-            raise _Bad(f"expected an array of numbers like [0.0, 1.6, 2.0], got {show(value)}")
-        if self.size is not None and len(value) != self.size:
-            raise _Bad(f"expected an array of {self.size} numbers, got {len(value)}")
-        if not all(math.isfinite(v) for v in value):
-            raise _Bad(f"expected finite numbers, got {show(value)}")
-        return tuple(float(v) for v in value)
-
-    def _number(self, value: Any) -> Any:
-        if self.kind == "integer":
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise _Bad(f"expected an integer, got {show(value)}")
-        elif not _is_number(value):
-            raise _Bad(f"expected a number, got {show(value)}")
-        elif not math.isfinite(value):
-            raise _Bad(f"expected a finite number, got {show(value)}")
-        if self.choices and value not in self.choices:
-            raise _Bad(f"expected {' or '.join(map(str, self.choices))}, got {show(value)}")
-        low, high = self.minimum, self.maximum
-        if (low is not None and (value < low or (self.min_open and value == low))) or \
-                (high is not None and (value > high or (self.max_open and value == high))):
-            unit = f" {self.unit}" if self.unit else ""
-            raise _Bad(f"expected {self.range_text}{unit}, got {show(value)}")
-        return value if self.kind == "integer" else float(value)
-
-    def field_value(self, value: Any) -> Any:
-        """The options dataclass value of a converted ``value`` (see ``to_field``)."""
-        return value if self.to_field is None else self.to_field(value)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def show(value: Any) -> str:
-    """A value as the user wrote it: strings quoted, booleans as TOML writes them."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(show(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "a table"
-    if _is_number(value):
-        return repr(value)
-    return f"a {type(value).__name__}"
-
-
-def toml_value(value: Any) -> str:
-    """``value`` as TOML text (strings, numbers, booleans and arrays of them)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        out = value.replace("\\", "\\\\").replace('"', '\\"')
-        return f'"{out}"'
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        text = repr(value)
-        return text if any(c in text for c in ".en") else text + ".0"
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        items = ", ".join(f"{_toml_key(k)} = {toml_value(v)}" for k, v in value.items())
-        return "{" + (f" {items} " if items else "") + "}"
-    if isinstance(value, Length):
-        return toml_value(length_text(value))
-    raise TypeError(f"cannot write {value!r} as TOML")
-
-
-def _toml_key(key: Any) -> str:
-    key = str(key)
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else toml_value(key)
-
-
-def length_text(value: Length) -> str:
-    """The text :func:`animtool.units.parse_length` reads back as ``value``."""
-    if value.relative:
-        return f"{value.value * 100:.12g}%"
-    return f"{value.value:.12g}"
 
 
 # ---------------------------------------------------------------------------- pass specs
@@ -434,7 +218,7 @@ class PassEntry:
         if not callable(run):
             raise RegistryError(f"pass {self.name}: {self.module} has no run(asset, options)")
         if self.options is None:
-            options = options_from_dataclass(cls)
+            options = declared_options(cls) or options_from_dataclass(cls)
         elif callable(self.options):
             options = tuple(self.options())
         else:
@@ -502,7 +286,7 @@ def options_from_dataclass(cls: type) -> tuple[OptionSpec, ...]:
             default = f.default_factory()
         else:
             default = None
-        kind, choices, size = _kind_of(hints.get(f.name, Any))
+        kind, choices, size = kind_of(hints.get(f.name, Any))
         if isinstance(default, Length):
             default = length_text(default)
         elif isinstance(default, tuple):
@@ -520,34 +304,6 @@ def options_from_dataclass(cls: type) -> tuple[OptionSpec, ...]:
                               choices=choices, size=size,
                               unit="length" if kind == "length" else ""))
     return tuple(out)
-
-
-def _kind_of(hint: Any) -> tuple[str, tuple[Any, ...], int | None]:
-    args = [a for a in typing.get_args(hint) if a is not type(None)]
-    origin = typing.get_origin(hint)
-    if origin in (typing.Union, types.UnionType) and len(args) == 1:
-        return _kind_of(args[0])
-    if hint is Length:
-        return "length", (), None
-    if hint is bool:
-        return "bool", (), None
-    if hint is int:
-        return "integer", (), None
-    if hint is float:
-        return "number", (), None
-    if hint is str:
-        return "string", (), None
-    if origin is typing.Literal and all(isinstance(a, str) for a in args):
-        return "choice", tuple(args), None
-    if origin in (tuple, list):
-        items = typing.get_args(hint)
-        variadic = len(items) == 2 and items[1] is Ellipsis
-        inner = set(items[:1] if variadic else items)
-        if inner == {str}:
-            return "strings", (), None
-        if inner and inner <= {float, int}:
-            return "numbers", (), None if variadic or origin is list else len(items)
-    return "value", (), None
 
 
 def _attribute_docs(doc: str) -> dict[str, str]:
@@ -1282,7 +1038,7 @@ def _parse_step(i: int, table: dict[str, Any], reg: Registry,
         try:
             settings[key] = option.convert(value)
             given[key] = value
-        except _Bad as exc:
+        except BadValue as exc:
             problems.append(f"{where}.{key}: {exc}")
             bad.add(key)
     for option in spec.options:
@@ -1325,7 +1081,7 @@ def _default(option: OptionSpec) -> Any:
         return None
     try:
         return option.convert(option.default)
-    except _Bad:
+    except BadValue:
         return option.default
 
 
