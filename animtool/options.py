@@ -360,7 +360,7 @@ def declared_options(cls: type) -> tuple[OptionSpec, ...]:
         toml_default = spec.pop("toml_default")
         inferred, choices, size = kind_of(hints.get(f.name, Any))
         if kind is None:
-            kind = inferred
+            kind = "choice" if inferred == "string" and spec.get("choices") else inferred
         if choices and "choices" not in spec:
             spec["choices"] = choices
         if size is not None and "size" not in spec:
