@@ -46,11 +46,13 @@ __all__ = [
     "toml_value",
 ]
 
-KINDS = ("length", "number", "integer", "bool", "choice", "string", "strings", "numbers", "value")
+KINDS = ("length", "number", "integer", "bool", "choice", "string", "strings", "numbers", "value",
+         "file", "files")
 _KIND_TEXT = {
     "length": "length", "number": "number", "integer": "integer", "bool": "true/false",
     "choice": "string", "string": "string", "strings": "array of strings",
-    "numbers": "array of numbers", "value": "any TOML value",
+    "numbers": "array of numbers", "value": "any TOML value", "file": "path",
+    "files": "array of paths",
 }
 LENGTH_HELP = "'0.1mm', '3cm', '0.03' (scene units, metres) or '0.01%' (of rig height)"
 
@@ -70,7 +72,10 @@ class OptionSpec:
         key: the TOML key: the CLI option name with dashes as underscores (``max_error``).
         kind: one of ``KINDS``: ``length`` (``'0.1mm'``, ``'0.01%'``, a number in scene units),
             ``number``, ``integer``, ``bool``, ``choice`` (a string of ``choices``), ``string``,
-            ``strings`` / ``numbers`` (arrays), ``value`` (passed on as given; the pass checks).
+            ``strings`` / ``numbers`` (arrays), ``value`` (passed on as given; the pass checks),
+            ``file`` / ``files`` (paths of other inputs: the pipeline and the CLI load them with
+            ``io`` and set the field to the loaded ``Asset`` / tuple of them, so a pass never
+            reads a file).
         default: the default as it would be written in TOML (``"0.01%"``); ``None``: unset (the
             pass decides, as ``default_text`` describes).
         help: what the option does.
@@ -166,6 +171,15 @@ class OptionSpec:
                 raise BadValue(str(exc)) from None
         if kind == "value":
             return value
+        if kind == "file":
+            if not isinstance(value, str) or not value:
+                raise BadValue(f"expected a file path, got {show(value)}")
+            return value
+        if kind == "files":
+            if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+                raise BadValue(f"expected an array of file paths like [\"walk.glb\"], got "
+                               f"{show(value)}")
+            return tuple(value)
         if kind == "length":
             if isinstance(value, bool) or not isinstance(value, str | int | float):
                 raise BadValue(f"expected a length like '0.1mm', '3cm', '0.03' or '0.01%', got "
