@@ -7,7 +7,8 @@ or the track's stored format for rotations and weights), with ``min``/``max`` on
 it writes; accessors and buffer views that only the old animation used are dropped and the
 indices of everything else are renumbered. The binary data is rebuilt by copying every kept
 buffer view's bytes unchanged (keeping each one's 4-byte alignment phase), then appending the
-new animation data. External images are embedded when the output does not sit beside them.
+new animation data. External images are embedded when the output does not sit beside them,
+and data-URI images go into the BIN chunk of a GLB (data URIs stay as they are in a .gltf).
 
 Output is written to temporary files that are renamed into place: a failure leaves nothing.
 """
@@ -476,16 +477,27 @@ def _embed_images(doc: dict[str, Any], src: Any, out_dir: Path | None, kind: str
     views = doc.setdefault("bufferViews", [])
     for i, img in enumerate(doc.get("images", [])):
         uri = img.get("uri")
-        if not isinstance(uri, str) or uri.startswith("data:"):
+        if not isinstance(uri, str):
             continue
-        try:
-            target = container.resolve_local_uri(uri, src.base_dir, f"/images/{i}/uri")
-        except InputError:
-            continue  # kept as it was: not ours to read
-        if not target.is_file():
-            continue  # a missing image stays a missing image, as in the input
-        data = container.read_file(target)
-        mime = img.get("mimeType") or mimetypes.guess_type(target.name)[0] or "image/png"
+        if uri.startswith("data:"):
+            if kind != "glb":
+                continue  # a data URI travels with a .gltf as it is
+            # in a GLB the bytes belong in the BIN chunk (Khronos DATA_URI_GLB)
+            try:
+                data = container.decode_data_uri(uri, f"/images/{i}/uri")
+            except InputError:
+                continue  # kept as it was: not ours to repair
+            declared = uri[5:].split(";", 1)[0].split(",", 1)[0]
+            mime = img.get("mimeType") or declared or "image/png"
+        else:
+            try:
+                target = container.resolve_local_uri(uri, src.base_dir, f"/images/{i}/uri")
+            except InputError:
+                continue  # kept as it was: not ours to read
+            if not target.is_file():
+                continue  # a missing image stays a missing image, as in the input
+            data = container.read_file(target)
+            mime = img.get("mimeType") or mimetypes.guess_type(target.name)[0] or "image/png"
         view_index = len(views)
         views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
         blobs[view_index] = _Blob(data, 0)
