@@ -12,11 +12,11 @@ import struct
 import zlib
 from pathlib import Path
 
+import khronos
 import numpy as np
 import pytest
 
 import animtool
-import khronos
 
 
 def _png_1x1() -> bytes:
