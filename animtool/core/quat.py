@@ -115,11 +115,9 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> FloatArray:
     t = np.asarray(t, dtype=np.float64)
     d = np.sum(a * b, axis=-1)
     s = np.where(d < 0.0, -1.0, 1.0)
-    tie = d == 0.0  # 180 degrees apart: both ways are shortest; pick one that b's sign can't flip
-    if np.any(tie):
-        order = b[..., [3, 0, 1, 2]]  # w first, then x, y, z
-        first = np.take_along_axis(order, np.argmax(order != 0.0, axis=-1)[..., None], -1)[..., 0]
-        s = np.where(tie, np.where(first < 0.0, -1.0, 1.0), s)
+    tie = d == 0.0  # 180 degrees apart: both ways are shortest; pick one that neither a's nor
+    if np.any(tie):  # b's sign can flip: the product of their canonical signs
+        s = np.where(tie, _canonical_sign(a) * _canonical_sign(b), s)
     ad = np.minimum(np.abs(d), 1.0)
     theta = np.arccos(ad)
     sin_theta = np.sin(theta)
@@ -128,6 +126,13 @@ def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> FloatArray:
     wa = np.where(small, 1.0 - t, np.sin((1.0 - t) * theta) / safe_sin)
     wb = np.where(small, t, np.sin(t * theta) / safe_sin) * s
     return normalize(wa[..., None] * a + wb[..., None] * b)
+
+
+def _canonical_sign(q: FloatArray) -> FloatArray:
+    """``(...)``: +1 or -1, the sign of the first non-zero component of ``q`` (w, x, y, z)."""
+    order = q[..., [3, 0, 1, 2]]
+    first = np.take_along_axis(order, np.argmax(order != 0.0, axis=-1)[..., None], -1)[..., 0]
+    return np.where(first < 0.0, -1.0, 1.0)
 
 
 def rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:

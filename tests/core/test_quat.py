@@ -441,3 +441,14 @@ def test_wrong_shape_error_reports_the_shape():
         quat.normalize(np.zeros((2, 5, 3)))
     with pytest.raises(ValueError, match=r"got \(\)"):
         quat.as_quat(1.0)
+
+
+def test_slerp_tie_at_a_half_turn_ignores_both_signs():
+    """Found by hypothesis: a.b == 0 (a half turn apart), both ways are shortest; the path
+    chosen must be the same rotation whatever the signs of a and b."""
+    a = unit(np.array([0.0, 1.0, 1.0, 1.0]))
+    b = np.array([1.0, 0.0, 0.0, 0.0])
+    for t in (0.25, 0.5, 0.75):
+        ref = quat.slerp(a, b, t)
+        for sa, sb in ((1, -1), (-1, 1), (-1, -1)):
+            assert_quat_close(quat.slerp(sa * a, sb * b, t), ref, atol=1e-12)
