@@ -11,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.io.accessors import BYTE, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
+from animtool.core.storage import NORMALIZE_DIVISOR, UNSIGNED_BYTE, UNSIGNED_SHORT
 
 FloatArray = NDArray[np.float64]
 
-_DIVISOR = {BYTE: 127.0, UNSIGNED_BYTE: 255.0, SHORT: 32767.0, UNSIGNED_SHORT: 65535.0}
 _CORNERS = np.array([[(i >> k) & 1 for k in range(4)] for i in range(16)], dtype=np.float64)
 _CHUNK = 1 << 16  # quaternions per block, bounds the (N, 16, 4) temporary to 32 MB
 
@@ -25,7 +24,7 @@ def quantize_rotations(q: FloatArray, component_type: int) -> FloatArray:
 
     The result is exactly what a reader decodes (``c / 32767`` or ``c / 127``).
     """
-    div = _DIVISOR[component_type]
+    div = NORMALIZE_DIVISOR[component_type]
     q = np.asarray(q, dtype=np.float64)
     out = np.zeros_like(q)
     for start in range(0, len(q), _CHUNK):
@@ -43,7 +42,7 @@ def quantize_rotations(q: FloatArray, component_type: int) -> FloatArray:
 
 def quantize_unit_range(values: FloatArray, component_type: int) -> FloatArray:
     """Decoded values of ``values`` stored as normalized ints (round to nearest)."""
-    div = _DIVISOR[component_type]
+    div = NORMALIZE_DIVISOR[component_type]
     lo = 0.0 if component_type in (UNSIGNED_BYTE, UNSIGNED_SHORT) else -1.0
     stored = np.round(np.clip(values, lo, 1.0) * div)
     return np.maximum(stored / div, -1.0)

@@ -17,28 +17,34 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from animtool.core.storage import (
+    BYTE,
+    COMPONENT_DTYPES,
+    COMPONENT_NAMES,
+    FLOAT,
+    NORMALIZE_DIVISOR,
+    SHORT,
+    UNSIGNED_BYTE,
+    UNSIGNED_INT,
+    UNSIGNED_SHORT,
+    encode,
+    normalize_integers,
+    quantize_normalized,
+)
 from animtool.errors import InputError
 
-BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
+__all__ = [  # the storage facts live in core.storage; io code and tests import them from here too
+    "BYTE", "COMPONENT_DTYPES", "COMPONENT_NAMES", "FLOAT", "MAX_ACCESSOR_COUNT",
+    "MAX_UNBACKED_BYTES", "NORMALIZE_DIVISOR", "SHORT", "TYPE_SHAPES", "UNSIGNED_BYTE",
+    "UNSIGNED_INT", "UNSIGNED_SHORT", "AccessorReader", "Layout", "element_layout", "encode",
+    "normalize_integers", "quantize_normalized",
+]
 
-COMPONENT_DTYPES: dict[int, np.dtype[Any]] = {
-    BYTE: np.dtype("<i1"),
-    UNSIGNED_BYTE: np.dtype("<u1"),
-    SHORT: np.dtype("<i2"),
-    UNSIGNED_SHORT: np.dtype("<u2"),
-    UNSIGNED_INT: np.dtype("<u4"),
-    FLOAT: np.dtype("<f4"),
-}
-COMPONENT_NAMES = {
-    BYTE: "BYTE", UNSIGNED_BYTE: "UNSIGNED_BYTE", SHORT: "SHORT",
-    UNSIGNED_SHORT: "UNSIGNED_SHORT", UNSIGNED_INT: "UNSIGNED_INT", FLOAT: "FLOAT",
-}
 # (columns, rows): a VECn is one column of n rows; MATn is n columns of n rows.
 TYPE_SHAPES: dict[str, tuple[int, int]] = {
     "SCALAR": (1, 1), "VEC2": (1, 2), "VEC3": (1, 3), "VEC4": (1, 4),
     "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4),
 }
-_NORMALIZE_DIVISOR = {BYTE: 127.0, UNSIGNED_BYTE: 255.0, SHORT: 32767.0, UNSIGNED_SHORT: 65535.0}
 
 MAX_ACCESSOR_COUNT = 1 << 28  # elements; a bound on what any declared count may ask for
 MAX_UNBACKED_BYTES = 256 << 20  # 256 MiB: zeros an accessor without a bufferView may ask for
@@ -66,17 +72,6 @@ def element_layout(component_type: int, type_: str) -> Layout:
     col_bytes = rows * size
     col_stride = (col_bytes + 3) & ~3 if cols > 1 else col_bytes
     return Layout(cols, rows, size, col_stride, cols * col_stride)
-
-
-def normalize_integers(raw: NDArray[Any], component_type: int) -> NDArray[np.float64]:
-    """Integer components to floats by the spec's equations (float64 result)."""
-    div = _NORMALIZE_DIVISOR.get(component_type)
-    if div is None:
-        raise ValueError(f"Expected a normalizable component type, got {component_type}")
-    f = raw.astype(np.float64) / div
-    if component_type in (BYTE, SHORT):
-        f = np.maximum(f, -1.0)
-    return f
 
 
 def _int_field(obj: dict[str, Any], key: str, pointer: str, default: int | None = None,
@@ -282,7 +277,7 @@ class AccessorReader:
         """Accessor ``index`` as float64 ``(count, components)``, normalized ints converted."""
         ctype, _, _, normalized = self.header(index)
         raw = self.read_raw(index)
-        if normalized and ctype in _NORMALIZE_DIVISOR:
+        if normalized and ctype in NORMALIZE_DIVISOR:
             return normalize_integers(raw, ctype)
         return raw.astype(np.float64)
 
@@ -290,37 +285,3 @@ class AccessorReader:
         """A MAT4 accessor as ``(count, 4, 4)`` row-major matrices (stored column-major)."""
         flat = self.read(index)
         return flat.reshape(-1, 4, 4).transpose(0, 2, 1).copy()
-
-
-# ---------------------------------------------------------------------------- encoding
-def quantize_normalized(values: NDArray[np.float64], component_type: int) -> NDArray[Any]:
-    """Floats to normalized integers (round to nearest), clipped to the type's range."""
-    div = _NORMALIZE_DIVISOR[component_type]
-    dtype = COMPONENT_DTYPES[component_type]
-    lo = -1.0 if component_type in (BYTE, SHORT) else 0.0
-    q = np.round(np.clip(values, lo, 1.0) * div)
-    return q.astype(dtype)
-
-
-def encode(values: NDArray[Any], component_type: int, normalized: bool) -> tuple[bytes, list[Any],
-                                                                                  list[Any]]:
-    """Encode ``(count, components)`` values: returns ``(bytes, min, max)``.
-
-    ``min``/``max`` are per component, of the stored values as the spec requires (for
-    normalized integers, the integer values).
-    """
-    dtype = COMPONENT_DTYPES[component_type]
-    if normalized:
-        stored = quantize_normalized(np.asarray(values, dtype=np.float64), component_type)
-    elif component_type == FLOAT:
-        stored = np.asarray(values).astype(dtype)
-    else:
-        stored = np.asarray(values).astype(dtype)
-    stored = np.ascontiguousarray(stored.reshape(len(stored), -1))
-    if component_type == FLOAT:
-        lo = [float(v) for v in stored.min(axis=0)]
-        hi = [float(v) for v in stored.max(axis=0)]
-    else:
-        lo = [int(v) for v in stored.min(axis=0)]
-        hi = [int(v) for v in stored.max(axis=0)]
-    return stored.tobytes(), lo, hi

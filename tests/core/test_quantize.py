@@ -16,7 +16,7 @@ from hypothesis.extra import numpy as hnp
 
 from animtool.core import quat
 from animtool.core.quantize import quantize_rotations, quantize_unit_range
-from animtool.io.accessors import BYTE, SHORT, UNSIGNED_SHORT, encode, normalize_integers
+from animtool.core.storage import BYTE, SHORT, UNSIGNED_SHORT, encode, normalize_integers
 
 DIVISOR = {SHORT: 32767.0, BYTE: 127.0, UNSIGNED_SHORT: 65535.0}
 DTYPE = {SHORT: np.int16, BYTE: np.int8, UNSIGNED_SHORT: np.uint16}
