@@ -1,10 +1,11 @@
-"""Read glTF 2.0 (``.glb``, ``.gltf`` + ``.bin``, data URIs) into an Asset, and write it back.
+"""Read glTF 2.0 (``.glb``, ``.gltf`` + ``.bin``, data URIs) into an Asset.
 
 Reading fills an :class:`~animtool.core.asset.Asset`: one Skeleton per group of skins sharing a
 root (joints plus every ancestor node), a scene-wide Skeleton of all nodes, and one Clip per
-animation. Writing keeps the source JSON (every field, extension and extra as it was) and
-rebuilds only the animations whose clips changed; accessors and buffer views only they used are
-dropped, and every other byte range is copied unchanged. See :mod:`animtool.io.writer`.
+animation. Writing (:mod:`animtool.io.writer`) keeps the source JSON (every field, extension
+and extra as it was) and rebuilds only the animations whose clips changed; accessors and buffer
+views only they used are dropped, and every other byte range is copied unchanged. What both
+need (the source handle, the allowed output formats) is in :mod:`animtool.io.source`.
 
 pygltflib is not used to parse or serialise the document: its dataclass round trip drops
 unknown fields and rewrites ``asset`` (DESIGN.md section 9), which a lossless writer cannot do.
@@ -13,7 +14,6 @@ unknown fields and rewrites ``asset`` (DESIGN.md section 9), which a lossless wr
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,40 +25,8 @@ from animtool.core.clip import PATHS, Clip, OutputFormat, Track
 from animtool.core.skeleton import Skeleton, build_skeleton
 from animtool.errors import InputError
 from animtool.io import container
-from animtool.io.accessors import (
-    BYTE,
-    FLOAT,
-    SHORT,
-    UNSIGNED_BYTE,
-    UNSIGNED_SHORT,
-    AccessorReader,
-)
-
-# Output component types glTF allows per animated path (spec 3.11, animation samplers table).
-ALLOWED_OUTPUT = {
-    "translation": {(FLOAT, False)},
-    "scale": {(FLOAT, False)},
-    "rotation": {(FLOAT, False), (BYTE, True), (UNSIGNED_BYTE, True), (SHORT, True),
-                 (UNSIGNED_SHORT, True)},
-    "weights": {(FLOAT, False), (BYTE, True), (UNSIGNED_BYTE, True), (SHORT, True),
-                (UNSIGNED_SHORT, True)},
-}
-OUTPUT_TYPE = {"translation": "VEC3", "rotation": "VEC4", "scale": "VEC3", "weights": "SCALAR"}
-
-
-@dataclass
-class GltfSource:
-    """The parsed source document: JSON as read, buffer bytes, and where it came from.
-
-    Treated as read-only; the writer deep-copies the JSON before changing anything.
-    """
-
-    document: dict[str, Any]
-    buffers: list[bytes | None]
-    path: Path | None
-    base_dir: Path | None
-    container: str  # "glb" or "gltf"
-    buffer_files: list[Path] = field(default_factory=list)
+from animtool.io.accessors import FLOAT, AccessorReader
+from animtool.io.source import ALLOWED_OUTPUT, OUTPUT_TYPE, GltfSource
 
 
 def load(path: str | Path) -> Asset:
@@ -512,6 +480,4 @@ def insert_parent(asset: Asset, node: int, name: str) -> Asset:
     return out.with_clips(clips)
 
 
-from animtool.io.writer import save, to_bytes  # noqa: E402  (writer imports GltfSource)
-
-__all__ = ["GltfSource", "insert_parent", "load", "load_bytes", "save", "to_bytes"]
+__all__ = ["ALLOWED_OUTPUT", "OUTPUT_TYPE", "GltfSource", "insert_parent", "load", "load_bytes"]

@@ -30,6 +30,7 @@ from animtool.errors import InputError, OutputError
 from animtool.io import container
 from animtool.io import meshopt as mo
 from animtool.io.accessors import FLOAT, SHORT, encode
+from animtool.io.source import ALLOWED_OUTPUT
 
 # Extensions whose JSON may reference accessors or buffer views, and which this writer renumbers.
 _KNOWN_SAFE_EXTENSIONS_PREFIXES = ("KHR_", "EXT_texture_", "EXT_lights_", "MSFT_", "ADOBE_")
@@ -228,8 +229,6 @@ def _build_animation(clip: Clip, new_data: _NewData, source_animations: list[dic
 
 
 def _add_output(tr: Track, new_data: _NewData) -> int:
-    from animtool.io.gltf import ALLOWED_OUTPUT
-
     fmt = tr.output_format
     if tr.path in ("rotation", "weights") and (fmt.component_type, fmt.normalized) not in \
             ALLOWED_OUTPUT[tr.path]:
