@@ -10,10 +10,14 @@ with these; ``animtool.core.quantize`` and the compress pass choose formats with
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from animtool.core.asset import Asset
+    from animtool.core.clip import Clip
 
 BYTE, UNSIGNED_BYTE, SHORT, UNSIGNED_SHORT, UNSIGNED_INT, FLOAT = 5120, 5121, 5122, 5123, 5125, 5126
 
@@ -72,3 +76,37 @@ def encode(values: NDArray[Any], component_type: int, normalized: bool) -> tuple
         lo = [int(v) for v in stored.min(axis=0)]
         hi = [int(v) for v in stored.max(axis=0)]
     return stored.tobytes(), lo, hi
+
+
+class MeasuredSource(Protocol):
+    """What a loader's source handle (``Asset.source``) answers about the file it read."""
+
+    def animation_bytes(self, index: int) -> int:
+        """Bytes of animation ``index``'s input and output accessors in the file."""
+        ...
+
+
+def clip_bytes(asset: Asset, clip: Clip) -> int:
+    """Bytes of animation data (input and output accessors) the clip takes in glTF.
+
+    For a clip as loaded, measured on the file (the source handle's ``animation_bytes``:
+    shared time accessors counted once, meshopt views by their share of the compressed
+    length); for a new or changed clip, what the writer will store (FLOAT times, shared per
+    clip; translation and scale FLOAT, rotations and weights in their stored format).
+    """
+    src_index = asset.is_source_clip(clip)
+    measure = getattr(asset.source, "animation_bytes", None)
+    if src_index is not None and measure is not None:
+        return int(measure(src_index))
+    total = 0
+    seen: set[bytes] = set()
+    for tr in clip.tracks:
+        key = tr.times.astype(np.float32).tobytes()
+        if key not in seen:
+            seen.add(key)
+            total += 4 * len(tr.times)
+        size = COMPONENT_DTYPES[tr.output_format.component_type].itemsize
+        if tr.path in ("translation", "scale"):
+            size = 4
+        total += tr.values.size * size
+    return total

@@ -1,9 +1,8 @@
-"""EXT_meshopt_compression: decoding buffer views on read, encoding animation data on write.
+"""EXT_meshopt_compression: decoding buffer views on read (the writer encodes on write).
 
-Uses the ``meshopt`` package (meshoptimizer's encoder and decoder; optional extra
-``animtool[meshopt]``). Filters are lossy, so a track meant for a filter holds the values a
-reader will decode: :func:`quaternion_values` and :func:`exponential_values` round-trip the
-data through the filter until it is a fixed point, and the writer encodes those values again.
+The filter math (what a reader decodes, fixed points, filter rows, encoded sizes) is
+:mod:`animtool.core.codec`, shared with the compress pass; this module reads the extension's
+JSON and decodes its views, and re-exports the codec's names for the rest of ``io``.
 """
 
 from __future__ import annotations
@@ -11,29 +10,27 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from animtool.errors import InputError, UsageError
+from animtool.core.codec import (
+    AVAILABLE,
+    EXTENSION,
+    INSTALL_HINT,
+    encode_rows,
+    exponential_rows,
+    exponential_values,
+    is_fixed_point,
+    quaternion_rows,
+    quaternion_rows_for,
+    quaternion_values,
+    require,
+)
+from animtool.errors import InputError
 
-EXTENSION = "EXT_meshopt_compression"
-INSTALL_HINT = "install the meshopt extra: pip install 'animtool[meshopt]'"
-
-try:
-    import meshopt as _meshopt
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - depends on the environment
-    _meshopt = None
-    AVAILABLE = False
-
-
-def require(for_reading: bool = False) -> Any:
-    """The ``meshopt`` module, or a one-line error saying which extra to install."""
-    if not AVAILABLE:
-        if for_reading:
-            raise InputError(f"The file uses {EXTENSION}; to read it, {INSTALL_HINT}")
-        raise UsageError(f"--meshopt needs the meshopt package; {INSTALL_HINT}")
-    return _meshopt
+__all__ = [
+    "AVAILABLE", "EXTENSION", "INSTALL_HINT", "decode_view", "encode_rows", "exponential_rows",
+    "exponential_values", "is_fixed_point", "quaternion_rows", "quaternion_rows_for",
+    "quaternion_values", "require",
+]
 
 
 def decode_view(data: bytes | memoryview, ext: dict[str, Any], pointer: str) -> bytes:
@@ -49,90 +46,3 @@ def decode_view(data: bytes | memoryview, ext: dict[str, Any], pointer: str) -> 
     except (KeyError, TypeError, ValueError, RuntimeError) as exc:
         raise InputError(f"Cannot decode {EXTENSION} data ({exc})", pointer) from None
     return np.ascontiguousarray(out).tobytes()
-
-
-def encode_rows(rows: NDArray[np.uint8]) -> bytes:
-    """Rows of bytes (``(count, stride)``, stride a multiple of 4) as an ATTRIBUTES stream."""
-    return bytes(require().encode_gltf_buffer(np.ascontiguousarray(rows), "ATTRIBUTES"))
-
-
-def quaternion_rows(q: NDArray[np.float64], bits: int) -> NDArray[np.uint8]:
-    """QUATERNION filter rows (``(N, 8)`` bytes) of unit quaternions at ``bits`` (4-16)."""
-    return require().encode_filter_quat(np.asarray(q, dtype=np.float64), 8, bits)
-
-
-def quaternion_rows_for(values: NDArray[np.float64], bits: int) -> NDArray[np.uint8]:
-    """QUATERNION filter rows that decode to ``values`` (up to sign) where possible.
-
-    Near a tie between the two largest components, encoding a decoded quaternion may land on
-    its neighbour on the grid (a 2-cycle A -> B -> A); for those rows, encoding the other
-    member of the cycle decodes to ``values`` itself.
-    """
-    values = np.asarray(values, dtype=np.float64)
-    rows = np.array(quaternion_rows(values, bits))
-    dec = _decoded_quaternions(rows)
-    bad = ~(np.all(dec == values, axis=1) | np.all(dec == -values, axis=1))
-    if bad.any():
-        alt = np.array(quaternion_rows(dec[bad], bits))
-        dec2 = _decoded_quaternions(alt)
-        vb = values[bad]
-        fixed = np.all(dec2 == vb, axis=1) | np.all(dec2 == -vb, axis=1)
-        idx = np.flatnonzero(bad)[fixed]
-        rows[idx] = alt[fixed]
-    return rows
-
-
-def _decoded_quaternions(rows: NDArray[np.uint8]) -> NDArray[np.float64]:
-    dec = _decode_rows(rows, "QUATERNION")
-    return np.maximum(np.frombuffer(dec.tobytes(), "<i2").reshape(-1, 4) / 32767.0, -1.0)
-
-
-def exponential_rows(v: NDArray[np.float64], bits: int) -> NDArray[np.uint8]:
-    """EXPONENTIAL filter rows (shared exponent per vector) of ``(N, C)`` floats."""
-    return require().encode_filter_exp(np.asarray(v, dtype=np.float64), bits, "SharedVector")
-
-
-def _decode_rows(rows: NDArray[np.uint8], filt: str) -> NDArray[np.uint8]:
-    mo = require()
-    stride = rows.shape[1]
-    data = mo.encode_gltf_buffer(np.ascontiguousarray(rows), "ATTRIBUTES")
-    return mo.decode_gltf_buffer(data, len(rows), stride, "ATTRIBUTES", filt)
-
-
-def quaternion_values(q: NDArray[np.float64], bits: int) -> NDArray[np.float64]:
-    """What a reader decodes from ``q`` under the QUATERNION filter (normalized SHORT).
-
-    Up to sign: re-encoding a decoded quaternion may decode to its negation (the same
-    rotation, and the same shortest-path interpolation), so the fixed point is sought per row
-    up to sign.
-    """
-    values = np.asarray(q, dtype=np.float64)
-    for _ in range(4):  # settle to a fixed point of encode(decode(.)), up to sign
-        dec = _decode_rows(quaternion_rows(values, bits), "QUATERNION")
-        new = np.frombuffer(dec.tobytes(), "<i2").reshape(-1, 4) / 32767.0
-        new = np.maximum(new, -1.0)
-        same = np.all(new == values, axis=1) | np.all(new == -values, axis=1)
-        if same.all():
-            break
-        values = new
-    return values
-
-
-def exponential_values(v: NDArray[np.float64], bits: int) -> NDArray[np.float64]:
-    """What a reader decodes from ``v`` under the EXPONENTIAL filter (FLOAT)."""
-    values = np.asarray(v, dtype=np.float64)
-    width = values.shape[1]
-    for _ in range(4):
-        dec = _decode_rows(exponential_rows(values, bits), "EXPONENTIAL")
-        new = np.frombuffer(dec.tobytes(), "<f4").reshape(-1, width).astype(np.float64)
-        if np.array_equal(new, values):
-            break
-        values = new
-    return values
-
-
-def is_fixed_point(values: NDArray[np.float64], filt: str, bits: int) -> bool:
-    """True when encoding ``values`` with the filter decodes to exactly ``values``."""
-    if filt == "QUATERNION":
-        return np.array_equal(quaternion_values(values, bits), values)
-    return np.array_equal(exponential_values(values, bits), values)

@@ -11,7 +11,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from animtool.core.storage import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
+from animtool.core.storage import (
+    BYTE,
+    COMPONENT_DTYPES,
+    FLOAT,
+    SHORT,
+    UNSIGNED_BYTE,
+    UNSIGNED_SHORT,
+)
+from animtool.io.accessors import element_layout
 
 # Output component types glTF allows per animated path (spec 3.11, animation samplers table).
 ALLOWED_OUTPUT = {
@@ -38,3 +46,31 @@ class GltfSource:
     base_dir: Path | None
     container: str  # "glb" or "gltf"
     buffer_files: list[Path] = field(default_factory=list)
+
+    def animation_bytes(self, index: int) -> int:
+        """Bytes of animation ``index``'s input and output accessors (each counted once)."""
+        doc = self.document
+        used: set[int] = set()
+        for sampler in doc["animations"][index].get("samplers", []):
+            used.update((sampler["input"], sampler["output"]))
+        return sum(accessor_bytes(doc, a) for a in used)
+
+
+def accessor_bytes(document: dict[str, Any], index: int) -> int:
+    """Bytes an accessor's elements occupy in the file (``count x element size``, plus sparse).
+
+    In an EXT_meshopt_compression buffer view, the accessor's share of the compressed length.
+    """
+    acc = document["accessors"][index]
+    layout = element_layout(acc["componentType"], acc["type"])
+    n = acc["count"] * layout.element_size if "bufferView" in acc else 0
+    if n:
+        view = document["bufferViews"][acc["bufferView"]]
+        ext = (view.get("extensions") or {}).get("EXT_meshopt_compression")
+        if isinstance(ext, dict) and view.get("byteLength"):
+            n = round(n * ext.get("byteLength", 0) / view["byteLength"])
+    sparse = acc.get("sparse")
+    if isinstance(sparse, dict):
+        ctype = sparse.get("indices", {}).get("componentType", 5125)
+        n += sparse["count"] * (COMPONENT_DTYPES[ctype].itemsize + layout.element_size)
+    return n

@@ -15,54 +15,11 @@ import numpy as np
 
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip
-from animtool.io.accessors import COMPONENT_DTYPES, element_layout
+from animtool.core.storage import clip_bytes
+from animtool.io.source import accessor_bytes
 
-
-def accessor_bytes(document: dict[str, Any], index: int) -> int:
-    """Bytes an accessor's elements occupy in the file (``count x element size``, plus sparse).
-
-    In an EXT_meshopt_compression buffer view, the accessor's share of the compressed length.
-    """
-    acc = document["accessors"][index]
-    layout = element_layout(acc["componentType"], acc["type"])
-    n = acc["count"] * layout.element_size if "bufferView" in acc else 0
-    if n:
-        view = document["bufferViews"][acc["bufferView"]]
-        ext = (view.get("extensions") or {}).get("EXT_meshopt_compression")
-        if isinstance(ext, dict) and view.get("byteLength"):
-            n = round(n * ext.get("byteLength", 0) / view["byteLength"])
-    sparse = acc.get("sparse")
-    if isinstance(sparse, dict):
-        ctype = sparse.get("indices", {}).get("componentType", 5125)
-        n += sparse["count"] * (COMPONENT_DTYPES[ctype].itemsize + layout.element_size)
-    return n
-
-
-def clip_bytes(asset: Asset, clip: Clip) -> int:
-    """Bytes of animation data (input and output accessors) the clip takes in glTF.
-
-    For a clip as loaded, measured on the file's accessors (shared time accessors counted
-    once); for a new or changed clip, what the writer will store (FLOAT times, shared per clip).
-    """
-    src_index = asset.is_source_clip(clip)
-    if src_index is not None and asset.source is not None:
-        doc = asset.source.document
-        used: set[int] = set()
-        for sampler in doc["animations"][src_index].get("samplers", []):
-            used.update((sampler["input"], sampler["output"]))
-        return sum(accessor_bytes(doc, a) for a in used)
-    total = 0
-    seen: set[bytes] = set()
-    for tr in clip.tracks:
-        key = tr.times.astype(np.float32).tobytes()
-        if key not in seen:
-            seen.add(key)
-            total += 4 * len(tr.times)
-        size = COMPONENT_DTYPES[tr.output_format.component_type].itemsize
-        if tr.path in ("translation", "scale"):
-            size = 4
-        total += tr.values.size * size
-    return total
+__all__ = ["accessor_bytes", "clip_bytes", "clip_summary", "mesh_summaries", "morph_summary",
+           "skeleton_summary", "summarize"]
 
 
 def clip_summary(asset: Asset, clip: Clip) -> dict[str, Any]:

@@ -42,14 +42,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core import keyreduce, quat
+from animtool.core import codec, keyreduce, quat
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, OutputFormat, Track, sample_track, uniform_times
 from animtool.core.quantize import quantize_rotations, quantize_unit_range
 from animtool.core.skeleton import Skeleton
+from animtool.core.storage import (
+    BYTE,
+    FLOAT,
+    SHORT,
+    UNSIGNED_BYTE,
+    UNSIGNED_SHORT,
+    clip_bytes,
+    encode,
+)
 from animtool.errors import UsageError
-from animtool.io import meshopt
-from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT, encode
 from animtool.metrics import DEFAULT_RATE, ClipError, ShellReference, clip_error, measure_times
 from animtool.units import Length
 
@@ -77,7 +84,6 @@ MESHOPT_QUAT_BITS = (6, 8, 10, 12, 14, 16)  # quaternion filter bits tried, per 
 MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bits tried
 MESHOPT_ROTATION_EXP_BITS = (18, 21)  # for rotations finer than the quaternion filter's 16 bits
 FILTER_LEVELS_TRIED = 2  # bit levels of a filter tried, from the first (fewest bits) that fits
-MESHOPT_STREAM_BYTES = 33  # a meshopt stream's header and tail that a packed track does not pay
 
 
 @dataclass(frozen=True)
@@ -211,8 +217,6 @@ def check_written(before: Asset, written: Asset, report: CompressReport) -> list
     ``written`` is the output loaded back from its file (or bytes). Each compressed clip's
     report entry gets the errors and bytes of the written data.
     """
-    from animtool.io.summary import clip_bytes as written_bytes
-
     failed = []
     for i, (original, clip) in enumerate(zip(before.clips, written.clips, strict=True)):
         entry = report.clips[i]
@@ -222,7 +226,7 @@ def check_written(before: Asset, written: Asset, report: CompressReport) -> list
                          default_weights=before.default_weights)
         entry.max_error, entry.p99_error = err.max, err.percentile(99)
         entry.max_weights_error = err.max_weights
-        entry.bytes_after = written_bytes(written, clip)
+        entry.bytes_after = clip_bytes(written, clip)
         if err.max > report.max_error or err.max_weights > report.weights_tolerance:
             failed.append(i)
     return failed
@@ -270,8 +274,6 @@ class _Context:
 
     # ------------------------------------------------------------------ clip level
     def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
-        from animtool.io.summary import clip_bytes
-
         tree = self.tree
         times = measure_times(clip, None, self.options.rate)
         weights = self.asset.default_weights
@@ -405,8 +407,6 @@ class _Context:
 
     def _size(self, clip: Clip) -> float:
         """Bytes the clip will take: exact for core glTF, the encoded estimate with meshopt."""
-        from animtool.io.summary import clip_bytes
-
         if not self.options.meshopt:
             return clip_bytes(self.asset, clip)
         sharing: dict[bytes, int] = {}
@@ -614,9 +614,9 @@ class _Context:
     @staticmethod
     def _quantize(values: FloatArray, fmt: OutputFormat, path: str) -> FloatArray:
         if fmt.filter == "QUATERNION":
-            return meshopt.quaternion_values(values, fmt.bits)
+            return codec.quaternion_values(values, fmt.bits)
         if fmt.filter == "EXPONENTIAL":
-            return meshopt.exponential_values(values, fmt.bits)
+            return codec.exponential_values(values, fmt.bits)
         if fmt.component_type == FLOAT:
             return values.astype(np.float32).astype(np.float64)
         if path == "rotation":
@@ -637,9 +637,9 @@ class _Context:
         if self.options.meshopt and keys > 1 and tr.interpolation != "CUBICSPLINE":
             kept_values = values[kept]
             if fmt.filter == "QUATERNION":
-                rows = meshopt.quaternion_rows_for(kept_values, fmt.bits)
+                rows = codec.quaternion_rows_for(kept_values, fmt.bits)
             elif fmt.filter == "EXPONENTIAL":
-                rows = meshopt.exponential_rows(kept_values, fmt.bits)
+                rows = codec.exponential_rows(kept_values, fmt.bits)
             else:  # unfiltered: the stored bytes themselves
                 data = encode(kept_values, fmt.component_type, fmt.normalized)[0]
                 rows = np.frombuffer(data, np.uint8).reshape(keys, -1)
@@ -648,9 +648,9 @@ class _Context:
             # the writer packs every track into a few streams: a track costs its encoded size
             # less the stream overhead it shares
             if rows is not None:
-                plain_values = min(plain_values, _packed_bytes(rows))
+                plain_values = min(plain_values, codec.packed_bytes(rows))
             times = tr.times[kept].astype("<f4").view(np.uint8).reshape(keys, 4)
-            plain_times = min(plain_times, _packed_bytes(times))
+            plain_times = min(plain_times, codec.packed_bytes(times))
         if split:
             return plain_values, plain_times
         return plain_values + (plain_times / share if share else plain_times)
@@ -706,11 +706,6 @@ class _Context:
         if error(approx, exact).max() > tol:
             return None
         return Track(tr.node, tr.path, tr.times, keys, "LINEAR", OutputFormat())
-
-
-def _packed_bytes(rows: NDArray[np.uint8]) -> float:
-    """Bytes ``rows`` ``(N, stride)`` add to a packed meshopt stream, roughly."""
-    return max(len(meshopt.encode_rows(rows)) - MESHOPT_STREAM_BYTES, rows.size / 16)
 
 
 def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:

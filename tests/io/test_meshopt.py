@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import animtool
-from animtool.core import quat
+from animtool.core import codec, quat
 from animtool.core.clip import OutputFormat, Track
 from animtool.io import meshopt as mo
 
@@ -90,7 +90,7 @@ def test_quaternion_rows_for_breaks_two_cycles() -> None:
     for bits in (8, 12, 16):
         values = mo.quaternion_values(q, bits)
         rows = mo.quaternion_rows_for(values, bits)
-        dec = mo._decoded_quaternions(rows)
+        dec = codec.decoded_quaternions(rows)
         assert _same_up_to_sign(dec, values)
         step = max(1.0 / (1 << bits), 1.0 / 32767)  # the filter grid, or SHORT storage
         assert quat.angle(values, q).max() < 8.0 * step  # a few grid steps, radians
