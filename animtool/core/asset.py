@@ -2,7 +2,9 @@
 
 An Asset is immutable. Methods that change clips return a new Asset; the source handle is shared
 (only ``animtool.io`` opens it). Clips that no pass replaced are the very objects the loader
-made, which is how the writer knows to keep their glTF data byte for byte.
+made, which is how the writer knows to keep their glTF data byte for byte. Nodes a pass adds
+(:meth:`Asset.insert_parent`) are kept in the Asset as :class:`NewNode` records, and the writer
+adds them to the document.
 """
 
 from __future__ import annotations
@@ -11,9 +13,25 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
+from animtool.core import quat
 from animtool.core.clip import Clip
-from animtool.core.skeleton import Skeleton
+from animtool.core.skeleton import Skeleton, build_skeleton
 from animtool.errors import UsageError
+
+
+@dataclass(frozen=True)
+class NewNode:
+    """A node added above ``child`` (identity transform, not a joint), appended at ``index``.
+
+    The writer appends ``{"name": name, "children": [child]}`` as node ``index`` and puts it in
+    ``child``'s place among its parent's children or the scenes' root nodes.
+    """
+
+    index: int
+    name: str
+    child: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,6 +48,7 @@ class Asset:
         default_weights: per node, the mesh's default morph weights (``None`` when none).
         source: the loader's handle to the parsed document (opaque outside ``animtool.io``).
         source_clips: the clips as loaded, by glTF animation index.
+        new_nodes: nodes added since loading, in order (the writer adds them to the document).
     """
 
     skeletons: tuple[Skeleton, ...]
@@ -40,6 +59,7 @@ class Asset:
     default_weights: tuple[tuple[float, ...] | None, ...] = ()
     source: Any = field(default=None, repr=False, compare=False)
     source_clips: tuple[Clip, ...] = field(default=(), repr=False, compare=False)
+    new_nodes: tuple[NewNode, ...] = ()
 
     def clip(self, name: str) -> Clip:
         """The clip called ``name``; UsageError listing the clip names when absent."""
@@ -86,3 +106,83 @@ class Asset:
             if c is clip:
                 return i
         return None
+
+    def insert_parent(self, node: int, name: str) -> Asset:
+        """A new Asset with a new node ``name`` as the parent of glTF node ``node``.
+
+        The new node (identity transform, not a joint) is appended, so every node index stays
+        what it was and tracks need no renumbering; it takes ``node``'s place among its parent's
+        children or the scenes' roots. Skins are untouched (joints, inverse bind matrices and
+        mesh nodes stay valid); every skeleton holding ``node`` gets the new node above it. The
+        name gets ``_`` appended until it is unique. The new node's index is
+        ``len(self.node_names)``; clips (as loaded or not) are carried over as they are.
+        """
+        count = len(self.node_names)
+        if not 0 <= node < count:
+            raise UsageError(f"Expected node index in 0..{count - 1}, got {node}")
+        hierarchy = _Hierarchy.of(self.scene, count)
+        while name in self.node_names:
+            name += "_"
+        new = hierarchy.add_parent(node, name)
+        skeletons = tuple(
+            hierarchy.skeleton([*sk.nodes.tolist(), new] if sk.bone_of_node(node) is not None
+                               else sk.nodes.tolist(), sk) for sk in self.skeletons)
+        morph = self.morph_target_counts + ((0,) if self.morph_target_counts else ())
+        weights = self.default_weights + ((None,) if self.default_weights else ())
+        return replace(self, skeletons=skeletons, scene=hierarchy.skeleton(range(new + 1)),
+                       node_names=(*self.node_names, name), morph_target_counts=morph,
+                       default_weights=weights,
+                       new_nodes=(*self.new_nodes, NewNode(new, name, node)))
+
+
+@dataclass
+class _Hierarchy:
+    """The node tree of a scene Skeleton, by glTF node index, to rebuild skeletons from."""
+
+    parent: list[int]
+    children: list[list[int]]
+    names: list[str]
+    trs: tuple[Any, Any, Any]  # (N, 3), (N, 4), (N, 3) local rest TRS by node
+
+    @classmethod
+    def of(cls, scene: Skeleton, count: int) -> _Hierarchy:
+        nodes = scene.nodes.tolist()
+        if sorted(nodes) != list(range(count)):
+            raise UsageError("Expected a scene skeleton over every node of the asset "
+                             f"(nodes 0..{count - 1}), got nodes {nodes}")
+        parent = [-1] * count
+        children: list[list[int]] = [[] for _ in range(count)]
+        for b, n in enumerate(nodes):  # depth-first order keeps each node's children in order
+            p = int(scene.parents[b])
+            if p >= 0:
+                parent[n] = nodes[p]
+                children[nodes[p]].append(n)
+        names = [""] * count
+        t, r, s = np.zeros((count, 3)), np.zeros((count, 4)), np.zeros((count, 3))
+        for b, n in enumerate(nodes):
+            names[n] = scene.names[b]
+        t[nodes], r[nodes], s[nodes] = scene.rest_translation, scene.rest_rotation, scene.rest_scale
+        return cls(parent, children, names, (t, r, s))
+
+    def add_parent(self, node: int, name: str) -> int:
+        """Append node ``name`` above ``node``, in its place; returns the new index."""
+        new = len(self.parent)
+        above = self.parent[node]
+        if above >= 0:
+            self.children[above] = [new if c == node else c for c in self.children[above]]
+        self.parent[node] = new
+        self.parent.append(above)
+        self.children.append([node])
+        self.names.append(name)
+        t, r, s = self.trs
+        self.trs = (np.vstack([t, np.zeros(3)]), np.vstack([r, quat.IDENTITY]),
+                    np.vstack([s, np.ones(3)]))
+        return new
+
+    def skeleton(self, members: Iterable[int], like: Skeleton | None = None) -> Skeleton:
+        """The skeleton over ``members`` (closed under parents), with ``like``'s skins."""
+        skins = [] if like is None else [
+            (b.index, b.name, like.nodes[b.joints].tolist(), b.inverse_bind, b.skeleton_node)
+            for b in like.skins]
+        return build_skeleton(list(members), self.parent, self.children, self.names, self.trs,
+                              skins)

@@ -13,7 +13,6 @@ unknown fields and rewrites ``asset`` (DESIGN.md section 9), which a lossless wr
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
@@ -66,8 +65,7 @@ def _list(doc: dict[str, Any], key: str) -> list[Any]:
 
 
 def _build_asset(document: dict[str, Any], bin_chunk: bytes | None, base_dir: Path | None,
-                 path: Path | None, kind: str,
-                 loaded: tuple[list[bytes | None], list[Path]] | None = None) -> Asset:
+                 path: Path | None, kind: str) -> Asset:
     asset_info = document.get("asset")
     if not isinstance(asset_info, dict) or not str(asset_info.get("version", "")).startswith("2."):
         got = asset_info.get("version") if isinstance(asset_info, dict) else asset_info
@@ -80,7 +78,7 @@ def _build_asset(document: dict[str, Any], bin_chunk: bytes | None, base_dir: Pa
         raise InputError("Expected extensionsRequired to be an array of strings",
                          "/extensionsRequired")
     required = set(req)
-    buffers, buffer_files = loaded or _load_buffers(document, bin_chunk, base_dir, kind)
+    buffers, buffer_files = _load_buffers(document, bin_chunk, base_dir, kind)
     reader = AccessorReader(document, buffers)
     names, parents, children, trs = _node_hierarchy(document)
     node_count = len(names)
@@ -446,38 +444,4 @@ def _shape_values(flat: np.ndarray, times: np.ndarray, interp: str, path: str, n
     return values
 
 
-def insert_parent(asset: Asset, node: int, name: str) -> Asset:
-    """A new Asset whose document has a new node ``name`` as the parent of ``node``.
-
-    The new node (identity transform, not a joint) is appended, so every node index stays
-    what it was and tracks need no renumbering; it takes ``node``'s place among its parent's
-    children or the scenes' roots. The skin is untouched (joints, inverse bind matrices and
-    mesh nodes stay valid). Clips as loaded stay unchanged in the new asset (the writer keeps
-    their data byte for byte); others are carried over as they are. Returns the new asset;
-    the new node's index is ``len(asset.node_names)``.
-    """
-    src: GltfSource = asset.source
-    doc = copy.deepcopy(src.document)
-    nodes = doc.setdefault("nodes", [])
-    if not 0 <= node < len(nodes):
-        raise InputError(f"Expected node index in 0..{len(nodes) - 1}, got {node}")
-    new = len(nodes)
-    taken = set(asset.node_names)
-    while name in taken:
-        name += "_"
-    nodes.append({"name": name, "children": [node]})
-    for holder, key in [(n, "children") for n in nodes[:new]] + [
-            (sc, "nodes") for sc in doc.get("scenes", [])]:
-        items = holder.get(key, [])
-        if node in items:
-            holder[key] = [new if i == node else i for i in items]
-    out = _build_asset(doc, None, src.base_dir, src.path, src.container,
-                       loaded=(src.buffers, src.buffer_files))
-    clips = []
-    for clip in asset.clips:
-        i = asset.is_source_clip(clip)
-        clips.append(out.source_clips[i] if i is not None else clip)
-    return out.with_clips(clips)
-
-
-__all__ = ["ALLOWED_OUTPUT", "OUTPUT_TYPE", "GltfSource", "insert_parent", "load", "load_bytes"]
+__all__ = ["ALLOWED_OUTPUT", "OUTPUT_TYPE", "GltfSource", "load", "load_bytes"]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import mimetypes
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ from urllib.parse import quote
 import numpy as np
 
 from animtool.core import transform
-from animtool.core.asset import Asset
+from animtool.core.asset import Asset, NewNode
 from animtool.core.clip import Clip, Track
 from animtool.errors import InputError, OutputError
 from animtool.io import container
@@ -108,6 +109,7 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
     if meshopt is not None:
         mo.require()
     doc: dict[str, Any] = copy.deepcopy(src.document)
+    _add_new_nodes(doc, asset.new_nodes)
     source_animations: list[dict[str, Any]] = doc.get("animations", [])
     kept = {i for c in asset.clips if (i := asset.is_source_clip(c)) is not None}
 
@@ -151,6 +153,22 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
     if not doc.get("bufferViews"):
         doc.pop("bufferViews", None)
     return doc, binary
+
+
+def _add_new_nodes(doc: dict[str, Any], new_nodes: Sequence[NewNode]) -> None:
+    """Append the nodes a pass added (``Asset.new_nodes``), each in its child's place."""
+    nodes = doc.setdefault("nodes", []) if new_nodes else doc.get("nodes", [])
+    for added in new_nodes:
+        if added.index != len(nodes) or not 0 <= added.child < len(nodes):
+            raise OutputError(f"Expected new node {added.name!r} at index {len(nodes)} above a "
+                              f"node in 0..{len(nodes) - 1}, got index {added.index} above "
+                              f"{added.child}")
+        nodes.append({"name": added.name, "children": [added.child]})
+        for holder, key in [(n, "children") for n in nodes[:added.index]] + [
+                (sc, "nodes") for sc in doc.get("scenes", [])]:
+            items = holder.get(key, [])
+            if added.child in items:
+                holder[key] = [added.index if i == added.child else i for i in items]
 
 
 def _animated_matrix_nodes_to_trs(doc: dict[str, Any], animations: list[dict[str, Any]],

@@ -27,7 +27,7 @@ How, per clip (vectorised over frames; Python loops only over bones of the root 
    them and every joint keeps its world transform; the hips relative to the root keep only the
    in-place remainder (ground-plane position exactly the reference one, no yaw). When the top
    node is a skin joint (or the hips themselves), a new node ``Root`` is inserted above it
-   (:func:`animtool.io.gltf.insert_parent`: appended, so no index moves, the skin stays
+   (:meth:`animtool.core.asset.Asset.insert_parent`: appended, so no index moves, the skin stays
    valid) and carries the motion. ``extras``/``none``: ``T`` stays as it was and
    only the compensation is applied (the clip plays in place); ``extras`` writes the per-frame
    root translation, yaw, per-frame displacement, velocity and yaw rate into the animation's
@@ -62,7 +62,6 @@ from animtool.core.clip import Clip, Track, uniform_times
 from animtool.core.humanoid import find_hips, hips_candidates
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
-from animtool.io.gltf import insert_parent
 from animtool.metrics import DEFAULT_RATE
 from animtool.units import Length
 
@@ -262,7 +261,7 @@ def run(asset: Asset, options: RootMotionOptions | None = None
         # the top node is a joint (or the hips themselves): a new root goes above it
         for r in found:
             if _needs_new_root(r):
-                asset = insert_parent(asset, int(r.skeleton.nodes[r.top]), NEW_ROOT_NAME)
+                asset = asset.insert_parent(int(r.skeleton.nodes[r.top]), NEW_ROOT_NAME)
         rigs = tuple(asset.skeletons) or (asset.scene,)
         found = _find_rigs(rigs, options.source)
     height = _rig_height(asset, found)
