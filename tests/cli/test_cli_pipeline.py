@@ -15,7 +15,6 @@ import click
 import pytest
 
 import animtool
-from animtool import batch as batch_mod
 from animtool import pipeline as pl
 from animtool.cli.main import cli
 from animtool.cli.params import NumbersType, NumberType
@@ -348,7 +347,7 @@ def test_batch_scheduler_without_dask_says_which_extra(run, toml, tmp_path: Path
     def find_spec(name: str, *args):
         return None if name == "distributed" else real(name, *args)
 
-    monkeypatch.setattr(batch_mod.importlib.util, "find_spec", find_spec)
+    monkeypatch.setattr(importlib.util, "find_spec", find_spec)
     res = run("batch", toml('[[pass]]\nname = "compress"\n'), SAMPLE, "--out-dir",
               tmp_path / "o", "--scheduler", "tcp://127.0.0.1:8786")
     assert res.code == 2
