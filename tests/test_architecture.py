@@ -9,6 +9,7 @@ contract names it (so a broken arrow fails CI rather than passing unnoticed).
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 import shutil
@@ -19,17 +20,19 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-LINT_IMPORTS = Path(sys.executable).with_name("lint-imports")
-
-pytestmark = pytest.mark.skipif(not LINT_IMPORTS.is_file(),
-                                reason="import-linter not installed (the test extra has it)")
+# lint-imports, run by this interpreter (so the venv's import-linter, whatever PATH says)
+LINT_IMPORTS = [sys.executable, "-c", "import sys; from importlinter.cli import "
+                "lint_imports_command as run; sys.exit(run())", "--no-cache", "--no-logo"]
 
 
 def lint_imports(root: Path) -> subprocess.CompletedProcess[str]:
     """``lint-imports`` on the ``animtool`` package and ``pyproject.toml`` under ``root``."""
+    # not a skip: the contract is what CI checks, and the test extra installs import-linter
+    assert importlib.util.find_spec("importlinter") is not None, (
+        "import-linter is missing: pip install '.[test]'")
     env = {**os.environ, "PYTHONPATH": str(root)}
-    return subprocess.run([str(LINT_IMPORTS), "--no-cache", "--no-logo"], cwd=root, env=env,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(LINT_IMPORTS, cwd=root, env=env, capture_output=True, text=True,
+                          timeout=300)
 
 
 def test_the_import_contract_holds() -> None:
