@@ -7,6 +7,7 @@ their import options as keywords (:func:`animtool.io.anyformat.load_any`).
 """
 
 from animtool.io.anyformat import load_any as load
-from animtool.io.gltf import load_bytes, save, to_bytes
+from animtool.io.gltf import load_bytes
+from animtool.io.writer import save, to_bytes
 
 __all__ = ["load", "load_bytes", "save", "to_bytes"]
