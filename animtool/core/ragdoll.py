@@ -4,8 +4,10 @@ One rigid body per *physical* bone. Physical bones are the skeleton's bones from
 joint down, except fingers, face bones, props, IK helpers and end sites (recognised by their
 name tokens, :data:`NON_PHYSICAL_WORDS`) and everything below them: those follow their parent
 (the bake keeps their local transform of the hand-off). Bones above the physical roots (the
-armature, the scene root) are not simulated either. A physical bone whose parent is not
-physical is a free body (a MuJoCo ``freejoint``); the others hang from their parent body.
+armature, the scene root, and for a humanoid every bone above the one its legs hang from, such
+as Blender's ``Root``) are not simulated either. A physical bone whose parent is not physical,
+or whose local translation the clip moves (an IK foot controller), is a free body (a MuJoCo
+``freejoint``); the others hang from their parent body.
 
 Body frame: the bone's world frame at the hand-off without its scale: origin at the bone's
 origin, axes of its world rotation. Offsets between bodies are the hand-off world offsets (world
@@ -58,15 +60,20 @@ GRAVITY = 9.81  # m/s^2, along -Y
 LEAF_LENGTH = 0.5  # of the offset from its parent: a leaf bone's capsule length
 FALLBACK_RADIUS = 0.22  # of the bone's length, without skinned vertices
 RADIUS_RANGE = (0.012, 0.12)  # of rig height: radius bounds
-MIN_MASS_SHARE = 0.004  # of the total mass: the lightest body (keeps the solver stable)
+MIN_MASS_SHARE = 0.008  # of the total mass: the lightest body (keeps the solver stable)
 LIMIT_MARGIN = math.radians(15.0)  # rad, added to the range the clips use
 MIN_LIMIT = math.radians(10.0)  # rad, the narrowest ball cone / hinge half range
 ANIMATED = math.radians(1.0)  # rad: a joint the clips rotate less than this is not animated
 DEFAULT_LIMIT = math.radians(45.0)  # rad, cone of an unrecognised joint the clips do not move
-HINGE_PLANARITY = 0.9  # share of the clip motion about the main axis needed for a hinge
+HINGE_PLANARITY = 0.99  # share of the clip motion about the main axis needed for a hinge
+HINGE_CHECK_DT = 1.0 / 60.0  # s: the spin of a hinge at the hand-off is measured over this
 LIMIT_RATE = 30.0  # Hz, sampling of the clips for the joint ranges
 DOMINANT_WEIGHT = 0.5  # a vertex belongs to the bone holding at least this weight
 SPHERE_EPS = 1e-9  # of rig height: a shorter segment is a sphere
+DAMPING_TIME = 0.5  # s: a joint's damping slows its own body's spin by 1/e in this time
+ARMATURE_SHARE = 0.2  # of the body's inertia about its joint: joint armature (stability)
+LIMIT_SOFT_MARGIN = math.radians(3.0)  # rad: limits act this early (no overshoot)
+SLIDING = 1e-3  # of rig height: a bone whose local translation moves more is a free body
 
 # name words of bones that follow their parent instead of being simulated
 NON_PHYSICAL_WORDS = frozenset({
@@ -84,6 +91,11 @@ HUMANOID_LIMITS = {  # rad: ball cone (hinges use it as their half range)
     "knee": math.radians(70.0), "foot": math.radians(35.0), "toe": math.radians(30.0),
 }
 HINGE_ROLES = ("knee", "elbow")
+HUMANOID_RADII = {  # of rig height: capsule radius of recognised bones without skin data
+    "spine": 0.075, "neck": 0.03, "head": 0.055, "shoulder": 0.03, "upper_arm": 0.03,
+    "elbow": 0.025, "hand": 0.025, "upper_leg": 0.045, "knee": 0.033, "foot": 0.028,
+    "toe": 0.02,
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +155,8 @@ class Body:
     limit_source: str
     radius_source: str
     role: str = ""
+    damping: float = 0.0
+    armature: float = 0.0
 
     @property
     def volume(self) -> float:
@@ -199,11 +213,9 @@ class RagdollModel:
         """``(N,)`` bone index of each body."""
         return np.asarray([b.bone for b in self.bodies], dtype=np.int64)
 
-    def mjcf(self, timestep: float, damping: float, armature: float) -> str:
-        """The MuJoCo model as MJCF XML text (deterministic: same model, same text).
-
-        ``timestep`` s; ``damping`` N m s/rad and ``armature`` kg m^2 on every joint.
-        """
+    def mjcf(self, timestep: float) -> str:
+        """The MuJoCo model as MJCF XML text (deterministic: same model, same text), stepped
+        every ``timestep`` seconds."""
         lines = [
             '<mujoco model="animtool ragdoll">',
             '  <compiler angle="radian" autolimits="true" boundmass="1e-6" '
@@ -214,9 +226,9 @@ class RagdollModel:
             "  </option>",
             "  <default>",
             '    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" '
-            'solref="0.01 1" solimp="0.95 0.99 0.001"/>',
-            f'    <joint damping="{_f(damping)}" armature="{_f(armature)}" '
-            'solreflimit="0.01 1" solimplimit="0.95 0.99 0.001"/>',
+            f'solref="0.005 1" solimp="0.9 0.95 0.001"/>',
+            f'    <joint solreflimit="0.004 1" solimplimit="0.99 0.9999 0.001" '
+            f'margin="{_f(LIMIT_SOFT_MARGIN)}"/>',
             "  </default>",
             "  <worldbody>",
             f'    <geom name="ground" type="plane" size="0 0 1" pos="0 {_f(self.ground)} 0" '
@@ -236,10 +248,12 @@ class RagdollModel:
                 lines.append(f"{pad}  <freejoint name={quoteattr(b.name)}/>")
             elif b.joint == "ball":
                 lines.append(f"{pad}  <joint name={quoteattr(b.name)} type=\"ball\" "
-                             f'range="0 {_f(b.limit[0])}"/>')
+                             f'range="0 {_f(b.limit[0])}" damping="{_f(b.damping)}" '
+                             f'armature="{_f(b.armature)}"/>')
             else:
                 lines.append(f"{pad}  <joint name={quoteattr(b.name)} type=\"hinge\" "
-                             f'axis="{_v(b.axis)}" range="{_f(b.limit[0])} {_f(b.limit[1])}"/>')
+                             f'axis="{_v(b.axis)}" range="{_f(b.limit[0])} {_f(b.limit[1])}" '
+                             f'damping="{_f(b.damping)}" armature="{_f(b.armature)}"/>')
             a, e = b.segment
             if np.linalg.norm(e - a) > SPHERE_EPS * self.rig_height:
                 lines.append(f"{pad}  <geom name={quoteattr(b.name)} type=\"capsule\" "
@@ -289,13 +303,22 @@ def physical_bones(skeleton: Skeleton) -> NDArray[np.bool_]:
     b = skeleton.bone_count
     joints = np.zeros(b, dtype=bool)
     joints[skeleton.joint_bones()] = True
+    above: set[int] = set()  # the bones above a humanoid's legs root: the rig's carriers
+    try:
+        legs_root = find_humanoid(skeleton).legs_root
+        above = {int(x) for x in skeleton.chain(legs_root)[1:]}
+    except (LookupError, KeyError):
+        pass
     out = np.zeros(b, dtype=bool)
+    blocked = np.zeros(b, dtype=bool)  # below a non-physical bone (a finger's joints)
     for i in range(b):  # parents before children
         p = int(skeleton.parents[i])
-        inherited = p >= 0 and out[p]
-        if is_non_physical_name(skeleton.names[i]):
+        if (p >= 0 and blocked[p]) or is_non_physical_name(skeleton.names[i]):
+            blocked[i] = True
             continue
-        out[i] = inherited or joints[i]
+        if i in above:
+            continue
+        out[i] = (p >= 0 and out[p]) or joints[i]
     return out
 
 
@@ -325,6 +348,8 @@ def bone_roles(skeleton: Skeleton) -> dict[int, str]:
             roles[i] = "foot"
         elif s & {"toe", "toes", "ball"}:
             roles[i] = "toe"
+        elif s & {"hips", "hip", "pelvis"} and (s & {"l", "left", "r", "right"}):
+            continue  # a sided hip (CMU's LHipJoint): a leg's root, no role
         elif s & {"spine", "chest", "torso", "abdomen", "hips", "hip", "pelvis", "belly",
                   "waist"}:
             roles[i] = "spine"
@@ -477,9 +502,11 @@ def build_model(skeleton: Skeleton, clip: Clip, at: float, clips: Sequence[Clip]
     bones = np.flatnonzero(physical)
     roles = bone_roles(skeleton)
 
-    pose = clip.sample(skeleton, [at])
-    world = skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)[0]
+    pose = clip.sample(skeleton, [at - HINGE_CHECK_DT, at])
+    world_both = skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
+    world = world_both[1]
     rot = _rotations(world)
+    rot_before = _rotations(world_both[0])
     pos = world[:, :3, 3]
     rest_world = skeleton.rest_world_matrices()
 
@@ -496,8 +523,10 @@ def build_model(skeleton: Skeleton, clip: Clip, at: float, clips: Sequence[Clip]
     rel_all = clip_local_rotations(skeleton, clips, np.asarray(non_root, dtype=np.int64))
     parent_rot = rot[np.maximum(skeleton.parents, 0)]
     rel_at = quat.mul(quat.conj(parent_rot), rot)
+    rel_before = quat.mul(quat.conj(rot_before[np.maximum(skeleton.parents, 0)]), rot_before)
 
     index = {int(b): i for i, b in enumerate(bones)}
+    sliding = _sliding(skeleton, clip, height)
     raw: list[dict[str, Any]] = []
     for b in bones:
         b = int(b)
@@ -510,6 +539,8 @@ def build_model(skeleton: Skeleton, clip: Clip, at: float, clips: Sequence[Clip]
         rest_len = float(np.linalg.norm(seg_rest[b, 1] - seg_rest[b, 0]))
         if b in skin_r:
             radius, source = float(np.clip(skin_r[b], lo, hi)), "skin"
+        elif roles.get(b) in HUMANOID_RADII:
+            radius, source = HUMANOID_RADII[roles[b]] * height, "humanoid"
         else:  # the bone's length, or half the spread of its children about its axis (hips)
             kids = skeleton.children(b)
             spread = 0.0
@@ -531,8 +562,15 @@ def build_model(skeleton: Skeleton, clip: Clip, at: float, clips: Sequence[Clip]
                         "limit_source": "", "radius_source": source, "role": role})
             continue
         offset = quat.to_matrix(rot[p]).T @ (pos[b] - pos[p])
+        if sliding[b]:  # an IK controller or a translated bone: it cannot hang from a joint
+            raw.append({"bone": b, "parent": -1, "offset": pos[b].copy(),
+                        "reference": np.array([0.0, 0.0, 0.0, 1.0]), "segment": seg,
+                        "radius": radius, "joint": "free", "axis": np.zeros(3), "limit": (),
+                        "limit_source": "", "radius_source": source, "role": role})
+            continue
         samples = rel_all[:, non_root.index(b)] if len(rel_all) else np.zeros((0, 4))
-        joint, reference, axis, limit, limit_source = _joint(samples, rel_at[b], role)
+        joint, reference, axis, limit, limit_source = _joint(samples, rel_at[b], role,
+                                                             rel_before[b])
         raw.append({"bone": b, "parent": parent_body, "offset": offset, "reference": reference,
                     "segment": seg, "radius": radius, "joint": joint, "axis": axis,
                     "limit": limit, "limit_source": limit_source, "radius_source": source,
@@ -543,15 +581,38 @@ def build_model(skeleton: Skeleton, clip: Clip, at: float, clips: Sequence[Clip]
     share = vol / vol.sum()
     share = np.maximum(share, MIN_MASS_SHARE)
     share = share / share.sum()
-    bodies = tuple(Body(name=skeleton.names[r["bone"]], mass=float(mass * s), **r)
-                   for r, s in zip(raw, share, strict=True))
+    bodies = []
+    for r, s in zip(raw, share, strict=True):
+        m = float(mass * s)
+        reach = float(np.linalg.norm(r["segment"][1])) + r["radius"]
+        inertia = m * (reach * reach / 3.0 + r["radius"] ** 2 / 2.0)  # about the joint
+        bodies.append(Body(name=skeleton.names[r["bone"]], mass=m,
+                           damping=inertia / DAMPING_TIME, armature=ARMATURE_SHARE * inertia,
+                           **r))
     ground = _ground(skeleton, clip, bodies)
-    return RagdollModel(skeleton, bodies, physical, ground, height, mass)
+    return RagdollModel(skeleton, tuple(bodies), physical, ground, height, mass)
 
 
-def _joint(samples: FloatArray, at_rel: FloatArray, role: str
+def _sliding(skeleton: Skeleton, clip: Clip, height: float) -> NDArray[np.bool_]:
+    """``(B,)`` True for bones whose local translation the clip moves by more than
+    :data:`SLIDING` of rig height."""
+    out = np.zeros(skeleton.bone_count, dtype=bool)
+    for tr in clip.tracks:
+        bone = skeleton.bone_of_node(tr.node)
+        if tr.path == "translation" and bone is not None:
+            v = tr.key_values
+            out[bone] = float(np.linalg.norm(v - v[:1], axis=1).max()) > SLIDING * height
+    return out
+
+
+def _joint(samples: FloatArray, at_rel: FloatArray, role: str, before_rel: FloatArray
            ) -> tuple[str, FloatArray, FloatArray, tuple[float, ...], str]:
-    """Joint type, reference rotation, hinge axis, limit and its source for one body."""
+    """Joint type, reference rotation, hinge axis, limit and its source for one body.
+
+    A recognised knee or elbow is a hinge when the clips turn it about one axis (at least
+    :data:`HINGE_PLANARITY` of the motion) and it turns about that axis at the hand-off (the
+    same share of its spin over :data:`HINGE_CHECK_DT` before it), so the hinge keeps the
+    motion the clip had."""
     at_rel = quat.normalize(at_rel)
     samples = np.concatenate([samples, at_rel[None]], axis=0)
     centre = mean_rotation(samples)
@@ -561,8 +622,11 @@ def _joint(samples: FloatArray, at_rel: FloatArray, role: str
             v = log_map(quat.mul(quat.conj(at_rel), samples))
             _, sv, vt = np.linalg.svd(v, full_matrices=False)
             total = float((sv ** 2).sum())
-            if total > 0 and sv[0] ** 2 / total >= HINGE_PLANARITY:
-                axis = vt[0] / np.linalg.norm(vt[0])
+            axis = vt[0] / np.linalg.norm(vt[0])
+            spin = log_map(quat.mul(quat.conj(quat.normalize(before_rel)), at_rel))
+            spin_n = float(np.linalg.norm(spin))
+            on_axis = spin_n <= 1e-9 or abs(float(spin @ axis)) >= HINGE_PLANARITY * spin_n
+            if total > 0 and sv[0] ** 2 / total >= HINGE_PLANARITY and on_axis:
                 theta = hinge_angle(quat.mul(quat.conj(at_rel), samples), axis)
                 low = min(float(theta.min()) - LIMIT_MARGIN, -MIN_LIMIT)
                 high = max(float(theta.max()) + LIMIT_MARGIN, MIN_LIMIT)

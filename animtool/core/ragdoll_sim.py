@@ -47,8 +47,6 @@ REST_FLOOR = 1e-5  # of m g h: at rest below it whatever the peak
 REST_HOLD = 0.3  # s the energy must stay low
 MIN_FALL = 0.2  # s simulated before rest is looked for
 SEED_SPIN = 0.5  # rad/s, std of the seed's joint velocity noise
-DAMPING = 0.004  # of M H^2 per second: joint damping, N m s/rad (70 kg, 1.75 m: 0.86)
-ARMATURE = 0.0002  # of M H^2: joint armature, kg m^2 (70 kg, 1.75 m: 0.043)
 BLEND_BACK = 0.5  # s, the blend from the rested pose into a get-up clip
 
 
@@ -149,8 +147,7 @@ def simulate(model: RagdollModel, world_before: FloatArray, world_at: FloatArray
     mujoco = require_mujoco()
     substeps = max(1, math.ceil(SIM_RATE / rate))
     dt = 1.0 / (rate * substeps)
-    scale = model.total_mass * model.rig_height ** 2
-    xml = model.mjcf(dt, DAMPING * scale, ARMATURE * scale)
+    xml = model.mjcf(dt)
     mj = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(mj)
     layout = _Layout(model, mj, mujoco)
@@ -190,9 +187,9 @@ def simulate(model: RagdollModel, world_before: FloatArray, world_at: FloatArray
             if impulse is not None and k == 1 and s == 0:
                 data.xfrc_applied[:] = 0.0
         t = at + k / rate
+        mujoco.mj_forward(mj, data)  # mj_step leaves the kinematics of the state before it
         pos.append(data.xpos[ids].copy())
         rot.append(_xyzw(data.xquat[ids].copy()))
-        mujoco.mj_energyVel(mj, data)
         kin.append(float(data.energy[1]))
         pot.append(float(data.energy[0]))
         contacts.append(_ground_contacts(data))

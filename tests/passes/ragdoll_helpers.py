@@ -108,7 +108,11 @@ def measure(before: Asset, after: Asset, report: dict[str, Any]) -> Measures:
     is_joint = np.zeros(sk.bone_count, dtype=bool)
     is_joint[joints] = True
     has = (par >= 0) & is_joint & is_joint[np.maximum(par, 0)]  # joint to joint: the bones
-    lengths = np.linalg.norm(pos[:, has] - pos[:, par[has]], axis=-1)
+    # bones whose length the source clip keeps (IK controllers slide: not bones)
+    ws = world(sk, src, uniform_times(src.start, src.end, rate))[..., :3, 3]
+    src_len = np.linalg.norm(ws[:, has] - ws[:, par[has]], axis=-1)
+    rigid = np.flatnonzero(has)[np.ptp(src_len, axis=0) <= 1e-6 * height]
+    lengths = np.linalg.norm(pos[:, rigid] - pos[:, par[rigid]], axis=-1)
     length_error = float(np.abs(lengths - lengths[:1]).max()) / height
 
     # kinetic energy of the capsule centres (finite differences at the bake rate)
