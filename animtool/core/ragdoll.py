@@ -72,6 +72,8 @@ DOMINANT_WEIGHT = 0.5  # a vertex belongs to the bone holding at least this weig
 SPHERE_EPS = 1e-9  # of rig height: a shorter segment is a sphere
 DAMPING_TIME = 0.5  # s: a joint's damping slows its own body's spin by 1/e in this time
 ARMATURE_SHARE = 0.2  # of the body's inertia about its joint: joint armature (stability)
+ARMATURE_FLOOR = 2e-4  # of M H^2: the least armature (70 kg, 1.75 m: 0.043 kg m^2), so light
+#   leaf bodies (toes, hands) do not whip through their limits
 LIMIT_SOFT_MARGIN = math.radians(3.0)  # rad: limits act this early (no overshoot)
 SLIDING = 1e-3  # of rig height: a bone whose local translation moves more is a free body
 
@@ -586,8 +588,9 @@ def build_model(skeleton: Skeleton, clip: Clip, at: float, clips: Sequence[Clip]
         m = float(mass * s)
         reach = float(np.linalg.norm(r["segment"][1])) + r["radius"]
         inertia = m * (reach * reach / 3.0 + r["radius"] ** 2 / 2.0)  # about the joint
+        armature = max(ARMATURE_SHARE * inertia, ARMATURE_FLOOR * mass * height * height)
         bodies.append(Body(name=skeleton.names[r["bone"]], mass=m,
-                           damping=inertia / DAMPING_TIME, armature=ARMATURE_SHARE * inertia,
+                           damping=(inertia + armature) / DAMPING_TIME, armature=armature,
                            **r))
     ground = _ground(skeleton, clip, bodies)
     return RagdollModel(skeleton, tuple(bodies), physical, ground, height, mass)
