@@ -17,21 +17,21 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-import khronos  # noqa: E402
-from passes.ragdoll_helpers import measure, skeleton_of, world  # noqa: E402
+import khronos
+from passes.ragdoll_helpers import measure, skeleton_of, world
 
-import animtool  # noqa: E402
-from animtool.core import quat  # noqa: E402
-from animtool.core.asset import Asset  # noqa: E402
-from animtool.core.clip import Clip, Track  # noqa: E402
-from animtool.core.ragdoll import SkinMesh  # noqa: E402
-from animtool.core.skeleton import Skeleton  # noqa: E402
-from animtool.errors import UsageError  # noqa: E402
-from animtool.io.bvh import load_bvh  # noqa: E402
-from animtool.io.meshes import read_meshes  # noqa: E402
-from animtool.io.writer import to_bytes  # noqa: E402
-from animtool.options import declared_options  # noqa: E402
-from animtool.passes import ragdoll as rd  # noqa: E402
+import animtool
+from animtool.core import quat
+from animtool.core.asset import Asset
+from animtool.core.clip import Clip, Track
+from animtool.core.ragdoll import SkinMesh
+from animtool.core.skeleton import Skeleton
+from animtool.errors import UsageError
+from animtool.io.bvh import load_bvh
+from animtool.io.meshes import read_meshes
+from animtool.io.writer import to_bytes
+from animtool.options import declared_options
+from animtool.passes import ragdoll as rd
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "assets"
@@ -143,7 +143,7 @@ def test_every_bone_of_a_rig_without_names_gets_a_capsule_and_default_limits() -
 
 
 def test_fingers_and_end_sites_follow_their_parent() -> None:
-    before, after, report = _run("bvh/09_01.bvh", None, 0.5)
+    _before, after, report = _run("bvh/09_01.bvh", None, 0.5)
     assert {"LThumb", "LeftHandIndex1", "Head_End"} <= set(report["non_physical"])
     sk = skeleton_of(after, after.clip(report["name"]))
     clip = after.clip(report["name"])
@@ -176,7 +176,7 @@ def test_impulse_changes_the_momentum_by_the_impulse() -> None:
     plain = _run("nonsense", "Sway", 0.6)
     hit = _run("nonsense", "Sway", 0.6, impulse=rd.Impulse("frob2", push))
     vel = []
-    for before, after, report in (plain, hit):
+    for _before, after, report in (plain, hit):
         clip = after.clip(report["name"])
         sk = after.skeletons[0]
         bodies = report["bodies"]
@@ -306,7 +306,7 @@ def test_through_the_pipeline() -> None:
     step = pipe.steps[0]
     assert step.options.new_name == "Fall" and step.options.mass == 80.0
     assert step.options.impulse == rd.Impulse("Head", (0.0, 0.0, -10.0))
-    out, reports = pl.run_pipeline(_load("humanoid"), pipe)
+    out, _reports = pl.run_pipeline(_load("humanoid"), pipe)
     assert "Fall" in [c.name for c in out.clips]
     with pytest.raises(pl.PipelineError) as exc:
         pl.from_passes([("ragdoll", {"mass": -1.0, "impulse": "Head"})], reg)
