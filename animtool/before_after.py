@@ -262,5 +262,91 @@ def foot_lock_png(before: Asset, after: Asset, report: Any) -> bytes:
     return _png(fig)
 
 
+# ---------------------------------------------------------------------------- ragdoll
+RAGDOLL_LEAD = 0.5  # s of the source drawn before the hand-off
+RAGDOLL_STEP = 0.2  # s between the stick figures
+
+
+def side_axis(points: np.ndarray) -> np.ndarray:
+    """``(3,)`` unit horizontal axis along which ``(F, 3)`` points travel most from their first
+    to their last position (+Z when they hardly move): the fall is drawn along it."""
+    d = points[-1] - points[0]
+    d[1] = 0.0
+    n = float(np.linalg.norm(d))
+    return d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+
+
+def ragdoll_png(before: Asset, after: Asset, report: Any) -> bytes:
+    """The fall from the side and the centre of mass height and kinetic energy over time.
+
+    ``report`` is a :class:`animtool.passes.ragdoll.RagdollReport` or its ``as_dict()``. The
+    curves are measured from the new clip (capsule centres, the report's masses); the report
+    gives the hand-off and rest times, the ground height and the bodies.
+    """
+    data = report.as_dict() if hasattr(report, "as_dict") else dict(report)
+    clip = after.clip(data["name"])
+    bodies = data["bodies"]
+    names = [b["bone"] for b in bodies]
+    at = float(data["at"])
+    end = float(data["end"])
+    t = _times(clip, max(clip.start, at - RAGDOLL_LEAD), end)
+    w = world(after, clip, t, names)  # (F, N, 4, 4)
+    rot = w[..., :3, :3] / np.maximum(np.linalg.norm(w[..., :3, :3], axis=-2, keepdims=True),
+                                      1e-12)
+    seg = np.asarray([b["segment"] for b in bodies], dtype=np.float64)
+    centre = np.einsum("fnij,nj->fni", rot, seg.mean(axis=1)) + w[..., :3, 3]
+    mass = np.asarray([b["mass"] for b in bodies], dtype=np.float64)
+    com = (centre * mass[None, :, None]).sum(axis=1) / mass.sum()
+    v = np.gradient(centre, t, axis=0) if len(t) > 1 else np.zeros_like(centre)
+    kinetic = 0.5 * (mass[None] * (v ** 2).sum(-1)).sum(-1)
+    axis = side_axis(com[t >= at - 1e-9])
+    pos = w[..., :3, 3]
+    horiz = pos @ axis
+    height = pos[..., 1]
+    index = {n: i for i, n in enumerate(names)}
+    links = [(index[b["parent"]], i) for i, b in enumerate(bodies)
+             if b["parent"] is not None and b["parent"] in index]
+
+    fig, axes = _figure(1, 2, 13.0, 4.6)
+    ax = axes[0, 0]
+    show = sorted({*np.flatnonzero(np.isclose(np.mod(t - at, RAGDOLL_STEP), 0.0, atol=0.5 /
+                                              RATE)), len(t) - 1})
+    hand_off = int(np.argmin(np.abs(t - at)))
+    for k in show:
+        color, width, alpha = "tab:blue", 0.9, 0.35 + 0.5 * (t[k] >= at)
+        if k == hand_off:
+            color, width, alpha = "tab:red", 1.8, 1.0
+        elif k == len(t) - 1:
+            color, width, alpha = "black", 1.6, 1.0
+        for a, b in links:
+            ax.plot(horiz[k, [a, b]], height[k, [a, b]], color=color, linewidth=width,
+                    alpha=alpha)
+    ax.plot([], [], color="tab:red", label=f"hand-off {at:.3g} s")
+    ax.plot([], [], color="black", label=f"end {end:.3g} s")
+    ax.plot([], [], color="tab:blue", alpha=0.6, label=f"every {RAGDOLL_STEP:g} s")
+    ax.axhline(float(data["ground"]), color="0.4", linewidth=1.0, label="ground")
+    ax.plot(com[:, :] @ axis, com[:, 1], color="tab:orange", linewidth=1.0, linestyle=":",
+            label="centre of mass")
+    ax.set_aspect("equal", adjustable="datalim")
+    _finish(ax, f"{data['name']}: the fall from the side", "along the fall (scene units)",
+            "height y (scene units)")
+    ax = axes[0, 1]
+    ax.plot(t, com[:, 1], color="tab:orange", label="centre of mass height")
+    ax.set_ylabel("height (scene units)", fontsize=8)
+    ax.axvline(at, color="tab:red", linewidth=1.0, label="hand-off")
+    if data.get("rest_time") is not None:
+        ax.axvline(float(data["rest_time"]), color="black", linewidth=1.0, linestyle="--",
+                   label="at rest")
+    twin = ax.twinx()
+    twin.plot(t, kinetic, color="tab:blue", linewidth=1.0, label="kinetic energy")
+    twin.set_ylabel("kinetic energy (J)", fontsize=8)
+    twin.tick_params(labelsize=7)
+    twin.legend(fontsize=7, loc="center right")
+    _finish(ax, f"{len(bodies)} bodies, {data['total_mass']:.3g} kg, step "
+            f"{1000 * data['timestep']:.3g} ms", "time (s)", "height (scene units)")
+    fig.tight_layout()
+    return _png(fig)
+
+
 __all__ = ["compress_png", "facing", "foot_lock_png", "ground_speed", "look_at_png",
-           "root_motion_png", "transition_png", "world"]
+           "ragdoll_png", "root_motion_png", "side_axis", "transition_png", "world"]

@@ -312,3 +312,18 @@ def test_through_the_pipeline() -> None:
         pl.from_passes([("ragdoll", {"mass": -1.0, "impulse": "Head"})], reg)
     text = str(exc.value)
     assert "pass[0].mass" in text and "pass[0].impulse" in text
+
+
+def test_plot_draws_the_fall() -> None:
+    pytest.importorskip("matplotlib")
+    import importlib
+
+    module, _, name = rd.PLOT.partition(":")
+    draw = getattr(importlib.import_module(module), name)
+    before, after, report = _run("humanoid", "Walk", 0.7)
+    png = draw(before, after, report)
+    assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 10_000
+    from animtool.before_after import side_axis
+
+    assert np.allclose(side_axis(np.array([[0.0, 1.0, 0.0], [3.0, 0.0, 4.0]])), [0.6, 0, 0.8])
+    assert np.allclose(side_axis(np.zeros((2, 3))), [0, 0, 1])
