@@ -227,7 +227,7 @@ class RagdollModel:
             '    <flag energy="enable"/>',
             "  </option>",
             "  <default>",
-            '    <geom contype="1" conaffinity="0" condim="3" friction="0.9 0.005 0.0001" '
+            '    <geom contype="1" conaffinity="0" condim="6" friction="0.9 0.01 0.002" '
             'solref="0.005 1" solimp="0.9 0.95 0.001"/>',
             f'    <joint solreflimit="0.004 1" solimplimit="0.99 0.9999 0.001" '
             f'margin="{_f(LIMIT_SOFT_MARGIN)}"/>',
