@@ -233,7 +233,7 @@ class RagdollModel:
             f'margin="{_f(LIMIT_SOFT_MARGIN)}"/>',
             "  </default>",
             "  <worldbody>",
-            f'    <geom name="ground" type="plane" size="0 0 1" pos="0 {_f(self.ground)} 0" '
+            f'    <geom type="plane" size="0 0 1" pos="0 {_f(self.ground)} 0" '
             'zaxis="0 1 0" contype="0" conaffinity="1"/>',
         ]
         children: dict[int, list[int]] = {}

@@ -23,6 +23,7 @@ Units: seconds, scene units, kg, joules (kg scene-unit^2/s^2), radians.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -52,6 +53,14 @@ BLEND_BACK = 0.5  # s, the blend from the rested pose into a get-up clip
 
 class PhysicsUnavailable(UsageError):
     """MuJoCo is not installed (the ``physics`` extra)."""
+
+
+def mujoco_available() -> bool:
+    """Whether MuJoCo can be imported (without importing it)."""
+    try:
+        return importlib.util.find_spec("mujoco") is not None
+    except (ImportError, ValueError):  # a None entry in sys.modules (tests) raises ValueError
+        return False
 
 
 def require_mujoco() -> Any:
@@ -350,6 +359,7 @@ __all__ = [
     "PhysicsUnavailable",
     "blend_back",
     "fall_pose",
+    "mujoco_available",
     "qpos_of",
     "require_mujoco",
     "simulate",

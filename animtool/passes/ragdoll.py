@@ -48,6 +48,7 @@ from animtool.core.ragdoll_sim import (
     PhysicsUnavailable,
     blend_back,
     fall_pose,
+    mujoco_available,
     require_mujoco,
     simulate,
     splice_clip,
@@ -156,8 +157,9 @@ class RagdollOptions:
     skin_meshes: tuple[SkinMesh, ...] = ()
 
     def problems(self) -> list[str]:
-        """Every reason these options cannot be used, whatever the asset (empty: fine)."""
-        out = []
+        """Every reason these options cannot be used, whatever the asset (empty: fine); the
+        first when MuJoCo is missing names the extra to install."""
+        out = [] if mujoco_available() else [INSTALL_HINT]
         for key in ("clip", "new_name", "blend_back", "write_model"):
             v = getattr(self, key)
             if v is not None and not (isinstance(v, str) and v.strip()):

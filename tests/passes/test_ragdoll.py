@@ -268,6 +268,14 @@ def test_without_mujoco_one_line_naming_the_extra(monkeypatch: pytest.MonkeyPatc
         rd.run(_load("humanoid"), rd.RagdollOptions(clip="Walk", at=0.5))
     assert str(exc.value) == "install the physics extra: pip install 'animtool[physics]'"
     assert isinstance(exc.value, UsageError) and exc.value.exit_code == 2
+    # a pipeline says so while it is checked, before any file is read
+    assert rd.RagdollOptions().problems() == [rd.INSTALL_HINT]
+
+
+def test_duration_ends_the_fall() -> None:
+    _, after, report = _run("humanoid", "Walk", 0.7, duration=0.5)
+    assert math.isclose(report["end"], 1.2) and not report["rested"]
+    assert math.isclose(after.clip(report["name"]).end, 1.2)
 
 
 def test_declared_options_and_hooks() -> None:
