@@ -105,8 +105,8 @@ class SkinMesh:
     """The skinned vertices of one mesh primitive, as the pipeline reads them from the file.
 
     Attributes:
-        skin: index of the skeleton's :class:`~animtool.core.skeleton.SkinBinding` list entry
-            whose ``index`` (glTF skin) this mesh uses.
+        skin: the glTF skin index the mesh is bound to (a
+            :class:`~animtool.core.skeleton.SkinBinding` ``index``).
         positions: ``(V, 3)`` bind-pose positions, scene units.
         joints: ``(V, K)`` indices into that skin's ``joints``.
         weights: ``(V, K)`` weights, rows summing to 1.
@@ -284,6 +284,16 @@ def _v(values: Any) -> str:
     return " ".join(_f(v) for v in np.asarray(values, dtype=np.float64).reshape(-1))
 
 
+def skin_meshes(parts: Sequence[Any]) -> tuple[SkinMesh, ...]:
+    """:class:`SkinMesh` es of the skinned ones among mesh parts with ``skin``, ``positions``,
+    ``joints`` and ``weights`` (``animtool.io.meshes.read_meshes(asset)``: the pipeline layer
+    reads them, a pass cannot)."""
+    return tuple(SkinMesh(int(p.skin), np.asarray(p.positions, dtype=np.float64),
+                          np.asarray(p.joints, dtype=np.int64),
+                          np.asarray(p.weights, dtype=np.float64))
+                 for p in parts if p.skin is not None and p.joints is not None)
+
+
 def capsule_volume(radius: float, length: float) -> float:
     """Volume of a capsule: segment ``length`` plus two hemispheres of ``radius``."""
     return math.pi * radius * radius * length + 4.0 / 3.0 * math.pi * radius ** 3
@@ -403,9 +413,9 @@ def _skin_radii(skeleton: Skeleton, meshes: Sequence[SkinMesh], rest_world: Floa
     at least :data:`DOMINANT_WEIGHT` to it (moved rigidly with the bone to the rest pose)."""
     dists: dict[int, list[FloatArray]] = {}
     for mesh in meshes:
-        if not 0 <= mesh.skin < len(skeleton.skins):
+        binding = next((s for s in skeleton.skins if s.index == mesh.skin), None)
+        if binding is None:  # a mesh of another skeleton's skin
             continue
-        binding = skeleton.skins[mesh.skin]
         w = np.asarray(mesh.weights, dtype=np.float64)
         j = np.asarray(mesh.joints, dtype=np.int64)
         if len(w) == 0:
@@ -681,4 +691,5 @@ __all__ = [
     "log_map",
     "mean_rotation",
     "physical_bones",
+    "skin_meshes",
 ]

@@ -114,7 +114,8 @@ class RagdollOptions:
         seed: velocity noise for variety (``None``: none).
         rate: Hz of the bake.
         write_model: where the CLI writes the MJCF model (the pass only reports it).
-        skin_meshes: skinned vertices of the asset's meshes, for the capsule radii.
+        skin_meshes: skinned vertices of the asset's meshes, for the capsule radii (the
+            pipeline layer fills it: ``animtool.core.ragdoll.skin_meshes(read_meshes(asset))``).
     """
 
     clip: str | None = option(None, help="The clip to hand off to physics.", metavar="NAME",
@@ -294,8 +295,7 @@ def run(asset: Asset, options: RagdollOptions) -> tuple[Asset, RagdollReport]:
     if clip is None or sk is None:
         raise PassError(f"{NAME}: clip {clip_name!r} animates no skeleton's bones")
     clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk]
-    rig_clips = [c for c in clips if c.name != options.blend_back] or [clip]
-    model = build_model(sk, clip, at, rig_clips, options.mass, options.skin_meshes)
+    model = build_model(sk, clip, at, clips, options.mass, options.skin_meshes)
 
     impulse = None
     if options.impulse is not None:
@@ -375,8 +375,7 @@ def model_of(asset: Asset, options: RagdollOptions) -> RagdollModel:
     if sk is None:
         raise PassError(f"{NAME}: clip {clip.name!r} animates no skeleton's bones")
     at = options.at if options.at is not None else clip.start
-    clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk
-             and c.name != options.blend_back] or [clip]
+    clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk]
     return build_model(sk, clip, at, clips, options.mass, options.skin_meshes)
 
 

@@ -25,6 +25,7 @@ from animtool.core import quat
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track
 from animtool.core.ragdoll import SkinMesh
+from animtool.core.ragdoll import skin_meshes as core_skin_meshes
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.io.bvh import load_bvh
@@ -39,16 +40,8 @@ HUMANOID = ROOT / "sample_assets" / "humanoid.glb"
 
 
 def skin_meshes(asset: Asset) -> tuple[SkinMesh, ...]:
-    """What the pipeline layer hands the pass: the skinned vertices, per skeleton skin slot."""
-    out = []
-    for part in read_meshes(asset):
-        if part.skin is None:
-            continue
-        for sk in asset.skeletons:
-            for k, binding in enumerate(sk.skins):
-                if binding.index == part.skin:
-                    out.append(SkinMesh(k, part.positions, part.joints, part.weights))
-    return tuple(out)
+    """What the pipeline layer hands the pass: the skinned vertices of the asset's meshes."""
+    return core_skin_meshes(read_meshes(asset))
 
 
 def nonsense_rig() -> Asset:
@@ -140,6 +133,15 @@ def test_every_bone_of_a_rig_without_names_gets_a_capsule_and_default_limits() -
     assert {b["limit_source"] for b in bodies.values() if b["joint"] != "free"} <= {
         "clips", "default"}
     assert math.isclose(sum(b["mass"] for b in bodies.values()), report["total_mass"])
+
+
+@pytest.mark.parametrize("kind", ["humanoid", "gltf/CesiumMan.glb", "gltf/Wizard.glb"])
+def test_radii_come_from_the_skinned_vertices(kind: str) -> None:
+    at = {"humanoid": 0.7, "gltf/CesiumMan.glb": 0.54, "gltf/Wizard.glb": 0.5}[kind]
+    clip = {"humanoid": "Walk", "gltf/CesiumMan.glb": None, "gltf/Wizard.glb": "Run"}[kind]
+    _, _, report = _run(kind, clip, at)
+    skin = [b for b in report["bodies"] if b["radius_source"] == "skin"]
+    assert len(skin) >= 0.6 * len(report["bodies"]), [b["bone"] for b in skin]
 
 
 def test_fingers_and_end_sites_follow_their_parent() -> None:
