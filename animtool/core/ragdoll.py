@@ -75,7 +75,7 @@ ARMATURE_SHARE = 0.2  # of the body's inertia about its joint: joint armature (s
 ARMATURE_FLOOR = 2e-4  # of M H^2: the least armature (70 kg, 1.75 m: 0.043 kg m^2), so light
 #   leaf bodies (toes, hands) do not whip through their limits
 LIMIT_SOFT_MARGIN = math.radians(3.0)  # rad: limits act this early (no overshoot)
-SLIDING = 1e-3  # of rig height: a bone whose local translation moves more is a free body
+SLIDING = 0.05  # of rig height: a bone whose local translation moves more is a free body
 
 # name words of bones that follow their parent instead of being simulated
 NON_PHYSICAL_WORDS = frozenset({

@@ -252,10 +252,19 @@ def fall_pose(model: RagdollModel, fall: Fall, handoff: Pose, world_at: FloatArr
             continue
         p = int(sk.parents[b])
         parent = world_at[p] if p >= 0 else np.eye(4)
-        inv = transform.invert_affine(parent)
-        t[1:, b] = fall.positions[1:, i] @ inv[:3, :3].T + inv[:3, 3]
-        parent_rot = _rotations(parent)
-        r[1:, b] = quat.mul(quat.conj(parent_rot), q[1:])
+        body_p = model.body_of_bone(p) if p >= 0 else None
+        if body_p is None:  # under frozen bones: their hand-off frame
+            inv = transform.invert_affine(parent)
+            t[1:, b] = fall.positions[1:, i] @ inv[:3, :3].T + inv[:3, 3]
+            r[1:, b] = quat.mul(quat.conj(_rotations(parent)), q[1:])
+            continue
+        # a free body under a simulated one (a sliding bone): in its parent's simulated frame,
+        # with the parent's world scale of the hand-off
+        scale = transform.matrix_to_trs(parent)[2]
+        rot_p = fall.rotations[1:, body_p]
+        d = fall.positions[1:, i] - fall.positions[1:, body_p]
+        t[1:, b] = quat.rotate(quat.conj(rot_p), d) / scale
+        r[1:, b] = quat.mul(quat.conj(rot_p), q[1:])
     r = quat.normalize(r)
     r[0] = handoff.rotation[0]
     return Pose(t, r, s)

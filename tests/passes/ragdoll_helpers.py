@@ -35,7 +35,7 @@ class Measures:
     velocity_mismatch: float  # of the largest joint speed just before
     lowest: float  # lowest capsule point minus ground, of rig height (negative: below)
     worst_limit: float  # degrees over the limit (negative: inside)
-    length_error: float  # of rig height
+    length_error: float  # of rig height, bones joined by a joint (not free bodies)
     final_kinetic: float  # J
     peak_kinetic: float  # J
     com_drop: float  # of rig height (positive: fell)
@@ -112,6 +112,8 @@ def measure(before: Asset, after: Asset, report: dict[str, Any]) -> Measures:
     ws = world(sk, src, uniform_times(src.start, src.end, rate))[..., :3, 3]
     src_len = np.linalg.norm(ws[:, has] - ws[:, par[has]], axis=-1)
     rigid = np.flatnonzero(has)[np.ptp(src_len, axis=0) <= 1e-6 * height]
+    free = {sk.find(b["bone"]) for b in report["bodies"] if b["joint"] == "free"}
+    rigid = np.asarray([i for i in rigid if int(i) not in free], dtype=np.int64)  # no joint
     lengths = np.linalg.norm(pos[:, rigid] - pos[:, par[rigid]], axis=-1)
     length_error = float(np.abs(lengths - lengths[:1]).max()) / height
 

@@ -125,6 +125,25 @@ def test_standing_start_without_impulse_falls(kind: str, clip: str) -> None:
     assert m.lowest >= -0.01 and m.worst_limit <= 2.0 and m.length_error <= 1e-6
 
 
+def test_a_sliding_bone_under_a_simulated_one_is_a_free_body_baked_in_its_frame() -> None:
+    """A bone whose local translation the clip moves (an IK target, a prop) cannot hang from a
+    joint: it falls as a free body, and its local translation is baked against its simulated
+    parent, so in world space it lands on the ground like the rest."""
+    rig = nonsense_rig()
+    clip = rig.clips[0]
+    times = clip.tracks[0].times
+    slide = np.stack([0.3 + 0.1 * np.sin(3 * times), 0 * times, 0 * times], axis=1)
+    sliding = Clip("Slide", (*clip.tracks, Track(10, "translation", times, slide)))
+    asset = rig.with_clips([sliding])
+    out, report = rd.run(asset, rd.RagdollOptions(clip="Slide", at=0.6))
+    data = report.as_dict()
+    joints = {b["bone"]: b["joint"] for b in data["bodies"]}
+    assert joints["gax2"] == "free" and joints["gax"] == "ball"
+    m = measure(asset, out, data)
+    assert m.lowest >= -0.01 and m.worst_limit <= 2.0 and m.length_error <= 1e-6, m.row()
+    assert m.final_kinetic < 0.01 * m.peak_kinetic
+
+
 def test_every_bone_of_a_rig_without_names_gets_a_capsule_and_default_limits() -> None:
     _, _, report = _run("nonsense", "Sway", 0.6)
     bodies = {b["bone"]: b for b in report["bodies"]}
