@@ -356,3 +356,37 @@ def test_plot_draws_the_fall() -> None:
 
     assert np.allclose(side_axis(np.array([[0.0, 1.0, 0.0], [3.0, 0.0, 4.0]])), [0.6, 0, 0.8])
     assert np.allclose(side_axis(np.zeros((2, 3))), [0, 0, 1])
+
+
+def test_threejs_plays_the_fall(tmp_path: Path) -> None:
+    """three.js (GLTFLoader + AnimationMixer) plays the written fall as animtool samples it."""
+    import os
+    import shutil
+    import subprocess
+
+    peers = Path(os.environ.get("PEERS_PREFIX") or "/opt/peers")
+    script = SHARED.parent / "tools" / "peers" / "threejs_sample.mjs"
+    node = shutil.which("node")
+    if node is None or not (peers / "node_modules" / "three").is_dir() or not script.is_file():
+        pytest.skip("three.js check needs node, three.js under PEERS_PREFIX and the script")
+    _, after, report = _run("humanoid", "Walk", 0.7)
+    path = tmp_path / "fall.glb"
+    animtool.save(after, path)
+    out = tmp_path / "three.json"
+    proc = subprocess.run([node, str(script), str(path), "--clip", report["name"], "--all-nodes",
+                           "--n", "25", "--out", str(out)], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "PEERS_PREFIX": str(peers)},
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    loaded = animtool.load(path)
+    scene = loaded.scene
+    entry = result["clips"][0]
+    clip = loaded.clip(report["name"])
+    assert entry["duration"] == pytest.approx(clip.end, abs=1e-6)
+    times = np.asarray(entry["times"], dtype=np.float64)
+    bones = [scene.bone_of_node(e["node"]) for e in result["nodes"]]
+    pose = clip.sample(scene, times)
+    ours = scene.world_matrices(pose.translation, pose.rotation, pose.scale)[:, bones][..., :3, 3]
+    theirs = np.asarray(entry["positions"], dtype=np.float64)
+    assert np.abs(ours - theirs).max() <= 1e-4 * scene.rig_height()
