@@ -49,6 +49,7 @@ REST_HOLD = 0.3  # s the energy must stay low
 MIN_FALL = 0.2  # s simulated before rest is looked for
 SEED_SPIN = 0.5  # rad/s, std of the seed's joint velocity noise
 BLEND_BACK = 0.5  # s, the blend from the rested pose into a get-up clip
+MIN_GAP = 1e-4  # s: the least spacing of written key times (float32 keeps them increasing)
 
 
 class PhysicsUnavailable(UsageError):
@@ -307,7 +308,9 @@ def splice_clip(clip: Clip, skeleton: Skeleton, at: float, times: FloatArray, po
     at``), as a new clip called ``name``.
 
     Before ``at`` every track keeps its keys (LINEAR tracks exactly; STEP and CUBICSPLINE
-    tracks are resampled at ``rate`` and become LINEAR); at ``at`` the value is the source's.
+    tracks are resampled at ``rate`` and become LINEAR) except those within :data:`MIN_GAP`
+    of ``at`` (they would collide with it once stored as float32); at ``at`` the value is the
+    source's.
     Channels constant after ``at`` end there (glTF holds the last key). Tracks on nodes
     outside ``skeleton`` (morph weights, props) stop at ``at``.
     """
@@ -338,14 +341,14 @@ def splice_clip(clip: Clip, skeleton: Skeleton, at: float, times: FloatArray, po
 def _spliced(node: int, path: str, source: Track | None, clip: Clip, at: float,
              times: FloatArray, after: FloatArray | None, rate: float,
              rest_value: FloatArray | None) -> Track:
-    if source is not None:
-        keys = source.times[source.times < at]
+    if source is not None:  # keys within MIN_GAP of the hand-off give way to it (float32)
+        keys = source.times[source.times < at - MIN_GAP]
         if source.interpolation != "LINEAR" and len(keys):
             grid = uniform_times(source.start, at, rate)
-            keys = np.unique(np.concatenate([keys, grid[grid < at]]))
+            keys = np.unique(np.concatenate([keys, grid[grid < at - MIN_GAP]]))
         before = source.sample(np.append(keys, at))
     else:
-        keys = np.array([clip.start]) if clip.start < at else np.zeros(0)
+        keys = np.array([clip.start]) if clip.start < at - MIN_GAP else np.zeros(0)
         before = np.repeat(np.asarray(rest_value, dtype=np.float64)[None], len(keys) + 1, axis=0)
     key_t = np.append(keys, at)
     values = before

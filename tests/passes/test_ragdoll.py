@@ -247,7 +247,8 @@ def test_output_passes_the_khronos_validator(kind: str, tmp_path: Path) -> None:
     if not src.is_file():
         pytest.skip(f"{src} not found")
     asset = animtool.load(src)
-    out, _ = rd.run(asset, rd.RagdollOptions(at=0.5))
+    # 0.7 s is a key of the humanoid's clips stored as float32 (0.69999999): no duplicate key
+    out, _ = rd.run(asset, rd.RagdollOptions(at=0.7))
     dst = tmp_path / "out.glb"
     animtool.save(out, dst)
     assert khronos.new_problems(khronos.validate(src), khronos.validate(dst)) == []
