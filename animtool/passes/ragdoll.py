@@ -72,6 +72,10 @@ COMMAND_HELP = (
 PLOT = "animtool.before_after:ragdoll_png"
 # options naming an output file, and the report attribute holding the text to write there
 OUTPUT_FILES = {"write_model": "model_xml"}
+# the internal field the pipeline/CLI layer fills with the asset's skinned vertices:
+# ``animtool.core.ragdoll.skin_meshes(animtool.io.meshes.read_meshes(asset))`` (a pass cannot
+# read them; without them the radii come from the bone lengths and humanoid roles)
+MESH_FIELD = "skin_meshes"
 
 
 class Impulse(NamedTuple):
@@ -430,6 +434,7 @@ __all__ = [
     "COMMAND_HELP",
     "DEFAULT_RATE",
     "INSTALL_HINT",
+    "MESH_FIELD",
     "NAME",
     "OUTPUT_FILES",
     "PLOT",

@@ -8,6 +8,7 @@ BVH; plus a rig without recognisable names built here.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -308,6 +309,8 @@ def test_declared_options_and_hooks() -> None:
     assert specs["impulse"].convert("Head:0,0,5") == rd.Impulse("Head", (0.0, 0.0, 5.0))
     assert specs["mass"].unit == "kg" and specs["at"].unit == "s"
     assert rd.OUTPUT_FILES == {"write_model": "model_xml"}
+    assert rd.MESH_FIELD in {f.name for f in dataclasses.fields(rd.RagdollOptions)}
+    assert rd.MESH_FIELD not in specs  # internal: not a user option
     assert rd.PLOT == "animtool.before_after:ragdoll_png" and rd.COMMAND_HELP
     _, _, report = _run("humanoid", "Walk", 0.7)
     json.dumps(report)
