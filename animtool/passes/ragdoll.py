@@ -267,9 +267,9 @@ def run(asset: Asset, options: RagdollOptions) -> tuple[Asset, RagdollReport]:
     """
     started = time.perf_counter()
     require_mujoco()
-    usage = [f"{NAME}: {p}" for p in options.problems()]
+    usage = list(options.problems())
     if usage:
-        raise UsageError("; ".join(usage))
+        raise UsageError(f"{NAME}: " + "; ".join(usage))
     names = [c.name for c in asset.clips]
     have = ", ".join(repr(n) for n in names) or "none"
     clip_name = options.clip if options.clip is not None else (names[0] if names else None)
@@ -295,7 +295,7 @@ def run(asset: Asset, options: RagdollOptions) -> tuple[Asset, RagdollReport]:
             hint = f" (similar: {', '.join(close)})" if close else ""
             usage.append(f"impulse: no bone named {imp.bone!r}{hint}")
     if usage:
-        raise UsageError("; ".join(f"{NAME}: {u}" for u in usage))
+        raise UsageError(f"{NAME}: " + "; ".join(usage))
     if clip is None or sk is None:
         raise PassError(f"{NAME}: clip {clip_name!r} animates no skeleton's bones")
     clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk]

@@ -394,3 +394,14 @@ def test_threejs_plays_the_fall(tmp_path: Path) -> None:
     ours = scene.world_matrices(pose.translation, pose.rotation, pose.scale)[:, bones][..., :3, 3]
     theirs = np.asarray(entry["positions"], dtype=np.float64)
     assert np.abs(ours - theirs).max() <= 1e-4 * scene.rig_height()
+
+
+def test_every_reason_at_once() -> None:
+    opts = rd.RagdollOptions(clip="Walk", at=99.0, impulse=rd.Impulse("Tail", (0, 0, 1)),
+                             new_name="Idle")
+    with pytest.raises(UsageError) as exc:
+        rd.run(_load("humanoid"), opts)
+    text = str(exc.value)
+    assert text.count("ragdoll: ") == 1
+    for words in ("as: a clip named 'Idle'", "at: expected a time", "impulse: no bone"):
+        assert words in text
