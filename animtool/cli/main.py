@@ -23,6 +23,7 @@ from animtool.cli.preview import preview
 from animtool.cli.root_motion import root_motion
 from animtool.cli.transition import blend, transition
 from animtool.cli.validate import validate
+from animtool.cli.view import view  # viewer (issue 19)
 from animtool.errors import AnimtoolError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -36,7 +37,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     """animtool: load, inspect, process and write rigged glTF animation.
 
     \b
-    Inspect:    info, validate, diff, plot, preview
+    Inspect:    info, validate, diff, plot, preview, view
     Animation:  compress, root-motion, look-at, transition, blend, ik, foot-lock
     Pipelines:  run, batch, passes
     Package:    convert
@@ -61,6 +62,7 @@ cli.add_command(passes)
 cli.add_command(diff)
 cli.add_command(plot)
 cli.add_command(preview)
+cli.add_command(view)  # viewer (issue 19)
 
 
 def _one_line(text: str) -> str:

@@ -1,0 +1,99 @@
+"""The --html page in headless Chromium: loads cleanly, draws, lists clips, works offline,
+and three.js's pose agrees with animtool's own sampling (clip.sample + world_matrices)."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from animtool.io.anyformat import load_any
+from animtool.passes.compress import rig_height
+from animtool.viewer import open_file, write_html
+
+POSE_TOLERANCE = 1e-5  # x rig height
+POSE_TIMES = 10  # per clip
+ASSETS = ["humanoid.glb", "Fox.glb", "CesiumMan.glb"]
+
+
+@pytest.fixture
+def html(tmp_path: Path, asset_path):
+    def _html(*names: str, clip: str | None = None) -> str:
+        out = tmp_path / "view.html"
+        write_html([open_file(asset_path(n)) for n in names], out, clip)
+        return out.as_uri()
+
+    return _html
+
+
+def test_page_loads_draws_and_lists_clips(html, asset_path, open_page) -> None:
+    page = open_page(html("humanoid.glb"))
+    names = [c.name for c in load_any(asset_path("humanoid.glb")).clips]
+    options = page.js("[...document.querySelectorAll('#clip option')].map(o => o.value)")
+    assert options == names
+    assert page.js("window.animtool.clips") == names
+    png = page.page.locator("#canvas").screenshot()
+    from PIL import Image
+
+    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).reshape(-1, 3)
+    background = np.array([0x2B, 0x2F, 0x36])
+    # the model and the skeleton cover a real part of the view, in more than a few colours
+    off_background = np.abs(pixels.astype(int) - background).sum(axis=1) > 30
+    assert off_background.mean() > 0.02, f"canvas nearly blank ({off_background.mean():.4f})"
+    assert len(np.unique(pixels, axis=0)) > 50
+    assert page.errors == []
+
+
+def test_controls_move_the_pose(html, open_page) -> None:
+    page = open_page(html("humanoid.glb", clip="Walk"))
+    assert page.js("window.animtool.state().clip") == "Walk"
+    page.page.fill("#time", "0.5")
+    page.page.locator("#time").dispatch_event("input")
+    assert page.js("window.animtool.state().time") == pytest.approx(0.5)
+    page.page.click("#play")
+    page.page.wait_for_timeout(300)
+    assert page.js("window.animtool.state().playing") is True
+    page.page.click("#play")
+    assert page.js("window.animtool.state().playing") is False
+    for cam in ("front", "side", "top"):
+        page.page.click(f"[data-cam={cam}]")
+    page.page.select_option("#clip", "Run")
+    assert page.js("window.animtool.state().clip") == "Run"
+    ticks = page.js("document.getElementById('keys').width")
+    assert ticks > 0
+    assert page.errors == []
+
+
+def test_html_works_offline(html, open_page) -> None:
+    page = open_page(html("humanoid.glb"), offline=True)
+    assert page.js("window.animtool.clips")
+    page.js("window.animtool.pose('Walk', 0.3)")
+    outside = [u for u in page.requests if not u.startswith(("file:", "blob:", "data:"))]
+    assert outside == []
+    assert page.errors == []
+
+
+@pytest.mark.parametrize("name", ASSETS)
+def test_pose_matches_animtool_sampling(name: str, html, asset_path, open_page) -> None:
+    path = asset_path(name)
+    asset = load_any(path)
+    height = rig_height(asset)
+    page = open_page(html(name))
+    scene = asset.scene
+    worst = 0.0
+    for clip in asset.clips:
+        times = np.linspace(clip.start, clip.end, POSE_TIMES)
+        pose = clip.sample(scene, times)
+        world = scene.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
+        for ti, t in enumerate(times):
+            got = page.js("([c, t]) => window.animtool.pose(c, t)", [clip.name, float(t)])
+            nodes = [b for b in range(scene.bone_count) if str(int(scene.nodes[b])) in got]
+            assert len(nodes) >= len(asset.skeletons[0].joint_bones())
+            ours = world[ti, nodes]
+            theirs = np.array([got[str(int(scene.nodes[b]))] for b in nodes])
+            worst = max(worst, float(np.abs(ours - theirs).max()))
+    print(f"{name}: max |three.js - animtool| = {worst:.3g} = {worst / height:.3g} x rig height")
+    assert worst <= POSE_TOLERANCE * height
+    assert page.errors == []
