@@ -39,14 +39,21 @@ def asset_path() -> Callable[[str], Path]:
     return _asset_path
 
 
+def _missing(reason: str) -> None:
+    # CI (.ci/run) sets ANIMTOOL_CHROMIUM after installing it: there a missing browser fails
+    if "ANIMTOOL_CHROMIUM" in os.environ:
+        pytest.fail(f"viewer browser tests cannot run: {reason}")
+    pytest.skip(reason)
+
+
 @pytest.fixture(scope="session")
 def browser() -> Iterator[Any]:
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        pytest.skip("playwright not installed (pip install 'animtool[view]')")
+        _missing("playwright not installed (pip install 'animtool[view]')")
     if not CHROMIUM.is_file():
-        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
+        _missing(f"no Chromium at {CHROMIUM} (apt-get install chromium)")
     with sync_playwright() as pw:
         b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
