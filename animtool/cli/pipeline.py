@@ -145,9 +145,13 @@ def passes(reference: bool, output_format: str) -> None:
 @click.option("--skip-existing", is_flag=True,
               help="Skip files whose output exists (resume an interrupted batch).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
+# viewer (issue 19): --view-dir
+@click.option("--view-dir", "view_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Also write one HTML page per output (output against input, see 'animtool "
+                   "view') into this folder, e.g. next to the --report.")
 def batch(pipeline_path: Path, inputs: tuple[str, ...], out_dir: str, jobs: int | None,
           scheduler: str | None, report_path: Path | None, output_format: str,
-          skip_existing: bool, quiet: bool) -> None:
+          skip_existing: bool, quiet: bool, view_dir: Path | None) -> None:
     """Run PIPELINE.toml on every file of INPUTS (files, directories, quoted globs, URLs).
 
     Each file is independent: one that fails is reported (file, pass, message) and the rest go
@@ -171,6 +175,11 @@ def batch(pipeline_path: Path, inputs: tuple[str, ...], out_dir: str, jobs: int 
         raise Interrupted(f"batch interrupted: {done} of {len(report.files)} files done, every "
                           "output written is whole; rerun with --skip-existing to resume"
                           ) from None
+    if view_dir is not None:  # viewer (issue 19): a page per output
+        from animtool.viewer.batch_pages import write_batch_pages
+
+        write_batch_pages(report.files, out_dir, view_dir,
+                          log=None if quiet else lambda line: click.echo(line, err=True))
     document = batch_mod.WRITERS[output_format](report)
     if report_path is not None:
         atomic_write({report_path: document.encode("utf-8")})
