@@ -97,3 +97,26 @@ def test_pose_matches_animtool_sampling(name: str, html, asset_path, open_page) 
     print(f"{name}: max |three.js - animtool| = {worst:.3g} = {worst / height:.3g} x rig height")
     assert worst <= POSE_TOLERANCE * height
     assert page.errors == []
+
+
+def test_curves_are_the_bone_local_channels(html, asset_path, open_page) -> None:
+    """The curve view plots the selected bone's local rotation (XYZ Euler angles) and
+    translation; checked against animtool's sampling (scipy for the angles)."""
+    from scipy.spatial.transform import Rotation
+
+    asset = load_any(asset_path("humanoid.glb"))
+    page = open_page(html("humanoid.glb", clip="Walk"))
+    clip = asset.clip("Walk")
+    scene = asset.scene
+    for name in ("Hips", "LeftUpLeg", "RightForeArm"):
+        b = scene.find(name)
+        got = page.js("(n) => window.animtool.curves(n)", int(scene.nodes[b]))
+        times = np.array(got["times"])
+        assert times[0] == pytest.approx(clip.start) and times[-1] == pytest.approx(clip.end)
+        pose = clip.sample(scene, times)
+        series = got["series"][0]
+        assert np.allclose(np.array(series["pos"]).T, pose.translation[:, b], atol=1e-6)
+        euler = Rotation.from_quat(pose.rotation[:, b]).as_euler("XYZ", degrees=True)
+        delta = (np.array(series["rot"]).T - euler + 180.0) % 360.0 - 180.0
+        assert np.abs(delta).max() < 1e-3, name
+    assert page.errors == []

@@ -3,7 +3,7 @@
 // (measurement times and shell distance of `animtool diff`) in #animtool-data.
 //
 // Test hook: window.animtool = { ready, error, clips, pose(clip, t, file), diff(clip),
-// setClip(name), setTime(t), state() }. pose() returns { <glTF node index>: [x, y, z] }, world
+// curves(node), setClip(name), setTime(t), state() }. pose() returns { <glTF node index>: [x, y, z] }, world
 // positions in the file's own frame (scene units); diff() returns B's worst joint error against
 // A over the clip, measured like animtool diff (virtual vertices at the shell distance on each
 // node's local axes, A's pose fixing where they sit).
@@ -596,6 +596,14 @@ hook.diff = (clip) => {
   if (!d) return null;
   return { clip: d.clip, max: d.max, bone: d.bone, node: d.node, time: d.time,
     rigHeight: d.rigHeight, shell: d.shell, bones: d.bones };
+};
+// The curve view's data for glTF node `node` (A's numbering) over the current clip:
+// { times, series: [per file { rot: [x, y, z] degrees, pos: [x, y, z] } or null] }.
+hook.curves = (node) => {
+  selectBone(node);
+  const d = curveData();
+  drawCurves();
+  return { times: d.times, series: d.series };
 };
 hook.setClip = (name) => setClip(name);
 hook.setTime = (t) => setTime(t);
