@@ -277,18 +277,30 @@ function setLayout(layout) {
   frameCamera('front');
 }
 
-function frameCamera(view) {
+// The box the joints sweep over the clip (all files, as laid out), padded for the mesh.
+function clipBox() {
   const box = new THREE.Box3();
+  const v = new THREE.Vector3();
+  const steps = 16;
   for (const m of models) {
-    box.expandByObject(m.root);
-    for (const node of m.joints) {
-      box.expandByPoint(new THREE.Vector3().setFromMatrixPosition(m.byNode.get(node).matrixWorld));
+    m.setClip(state.clip);
+    for (let k = 0; k <= steps; k++) {
+      m.setTime(state.start + (state.end - state.start) * k / steps);
+      for (const node of m.joints) box.expandByPoint(v.setFromMatrixPosition(m.byNode.get(node).matrixWorld));
     }
   }
+  poseAll();
+  for (const m of models) box.expandByObject(m.root);
+  if (!box.isEmpty()) box.expandByScalar(0.08 * DATA.files[0].rigHeight);
+  return box;
+}
+
+function frameCamera(view) {
+  const box = clipBox();
   if (box.isEmpty()) box.set(new THREE.Vector3(-1, 0, -1), new THREE.Vector3(1, 2, 1));
   const centre = box.getCenter(new THREE.Vector3());
   const size = Math.max(...box.getSize(new THREE.Vector3()).toArray(), 1e-6);
-  const d = size * 1.7;
+  const d = size * 1.5;
   const offsets = { front: [0, 0, d], side: [d, 0, 0], top: [0, d, d * 1e-4] };
   const o = offsets[view] || offsets.front;
   camera.near = size / 1000;
@@ -348,6 +360,7 @@ function setClip(name) {
   }
   drawKeys();
   setTime(state.start);
+  if (frame) frameCamera('front');
 }
 
 function showDiff(d) {
@@ -605,9 +618,24 @@ hook.curves = (node) => {
   drawCurves();
   return { times: d.times, series: d.series };
 };
+hook.node = (name) => {
+  const n = DATA.files[0].nodes.find((x) => x.name === name);
+  return n ? n.node : null;
+};
 hook.setClip = (name) => setClip(name);
 hook.setTime = (t) => setTime(t);
 hook.frameCamera = (view) => frameCamera(view);
+// Orbit the camera to azimuth / elevation (degrees; 0, 0 is the front view) at `zoom` x the
+// framing distance.
+hook.orbit = (azimuth, elevation, zoom = 1) => {
+  const { centre, size } = frame;
+  const d = size * 1.5 * zoom;
+  const az = THREE.MathUtils.degToRad(azimuth), el = THREE.MathUtils.degToRad(elevation);
+  camera.position.set(centre.x + d * Math.cos(el) * Math.sin(az), centre.y + d * Math.sin(el),
+    centre.z + d * Math.cos(el) * Math.cos(az));
+  controls.target.copy(centre);
+  controls.update();
+};
 hook.setLayout = (layout) => { $('layout').value = layout; setLayout(layout); };
 hook.state = () => ({ ...state, frame });
 
