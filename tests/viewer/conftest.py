@@ -26,7 +26,7 @@ LOAD_TIMEOUT_MS = 120_000  # software WebGL on a shared 2-core machine
 
 
 def _asset_path(name: str) -> Path:
-    path = SAMPLES / name if name == "humanoid.glb" else SHARED_GLTF / name
+    path = SAMPLES / name if name.startswith("humanoid.") else SHARED_GLTF / name
     if not path.is_file():
         pytest.skip(f"asset missing: {path}")
     return path
@@ -34,7 +34,7 @@ def _asset_path(name: str) -> Path:
 
 @pytest.fixture(scope="session")
 def asset_path() -> Callable[[str], Path]:
-    """``asset_path("Fox.glb")``: humanoid.glb from sample_assets, the rest from the shared
+    """``asset_path("Fox.glb")``: humanoid.glb/.gltf from sample_assets, the rest from the shared
     assets (the test skips, naming the path, when it is missing)."""
     return _asset_path
 

@@ -79,9 +79,10 @@ def test_meshopt_output_loads(tmp_path: Path, asset_path, open_page) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "known gap (reported): animtool.core.quat.slerp normalises between keys, three.js (and the "
-    "glTF formula) does not, so BYTE-quantized rotations (|q| off 1 by up to ~1/127) sample "
-    "differently between keys, ~1e-3 x rig height on the humanoid"))
+    "known gap (reported): for non-unit (BYTE-quantized, |q| off 1 by up to ~1/127) rotations "
+    "the samplers differ: animtool.core.quat.slerp returns keys as stored and normalises "
+    "between them; three.js 0.187 slerpFlat normalises only on small-angle intervals "
+    "(dot >= 0.9995, the key itself included) and not on larger ones; ~1e-3 x rig height here"))
 def test_byte_rotations_match_animtool_diff(tmp_path: Path, asset_path, open_page) -> None:
     _check("humanoid.glb", tmp_path, asset_path, open_page, "--max-error", MAX_ERROR,
            "--rotation-bits", "8")

@@ -120,3 +120,35 @@ def test_curves_are_the_bone_local_channels(html, asset_path, open_page) -> None
         delta = (np.array(series["rot"]).T - euler + 180.0) % 360.0 - 180.0
         assert np.abs(delta).max() < 1e-3, name
     assert page.errors == []
+
+
+def test_timeline_marks_every_key(html, asset_path, open_page) -> None:
+    """The strip under the scrubber has one tick per key of the clip (humanoid keys are far
+    enough apart that no two ticks share a pixel column)."""
+    keys = load_any(asset_path("humanoid.glb")).clip("Run").key_times()
+    page = open_page(html("humanoid.glb", clip="Run"))
+    columns = page.js("""() => {
+        const c = document.getElementById('keys');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, 1).data;
+        const out = [];
+        for (let x = 0; x < c.width; x++) out.push(d[4 * x + 3] > 0 ? 1 : 0);
+        return out;
+    }""")
+    ticks = int(np.sum(np.diff(np.concatenate([[0], columns])) == 1))
+    assert ticks == len(keys)
+
+
+def test_gltf_with_external_buffer_is_handed_over_as_glb(html, asset_path, open_page) -> None:
+    """A .gltf whose .bin three.js would have to fetch is embedded as the GLB io writes; the
+    page shows it as it shows the .glb."""
+    path = asset_path("humanoid.gltf")
+    assert open_file(path).model[:4] == b"glTF"
+    asset = load_any(path)
+    page = open_page(html("humanoid.gltf"))
+    clip = asset.clip("Walk")
+    pose = clip.sample(asset.scene, [0.55])
+    world = asset.scene.world_matrices(pose.translation, pose.rotation, pose.scale)[0, :, :3, 3]
+    got = page.js("() => window.animtool.pose('Walk', 0.55)")
+    theirs = np.array([got[str(int(n))] for n in asset.scene.nodes])
+    assert np.abs(theirs - world).max() <= POSE_TOLERANCE * rig_height(asset)
+    assert page.errors == []
