@@ -21,8 +21,8 @@ THREE_VERSION = "0.187.0"
 
 # module key (what ``import`` names) -> file under static/three
 THREE_MODULES = {
-    "three": "build/three.module.js",
-    "three/build/three.core.js": "build/three.core.js",
+    "three": "lib/three.module.js",
+    "three/lib/three.core.js": "lib/three.core.js",
     "three/addons/loaders/GLTFLoader.js": "examples/jsm/loaders/GLTFLoader.js",
     "three/addons/utils/BufferGeometryUtils.js": "examples/jsm/utils/BufferGeometryUtils.js",
     "three/addons/utils/SkeletonUtils.js": "examples/jsm/utils/SkeletonUtils.js",
