@@ -15,7 +15,8 @@ from animtool.viewer import open_file, write_html
 
 POSE_TOLERANCE = 1e-5  # x rig height
 POSE_TIMES = 10  # per clip
-ASSETS = ["humanoid.glb", "Fox.glb", "CesiumMan.glb"]
+ASSETS = ["humanoid.glb", "Fox.glb", "CesiumMan.glb",
+          "InterpolationTest/interpolation_test.gltf"]  # STEP and CUBICSPLINE; its image missing
 
 
 @pytest.fixture
@@ -77,26 +78,38 @@ def test_html_works_offline(html, open_page) -> None:
 
 @pytest.mark.parametrize("name", ASSETS)
 def test_pose_matches_animtool_sampling(name: str, html, asset_path, open_page) -> None:
+    """Bones' world positions (the hook's pose) within 1e-5 x rig height of animtool's
+    clip.sample + world_matrices at 10 times per clip; the matrices' 3x3 parts (rotation and
+    scale, dimensionless) within 1e-5 too."""
     path = asset_path(name)
     asset = load_any(path)
     height = rig_height(asset)
     page = open_page(html(name))
     scene = asset.scene
-    worst = 0.0
+    worst = worst_basis = 0.0
     for clip in asset.clips:
         times = np.linspace(clip.start, clip.end, POSE_TIMES)
         pose = clip.sample(scene, times)
-        world = scene.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
+        world = scene.world_matrices(pose.translation, pose.rotation, pose.scale)
         for ti, t in enumerate(times):
             got = page.js("([c, t]) => window.animtool.pose(c, t)", [clip.name, float(t)])
             nodes = [b for b in range(scene.bone_count) if str(int(scene.nodes[b])) in got]
-            assert len(nodes) >= len(asset.skeletons[0].joint_bones())
-            ours = world[ti, nodes]
+            assert len(nodes) >= max((len(sk.joint_bones()) for sk in asset.skeletons),
+                                     default=1)
             theirs = np.array([got[str(int(scene.nodes[b]))] for b in nodes])
-            worst = max(worst, float(np.abs(ours - theirs).max()))
-    print(f"{name}: max |three.js - animtool| = {worst:.3g} = {worst / height:.3g} x rig height")
+            worst = max(worst, float(np.abs(world[ti, nodes, :3, 3] - theirs).max()))
+            mats = page.js("([c, t]) => window.animtool.matrices(c, t)", [clip.name, float(t)])
+            basis = np.array([np.reshape(mats[str(int(scene.nodes[b]))], (4, 4)).T[:3, :3]
+                              for b in nodes])
+            worst_basis = max(worst_basis, float(np.abs(world[ti, nodes, :3, :3] - basis).max()))
+    print(f"{name}: max |three.js - animtool| = {worst:.3g} = {worst / height:.3g} x rig height;"
+          f" 3x3 parts {worst_basis:.3g}")
     assert worst <= POSE_TOLERANCE * height
+    assert worst_basis <= POSE_TOLERANCE
     assert page.errors == []
+    # nothing fetched but the page itself (a missing external image is replaced, not fetched)
+    assert [u for u in page.requests if not u.startswith(("blob:", "data:"))] == [
+        page.page.url]
 
 
 def test_curves_are_the_bone_local_channels(html, asset_path, open_page) -> None:

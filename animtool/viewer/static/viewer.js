@@ -36,9 +36,19 @@ async function modelBuffer(i) {
   return window.animtoolBytes(el.textContent).buffer;
 }
 
-async function parseModel(buffer) {
+// 1x1 transparent PNG: what an external image (not embedded, so not named on the command line)
+// is replaced with; the page fetches nothing but the files it was given.
+const BLANK_PNG = 'data:image/png;base64,iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNkYPhfDwAChwGA60e6kgAAAABJRU5ErkJggg==';
+
+async function parseModel(buffer, label) {
   await MeshoptDecoder.ready;
-  const loader = new GLTFLoader();
+  const manager = new THREE.LoadingManager();
+  manager.setURLModifier((url) => {
+    if (/^(data|blob):/.test(url)) return url;
+    console.warn(`animtool view: ${label}: external resource ${url} not loaded (not embedded)`);
+    return BLANK_PNG;
+  });
+  const loader = new GLTFLoader(manager);
   loader.setMeshoptDecoder(MeshoptDecoder);
   return await loader.parseAsync(buffer, '');
 }
@@ -604,6 +614,19 @@ hook.pose = (clip, t, file = 0) => withPose(() => {
   }
   return out;
 });
+// World matrices { <glTF node index>: 16 numbers, column-major } at clip time t.
+hook.matrices = (clip, t, file = 0) => withPose(() => {
+  const m = models[file];
+  if (!m.clips.has(clip)) throw new Error(`no clip ${clip} in ${DATA.files[file].label}`);
+  m.setClip(clip);
+  m.setTime(t);
+  const out = {};
+  for (const node of m.byNode.keys()) {
+    m.world(node, _ma);
+    out[node] = Array.from(_ma.elements);
+  }
+  return out;
+});
 hook.diff = (clip) => {
   const d = computeDiff(clip);
   if (!d) return null;
@@ -642,7 +665,7 @@ hook.state = () => ({ ...state, frame });
 // ------------------------------------------------------------------------------ start
 async function main() {
   const gltfs = [];
-  for (let i = 0; i < DATA.files.length; i++) gltfs.push(await parseModel(await modelBuffer(i)));
+  for (let i = 0; i < DATA.files.length; i++) gltfs.push(await parseModel(await modelBuffer(i), DATA.files[i].label));
   models = gltfs.map((g, i) => new Model(g, DATA.files[i], i));
   for (const n of DATA.files[0].nodes) nameOf.set(n.node, n.name);
   hook.clips = DATA.files[0].clips.map((c) => c.name);
