@@ -165,3 +165,21 @@ def test_gltf_with_external_buffer_is_handed_over_as_glb(html, asset_path, open_
     theirs = np.array([got[str(int(n))] for n in asset.scene.nodes])
     assert np.abs(theirs - world).max() <= POSE_TOLERANCE * rig_height(asset)
     assert page.errors == []
+
+
+def test_playback_speed_and_loop(html, open_page) -> None:
+    page = open_page(html("humanoid.glb", clip="Walk"))  # Walk: 0 to 2 s
+    p = page.page
+    p.select_option("#speed", "2")
+    p.uncheck("#loop")
+    page.js("window.animtool.setTime(1.5)")
+    p.click("#play")
+    p.wait_for_function("!window.animtool.state().playing", timeout=10_000)
+    state = page.js("window.animtool.state()")
+    assert state["time"] == pytest.approx(2.0) and state["speed"] == 2
+    p.check("#loop")
+    page.js("window.animtool.setTime(1.8)")
+    p.click("#play")
+    p.wait_for_function("window.animtool.state().time < 1.5", timeout=10_000)  # wrapped
+    assert page.js("window.animtool.state().playing") is True
+    assert page.errors == []
