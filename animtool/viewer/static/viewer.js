@@ -194,6 +194,7 @@ const state = { clip: null, time: 0, playing: false, speed: 1, loop: true, bone:
   layout: 'overlay', start: 0, end: 0 };
 let models = [];
 let renderer, scene, camera, controls, frame;
+let needsRender = true; // draw only when something changed: software WebGL is costly
 const diffCache = new Map();
 let curveCache = null;
 const nameOf = new Map();
@@ -274,6 +275,7 @@ function poseAll() {
     colourOf = (node, file) => errorColour(errors.get(`${file}:${node}`) || 0, scale);
   }
   for (const m of models) m.updateOverlay(colourOf);
+  needsRender = true;
 }
 
 function setLayout(layout) {
@@ -320,6 +322,7 @@ function frameCamera(view) {
   controls.target.copy(centre);
   controls.update();
   frame = { centre, size };
+  needsRender = true;
 }
 
 function fillPanel() {
@@ -539,6 +542,7 @@ function resize() {
   renderer.setSize(w, h, false);
   camera.aspect = w / h;
   camera.updateProjectionMatrix();
+  needsRender = true;
   drawKeys();
   drawCurves();
 }
@@ -561,9 +565,11 @@ function bindControls() {
   });
   $('show-mesh').addEventListener('change', (e) => {
     for (const m of models) for (const mesh of m.meshes) mesh.visible = e.target.checked;
+    needsRender = true;
   });
   $('show-skeleton').addEventListener('change', (e) => {
     for (const m of models) m.overlay.visible = e.target.checked;
+    needsRender = true;
   });
   for (const b of document.querySelectorAll('[data-cam]')) {
     b.addEventListener('click', () => frameCamera(b.dataset.cam));
@@ -590,7 +596,10 @@ function loop() {
     setTime(t);
   }
   controls.update();
-  renderer.render(scene, camera);
+  if (needsRender) {
+    renderer.render(scene, camera);
+    needsRender = false;
+  }
   requestAnimationFrame(loop);
 }
 const timer = new THREE.Timer();
@@ -658,6 +667,7 @@ hook.orbit = (azimuth, elevation, zoom = 1) => {
     centre.z + d * Math.cos(el) * Math.cos(az));
   controls.target.copy(centre);
   controls.update();
+  needsRender = true;
 };
 hook.setLayout = (layout) => { $('layout').value = layout; setLayout(layout); };
 hook.state = () => ({ ...state, frame });
@@ -681,6 +691,7 @@ async function main() {
   scene.add(sun);
   camera = new THREE.PerspectiveCamera(40, 1, 0.01, 1000);
   controls = new OrbitControls(camera, renderer.domElement);
+  controls.addEventListener('change', () => { needsRender = true; });
   for (const m of models) scene.add(m.root, m.overlay);
 
   fillPanel();
