@@ -53,7 +53,7 @@ BROKEN_ARROWS = [
     ("io/writer.py", "from animtool import pipeline",
      "io imports no passes, pipeline, batch or cli", "animtool.io.writer -> animtool.pipeline"),
     ("batch/report.py", "from animtool.cli import reports",
-     "Layers: cli > batch", "animtool.batch.report -> animtool.cli.reports"),
+     "Layers: cli > viewer > batch", "animtool.batch.report -> animtool.cli.reports"),
 ]
 
 
