@@ -72,6 +72,7 @@ def test_a_broken_arrow_fails_the_contract(tmp_path: Path, module: str, line: st
     res = lint_imports(tmp_path)
     out = " ".join(res.stdout.split())  # the report wraps long names
     assert res.returncode != 0, res.stdout
-    assert re.search(re.escape(contract) + r"(?:(?!KEPT).)*? BROKEN", out), res.stdout
+    # (a long contract name runs into BROKEN without a space)
+    assert re.search(re.escape(contract) + r"(?:(?!KEPT).)*?BROKEN", out), res.stdout
     assert arrow in out, res.stdout
     assert re.search(r"Contracts: \d+ kept, [1-9]\d* broken\.", out), res.stdout
