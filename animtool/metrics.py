@@ -303,3 +303,37 @@ def box_overshoot(points: FloatArray, envelope: FloatArray) -> FloatArray:
     lo, hi = env.min(axis=0), env.max(axis=0)
     p = np.asarray(points, dtype=np.float64)
     return np.linalg.norm(np.maximum(lo - p, 0.0) + np.maximum(p - hi, 0.0), axis=-1)
+
+
+def retarget_direction_error(
+    src_world: FloatArray, src_axes: FloatArray, dst_world: FloatArray, dst_axes: FloatArray,
+    pairs: Sequence[tuple[str, str, tuple[int, int], tuple[int, int]]],
+) -> dict[str, dict[str, float]]:
+    """Angle between each mapped bone's direction in a source pose and in its retargeted pose.
+
+    ``src_world (F, Bs, 4, 4)`` and ``dst_world (F, Bt, 4, 4)`` are world matrices over the
+    same ``F`` frames; ``src_axes`` / ``dst_axes (3, 3)`` each rig's ``[left, up, forward]``
+    columns in its world (its rest-aligned frame). ``pairs`` holds ``(group, role, (source
+    bone, source tip), (target bone, target tip))``: a direction is tip minus bone position,
+    expressed in its rig's axes. Returns per group (and ``all``) the median, 99th percentile
+    and maximum over every frame and pair, in **degrees**, and the count of samples.
+    """
+    groups: dict[str, list[FloatArray]] = {}
+    for group, _role, (sb, st), (tb, tt) in pairs:
+        ds = (src_world[:, st, :3, 3] - src_world[:, sb, :3, 3]) @ src_axes
+        dt = (dst_world[:, tt, :3, 3] - dst_world[:, tb, :3, 3]) @ dst_axes
+        ns = np.linalg.norm(ds, axis=-1)
+        nt = np.linalg.norm(dt, axis=-1)
+        ok = (ns > 0) & (nt > 0)
+        cos = np.sum(ds[ok] * dt[ok], axis=-1) / (ns[ok] * nt[ok])
+        ang = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+        groups.setdefault(group, []).append(ang)
+        groups.setdefault("all", []).append(ang)
+    out: dict[str, dict[str, float]] = {}
+    for group, parts in groups.items():
+        a = np.concatenate(parts) if parts else np.zeros(0)
+        if not len(a):
+            continue
+        out[group] = {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)),
+                      "max": float(a.max()), "count": float(len(a))}
+    return out
