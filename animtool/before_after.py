@@ -16,6 +16,8 @@ degrees):
   A and B differ most, for A, B (on the new clip's clock) and the result.
 - :func:`foot_lock_png`: per clip, each foot's height and horizontal speed before and after,
   the detected contacts shaded.
+- :func:`retarget_png`: per clip, the source rig and the result rig side by side as stick
+  figures from the front and the side, a few frames overlaid.
 """
 
 from __future__ import annotations
@@ -262,5 +264,43 @@ def foot_lock_png(before: Asset, after: Asset, report: Any) -> bytes:
     return _png(fig)
 
 
+def retarget_png(before: Asset, after: Asset, report: Any) -> bytes:
+    """Per retargeted clip (up to three), the source and the result side by side as stick
+    figures from the front (x-y) and the side (z-y), a few frames overlaid, each rig in its
+    own world space. ``report`` is a :class:`animtool.passes.retarget.RetargetReport`."""
+    clips = list(report.clips)[:3]
+    fig, axes = _figure(len(clips), 4, 15.0, 3.8)
+    if not clips:
+        return _nothing(fig, axes[0, 0], "no clip was retargeted")
+    for row, c in zip(axes, clips, strict=False):
+        t = _times(before.clip(c.name))
+        picks = t[np.linspace(0, len(t) - 1, 5).astype(int)]
+        for k, (asset, label) in enumerate(((before, "source"), (after, "result"))):
+            sk = max(asset.skeletons, key=lambda s: s.bone_count) if asset.skeletons \
+                else asset.scene
+            pose = asset.clip(c.name).sample(sk, picks)
+            p = sk.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
+            for view, (ax, axis) in enumerate(((row[2 * k], 0), (row[2 * k + 1], 2))):
+                for f in range(len(picks)):
+                    shade = 0.25 + 0.75 * f / max(len(picks) - 1, 1)
+                    for b, parent in enumerate(sk.parents):
+                        if parent >= 0:
+                            ax.plot(p[f, [parent, b], axis], p[f, [parent, b], 1],
+                                    color=(0.1, 0.3 * shade, shade), linewidth=1.0)
+                ax.set_aspect("equal", adjustable="datalim")
+                ax.set_title(f"{c.name}: {label}, {'front' if view == 0 else 'side'}",
+                             fontsize=9)
+                ax.set_xlabel("x" if axis == 0 else "z", fontsize=8)
+                ax.set_ylabel("y (up)", fontsize=8)
+                ax.tick_params(labelsize=7)
+                ax.grid(True, alpha=0.3)
+        e = c.error.get("limbs") or c.error.get("spine") or {}
+        if e:
+            row[3].text(0.02, 0.02, f"direction error median {e['median']:.2f} deg, "
+                        f"p99 {e['p99']:.2f} deg", transform=row[3].transAxes, fontsize=7)
+    fig.tight_layout()
+    return _png(fig)
+
+
 __all__ = ["compress_png", "facing", "foot_lock_png", "ground_speed", "look_at_png",
-           "root_motion_png", "transition_png", "world"]
+           "retarget_png", "root_motion_png", "transition_png", "world"]
