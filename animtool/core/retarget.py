@@ -481,7 +481,7 @@ def retarget_pose(src_sk: Skeleton, src_world: FloatArray, src_ref: Reference,
             s_clear = s_min - src_ref.base[s_low, :3, 3] @ up_s if src_ref.on_ground else 0.0
             want_min = dst_ref.base[t_low, :3, 3] @ up_t + ratio * s_clear
             trial = Pose(translation, local_rot, np.repeat(dst_sk.rest_scale[None], f, axis=0))
-            got = (world_from_pose(dst_sk, trial)[:, t_low][..., :3, 3] @ up_t).min(axis=0)
+            got = (positions(dst_sk, trial, t_low) @ up_t).min(axis=0)
             lift = float(np.max(want_min - got))
             translation[:, t] = (p_t + lift * up_t) @ inv[:3, :3].T + inv[:3, 3]
     pose = Pose(translation, local_rot, np.repeat(dst_sk.rest_scale[None], f, axis=0))
@@ -522,6 +522,18 @@ def direction_pairs(src_roles: RoleMap, src_ref: Reference, dst_roles: RoleMap,
         group = "limbs" if role in LIMBS else "spine"
         out.append((group, role, (s_bones[0], s_tip), (t_bones[0], t_tip)))
     return out
+
+
+def positions(sk: Skeleton, pose: Pose, bones: Sequence[int]) -> FloatArray:
+    """``(F, n, 3)`` world positions of ``bones`` under a dense pose, composing only the
+    chains from the roots down to them."""
+    need = sorted({int(c) for b in bones for c in sk.chain(int(b))})
+    mats: dict[int, FloatArray] = {}
+    for b in need:  # parents come first (depth-first order)
+        m = transform.trs_to_matrix(pose.translation[:, b], pose.rotation[:, b], pose.scale[:, b])
+        p = int(sk.parents[b])
+        mats[b] = m if p < 0 else mats[p] @ m
+    return np.stack([mats[int(b)][:, :3, 3] for b in bones], axis=1)
 
 
 def world_from_pose(sk: Skeleton, pose: Pose) -> FloatArray:

@@ -360,10 +360,14 @@ def run(asset: Asset, options: RetargetOptions) -> tuple[Asset, RetargetReport]:
             tracks += bake_tracks(dst_sk, times, res.pose, bones=[res.hips],
                                   paths=("translation",))
         out_clips.append(Clip(clip.name, tuple(tracks), clip.extras))
-        dst_world = rt.world_from_pose(dst_sk, res.pose)
-        error = retarget_direction_error(
-            src_world, src_ref.axes, dst_world, dst_ref.axes,
-            rt.direction_pairs(src_roles, src_ref, dst_roles, dst_ref))
+        pairs = rt.direction_pairs(src_roles, src_ref, dst_roles, dst_ref)
+        used = sorted({b for *_, s_pair, t_pair in pairs for b in t_pair})
+        dst_world = np.zeros((len(times), dst_sk.bone_count, 4, 4))  # only what is measured
+        if used:
+            part = np.zeros((len(times), len(used), 4, 4))
+            part[..., :3, 3] = rt.positions(dst_sk, res.pose, used)
+            dst_world[:, used] = part
+        error = retarget_direction_error(src_world, src_ref.axes, dst_world, dst_ref.axes, pairs)
         reports.append(ClipReport(name=clip.name, frames=len(times), duration=clip.duration,
                                   ratio=res.ratio, lift=res.lift, error=error,
                                   tracks=len(tracks)))
