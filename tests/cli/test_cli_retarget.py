@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-
 REPO = Path(__file__).resolve().parents[2]
 SHARED = REPO.parent / "shared" / "assets"
 SAMPLE = REPO / "sample_assets" / "humanoid.glb"
