@@ -284,7 +284,7 @@ def retarget_png(before: Asset, after: Asset, report: Any) -> bytes:
                 for f in range(len(picks)):
                     shade = 0.25 + 0.75 * f / max(len(picks) - 1, 1)
                     for b, parent in enumerate(sk.parents):
-                        if parent >= 0:
+                        if parent >= 0 and sk.parents[parent] >= 0:  # no line from the root
                             ax.plot(p[f, [parent, b], axis], p[f, [parent, b], 1],
                                     color=(0.1, 0.3 * shade, shade), linewidth=1.0)
                 ax.set_aspect("equal", adjustable="datalim")

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import itertools
 import re
+import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -555,3 +556,14 @@ def parse_map(table: Mapping[str, object]) -> dict[str, tuple[tuple[str, ...], t
             raise ValueError(f"map: expected role names of letters, digits and _, got {role!r}")
         out[role] = (sides[0], sides[1])
     return out
+
+
+def map_from_toml(text: str) -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]:
+    """A bone map from the text of a map file (what :func:`map_to_toml` writes). Raises
+    ValueError with the TOML error or the table's (the command's ``--map FILE`` reads the
+    file and gives its text here)."""
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"not a TOML map file: {exc}") from None
+    return parse_map(table)

@@ -58,7 +58,7 @@ from animtool.core.humanoid_map import (
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.metrics import retarget_direction_error
-from animtool.options import OptionSpec, option
+from animtool.options import KINDS, OptionSpec, option
 
 NAME = "retarget"
 
@@ -112,7 +112,8 @@ class RetargetOptions:
     Attributes:
         target: the rig the clips are played on (an Asset the pipeline loads from its path).
         clips: names of the source clips to retarget; empty: every clip.
-        map: ``"auto"`` or a parsed map table (role -> (source names, target names)).
+        map: ``None`` or ``"auto"`` (auto), or a parsed map table (role -> (source names,
+            target names)).
         source_rest, target_rest: ``tpose``, ``bind``, ``rest`` or a frame index.
         no_scale_travel: keep the hips' travel at the source's size.
         foot_lock: run foot_lock after (the pipeline chains it; see the module doc).
@@ -125,7 +126,11 @@ class RetargetOptions:
     clips: tuple[str, ...] = option((), key="clip", metavar="NAME", example=["Walk"],
                                     help="Source clips to retarget (repeatable); default: all.")
     map: Any = option(
-        DEFAULT_MAP, kind="value", parse=_parse_map, metavar="auto|TABLE",
+        None, kind="value", parse=_parse_map, metavar="FILE", default_text="auto",
+        **_later(cli_parse="animtool.cli.readers:toml_map_file",
+                 cli_help="Bone map: auto (the humanoid profile by name and shape on both "
+                          "rigs) or a TOML map file (what --print-map writes) whose roles "
+                          "override auto's, or the whole map for a rig auto cannot map."),
         type_note="'auto' or a table role = { source = [bones], target = [bones] }",
         example={"hips": {"source": ["Hips"], "target": ["pelvis"]}},
         help="Bone map: auto (the humanoid profile by name and shape on both rigs) or a table "
@@ -146,6 +151,10 @@ class RetargetOptions:
     foot_lock: bool = option(
         False, help="Hold planted feet after retargeting: runs the foot-lock pass after this "
                     "one (in a pipeline: a foot_lock pass after retarget).")
+    if "output" in KINDS:  # arch-pipeline's extra outputs: --print-map PATH writes the map
+        print_map: str | None = option(
+            None, kind="output", from_report="map_toml", metavar="PATH",
+            help="Write the bone map as TOML to PATH (to edit and give back with --map).")
 
     def __post_init__(self) -> None:
         if isinstance(self.clips, list):
@@ -160,7 +169,7 @@ class RetargetOptions:
         if not isinstance(self.clips, tuple) or not all(isinstance(c, str) and c
                                                         for c in self.clips):
             out.append(f"clip: expected clip names, got {self.clips!r}")
-        if self.map != "auto":
+        if self.map not in (None, "auto"):
             try:
                 _check_map(self.map)
             except ValueError as exc:
@@ -308,7 +317,7 @@ def _setup(source: Asset, options: RetargetOptions) -> tuple[Any, ...]:
     if not isinstance(target, Asset):  # problems() said so already
         raise UsageError(f"{NAME}: target: expected the target rig")
     src_sk, dst_sk = rig_of(source), rig_of(target)
-    table = None if options.map == "auto" else options.map
+    table = None if options.map in (None, "auto") else options.map
     first_src = source.clips[0] if source.clips else None
     first_dst = target.clips[0] if target.clips else None
     src_base = _base_world(src_sk, options.source_rest, first_src, "source")
