@@ -162,9 +162,9 @@ class RetargetOptions:
 
     def problems(self) -> list[str]:
         out = []
-        if self.target is None:
-            out.append("target: expected the target rig (TARGET), got none")
-        elif not isinstance(self.target, Asset):
+        # an unset target is not a problem here: a pipeline checks the options before it
+        # loads the file options' paths; run() says so when it is still unset
+        if self.target is not None and not isinstance(self.target, Asset):
             out.append(f"target: expected a loaded asset, got {type(self.target).__name__}")
         if not isinstance(self.clips, tuple) or not all(isinstance(c, str) and c
                                                         for c in self.clips):
@@ -314,8 +314,8 @@ def _setup(source: Asset, options: RetargetOptions) -> tuple[Any, ...]:
     if problems:
         raise UsageError(f"{NAME}: " + "; ".join(problems))
     target = options.target
-    if not isinstance(target, Asset):  # problems() said so already
-        raise UsageError(f"{NAME}: target: expected the target rig")
+    if not isinstance(target, Asset):
+        raise UsageError(f"{NAME}: target: expected the target rig (TARGET), got none")
     src_sk, dst_sk = rig_of(source), rig_of(target)
     table = None if options.map in (None, "auto") else options.map
     first_src = source.clips[0] if source.clips else None

@@ -150,10 +150,13 @@ def test_options_are_declared_once_and_checked() -> None:
         specs["target_rest"].convert("apose")
     bad = rp.RetargetOptions(target=None, source_rest=-1)
     problems = bad.problems()
-    assert any(p.startswith("target:") for p in problems)
+    assert not any(p.startswith("target:") for p in problems)  # loaded later by a pipeline
     assert any(p.startswith("source_rest:") for p in problems)
-    with pytest.raises(UsageError, match=r"^retarget: target"):
+    assert rp.RetargetOptions(target="x.glb").problems()[0].startswith("target:")
+    with pytest.raises(UsageError, match=r"^retarget: source_rest"):
         rp.run(load(need(WALK)), bad)
+    with pytest.raises(UsageError, match=r"^retarget: target: expected the target rig"):
+        rp.run(load(need(WALK)), rp.RetargetOptions())
     with pytest.raises(UsageError, match=r"No clip named .Nope."):
         rp.run(load(need(WALK)), rp.RetargetOptions(target=load(SAMPLE), clips=("Nope",)))
     with pytest.raises(UsageError, match="no source bone named 'Hipz'"):
