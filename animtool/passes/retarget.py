@@ -126,7 +126,7 @@ class RetargetOptions:
     clips: tuple[str, ...] = option((), key="clip", metavar="NAME", example=["Walk"],
                                     help="Source clips to retarget (repeatable); default: all.")
     map: Any = option(
-        None, kind="value", parse=_parse_map, metavar="FILE", default_text="auto",
+        None, kind="value", parse=_parse_map, metavar="FILE", default_text=DEFAULT_MAP,
         **_later(cli_parse="animtool.cli.readers:toml_map_file",
                  cli_help="Bone map: auto (the humanoid profile by name and shape on both "
                           "rigs) or a TOML map file (what --print-map writes) whose roles "

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+from pathlib import Path
 
 import khronos
 import numpy as np
@@ -240,3 +241,48 @@ def test_declared_defaults_read_back() -> None:
     opts = rp.RetargetOptions()
     assert dataclasses.asdict(opts)["map"] is None  # auto
     assert opts.source_rest == rp.DEFAULT_REST
+
+
+def _three() -> tuple[str | None, Path, Path]:
+    import os
+    import shutil
+
+    peers = Path(os.environ.get("PEERS_PREFIX") or "/opt/peers")
+    return shutil.which("node"), peers, SHARED.parent / "tools" / "peers" / "threejs_sample.mjs"
+
+
+@pytest.mark.parametrize("rig", ["sample", "mannequiny", "knight"])
+def test_plays_in_threejs_as_the_metric_says(rig: str, tmp_path: Path) -> None:
+    """three.js (GLTFLoader + AnimationMixer) plays the written output; the limb directions of
+    its joints match the source's sampled here at the same times."""
+    import json
+    import os
+    import subprocess
+
+    node, peers, script = _three()
+    if node is None or not (peers / "node_modules" / "three").is_dir() or not script.is_file():
+        pytest.skip("three.js check needs node, three.js under /opt/peers and the script")
+    src = load(need(WALK))
+    out, _ = rp.run(src, rp.RetargetOptions(target=load(HUMANOIDS[rig])))
+    path = tmp_path / "out.glb"
+    save(out, path)
+    result_path = tmp_path / "three.json"
+    proc = subprocess.run([node, str(script), str(path), "--all-nodes", "--n", "15", "--out",
+                           str(result_path)], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PEERS_PREFIX": str(peers)}, check=False)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(result_path.read_text())
+    entry = result["clips"][0]
+    times = np.asarray(entry["times"], dtype=np.float64)
+    pos = np.asarray(entry["positions"], dtype=np.float64)  # (F, N, 3)
+    index = {n["name"]: k for k, n in enumerate(result["nodes"])}
+    ss, sw = _world(src, "09_01", times)
+    a = []
+    for (sa, sb), (ta, tb) in zip(limb_pairs("cmu"), limb_pairs(rig), strict=True):
+        ds = sw[:, ss.find(sb), :3, 3] - sw[:, ss.find(sa), :3, 3]
+        dt = pos[:, index[tb]] - pos[:, index[ta]]
+        cos = np.sum(ds * dt, -1) / np.linalg.norm(ds, axis=-1) / np.linalg.norm(dt, axis=-1)
+        a.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    a = np.concatenate(a)
+    assert np.median(a) <= 2.0 and np.percentile(a, 99) <= 8.0, (np.median(a),
+                                                                  np.percentile(a, 99))
