@@ -23,11 +23,38 @@ Quick start::
     animtool.save(asset, "out.glb")
 """
 
-from animtool.core.asset import Asset
-from animtool.core.clip import Clip, OutputFormat, Pose, Track, bake_tracks, uniform_times
-from animtool.core.skeleton import Skeleton, SkinBinding
+from typing import TYPE_CHECKING, Any
+
 from animtool.errors import AnimtoolError, InputError, OutputError, PassError, UsageError
-from animtool.io import load, load_bytes, save, to_bytes
+
+if TYPE_CHECKING:
+    from animtool.core.asset import Asset
+    from animtool.core.clip import Clip, OutputFormat, Pose, Track, bake_tracks, uniform_times
+    from animtool.core.skeleton import Skeleton, SkinBinding
+    from animtool.io import load, load_bytes, save, to_bytes
+
+# The names below numpy are imported on first use, so that ``import animtool`` (and the CLI's
+# start-up, which imports the package) does not pay for numpy and the loaders.
+_LAZY = {
+    "Asset": "animtool.core.asset", "Clip": "animtool.core.clip",
+    "OutputFormat": "animtool.core.clip", "Pose": "animtool.core.clip",
+    "Track": "animtool.core.clip", "bake_tracks": "animtool.core.clip",
+    "uniform_times": "animtool.core.clip", "Skeleton": "animtool.core.skeleton",
+    "SkinBinding": "animtool.core.skeleton", "load": "animtool.io", "load_bytes": "animtool.io",
+    "save": "animtool.io", "to_bytes": "animtool.io",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'animtool' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
 
 __version__ = "0.1.0"
 

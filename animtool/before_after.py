@@ -89,6 +89,13 @@ def compress_png(before: Asset, after: Asset, max_error: float | None = None,
 
 
 # ---------------------------------------------------------------------------- root motion
+def compress_draw(before: Asset, after: Asset, report: Any) -> bytes:
+    """:func:`compress_png` as a pass's ``PLOT``: ``after`` is the result as written and read
+    back, ``report`` a :class:`animtool.passes.compress.CompressReport`."""
+    data = report.as_dict()
+    return compress_png(before, after, data["max_error"], data["shell"])
+
+
 def root_motion_png(before: Asset, after: Asset, report: Any) -> bytes:
     """From above, per extracted clip: hips (and root) paths before and after, and the hips
     relative to the root. ``report`` is a :class:`animtool.passes.root_motion.RootMotionReport`.

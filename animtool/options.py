@@ -31,28 +31,32 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from animtool.units import Length, parse_length
+from animtool.units import Length, parse_length, parse_speed
 
 __all__ = [
     "KINDS",
     "LENGTH_HELP",
     "BadValue",
     "OptionSpec",
+    "auto_to_empty",
     "declared_options",
     "kind_of",
     "length_text",
+    "names_or_auto",
     "option",
+    "seconds_or_auto",
     "show",
+    "speed",
     "toml_value",
 ]
 
 KINDS = ("length", "number", "integer", "bool", "choice", "string", "strings", "numbers", "value",
-         "file", "files")
+         "file", "files", "output")
 _KIND_TEXT = {
     "length": "length", "number": "number", "integer": "integer", "bool": "true/false",
     "choice": "string", "string": "string", "strings": "array of strings",
     "numbers": "array of numbers", "value": "any TOML value", "file": "path",
-    "files": "array of paths",
+    "files": "array of paths", "output": "path",
 }
 LENGTH_HELP = "'0.1mm', '3cm', '0.03' (scene units, metres) or '0.01%' (of rig height)"
 
@@ -98,6 +102,25 @@ class OptionSpec:
             the value itself.
         metavar: how the command's ``--help`` names the value (``BONE``, ``NAME``, ``LEN``);
             empty: chosen from the kind.
+        required: the command requires it (click ``required``); in a pipeline the pass's
+            ``problems()`` says so. ``default_text`` defaults to ``"required"``.
+        multiple: on the command line, ``True``: the option is repeated (``--clip A --clip
+            B``), its values a list; ``False``: one comma-separated value (``--clips A,B``);
+            ``None``: repeated for ``strings``, one value otherwise.
+        cli_flags: more names of the command's option (``--name`` beside ``--as``).
+        cli_help: the command's help in place of ``help`` (when the command line takes
+            another form: a file path where a pipeline has the value inline).
+        cli_parse: ``"module:function"`` called as ``function(text, where)`` on the command
+            line's text in place of ``parse`` (reads a JSON file the user named; lives in
+            ``animtool.cli``, so the pass never reads files).
+        exclusive: a group label: at most one option of the group may be given on the
+            command line (``exclusive_required``: exactly one).
+        cli_argument: a ``file``/``files`` option that is a positional argument of the
+            command (``merge BASE CLIPS...``) instead of ``--key PATH``.
+        from_report: ``output`` kind only: the report attribute (``str`` or ``bytes``) the
+            command writes to the path the user gives, atomically, after the main output.
+            ``output`` options are command-line only (not pipeline keys): the field gets the
+            path (``None`` when not asked), so the pass knows the extra output is wanted.
     """
 
     key: str
@@ -119,12 +142,37 @@ class OptionSpec:
     parse: Callable[[Any], Any] | None = None
     to_field: Callable[[Any], Any] | None = None
     metavar: str = ""
+    required: bool = False
+    multiple: bool | None = None
+    cli_flags: tuple[str, ...] = ()
+    cli_help: str = ""
+    cli_parse: str = ""
+    exclusive: str = ""
+    exclusive_required: bool = False
+    cli_argument: bool = False
+    from_report: str = ""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"OptionSpec {self.key}: expected kind in {KINDS}, got {self.kind!r}")
         if self.field is _UNSET:
             object.__setattr__(self, "field", self.key)
+        if self.required and not self.default_text:
+            object.__setattr__(self, "default_text", "required")
+        if (self.kind == "output") != bool(self.from_report):
+            raise ValueError(f"OptionSpec {self.key}: from_report goes with kind 'output'")
+        if self.cli_argument and self.kind not in ("file", "files"):
+            raise ValueError(f"OptionSpec {self.key}: cli_argument needs kind file or files")
+
+    @property
+    def pipeline_key(self) -> bool:
+        """Whether a pipeline sets this option (``output`` options are command-line only)."""
+        return self.kind != "output"
+
+    @property
+    def repeated(self) -> bool:
+        """Whether the command-line option is given once per value."""
+        return self.kind == "strings" if self.multiple is None else self.multiple
 
     @property
     def cli_name(self) -> str:
@@ -171,7 +219,7 @@ class OptionSpec:
                 raise BadValue(str(exc)) from None
         if kind == "value":
             return value
-        if kind == "file":
+        if kind in ("file", "output"):
             if not isinstance(value, str) or not value:
                 raise BadValue(f"expected a file path, got {show(value)}")
             return value
@@ -326,7 +374,8 @@ _METADATA_KEY = "animtool.option"
 
 
 def option(default: Any = None, *, help: str, key: str | None = None, kind: str | None = None,
-           toml_default: Any = _UNSET, **spec: Any) -> Any:
+           toml_default: Any = _UNSET, default_factory: Callable[[], Any] | None = None,
+           **spec: Any) -> Any:
     """A dataclass field that is a user-facing option of its pass, declared once.
 
     ``default`` is the field's default (a tuple, a :class:`~animtool.units.Length`, a number, a
@@ -336,7 +385,10 @@ def option(default: Any = None, *, help: str, key: str | None = None, kind: str 
     the default as written in TOML when it cannot be derived from ``default`` (a speed
     ``"20%/s"``). Every other keyword is an :class:`OptionSpec` attribute (``unit``,
     ``choices``, ``minimum``, ``maximum``, ``min_open``, ``max_open``, ``default_text``,
-    ``example``, ``size``, ``range_note``, ``type_note``, ``parse``, ``to_field``, ``metavar``).
+    ``example``, ``size``, ``range_note``, ``type_note``, ``parse``, ``to_field``, ``metavar``,
+    and the command-line ones: ``required``, ``multiple``, ``cli_flags``, ``cli_help``,
+    ``cli_parse``, ``exclusive``, ``exclusive_required``, ``cli_argument``, ``from_report``).
+    ``default_factory`` makes the default per instance (a mapping; written as its value).
     """
     unknown = set(spec) - {f.name for f in dataclasses.fields(OptionSpec)}
     if unknown or {"default", "field"} & set(spec):
@@ -344,7 +396,9 @@ def option(default: Any = None, *, help: str, key: str | None = None, kind: str 
     declaration = {"help": help, "key": key, "kind": kind, "toml_default": toml_default, **spec}
     metadata = {_METADATA_KEY: declaration}
     if isinstance(default, list | dict | set):
-        raise TypeError("option(): a mutable default; use a tuple")
+        raise TypeError("option(): a mutable default; use a tuple or default_factory")
+    if default_factory is not None:
+        return dataclasses.field(default_factory=default_factory, metadata=metadata)
     return dataclasses.field(default=default, metadata=metadata)
 
 
@@ -381,6 +435,49 @@ def declared_options(cls: type) -> tuple[OptionSpec, ...]:
             spec["size"] = size
         if kind == "length" and "unit" not in spec:
             spec["unit"] = "length"
-        default = toml_default_of(f.default) if toml_default is _UNSET else toml_default
+        value = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        default = toml_default_of(value) if toml_default is _UNSET else toml_default
         out.append(OptionSpec(key, kind, default, field=f.name, **spec))
     return tuple(out)
+
+
+
+# ---------------------------------------------------------------------------- shared value forms
+# ``parse=`` functions for forms several passes take (a pass-specific one lives in its pass).
+# Each takes the TOML value (or the command line's, as text or a list of comma-separated
+# items) and raises ValueError saying what was expected.
+def names_or_auto(value: Any) -> str | tuple[str, ...]:
+    """``"auto"``, names as a TOML array, or names separated by commas (as on the CLI)."""
+    if isinstance(value, str):
+        if value.strip().lower() == "auto":
+            return "auto"
+        names = tuple(n.strip() for n in value.split(","))
+    elif isinstance(value, list | tuple) and all(isinstance(v, str) for v in value):
+        names = tuple(v.strip() for v in value)
+    else:
+        names = ()
+    if not names or not all(names):
+        raise ValueError(f"expected 'auto' or bone names like [\"Head\", \"Neck\"], got "
+                         f"{show(value)}")
+    return names
+
+
+def auto_to_empty(value: str | tuple[str, ...]) -> tuple[str, ...]:
+    """The field value of :func:`names_or_auto`'s result: ``"auto"`` is no names given."""
+    return () if value == "auto" else tuple(value)
+
+
+def speed(value: Any) -> Length:
+    """A length per second: ``"20%/s"``, ``"1.4m/s"``, ``"1.4"`` or ``1.4`` (scene units/s)."""
+    if isinstance(value, bool) or not isinstance(value, str | int | float):
+        raise ValueError(f"expected a speed like '20%/s', '1.4m/s' or 1.4, got {show(value)}")
+    return parse_speed(value)
+
+
+def seconds_or_auto(value: Any) -> float | str:
+    """A time in seconds (>= 0) or ``"auto"``."""
+    if isinstance(value, str) and value.strip().lower() == "auto":
+        return "auto"
+    if _is_number(value) and math.isfinite(value) and value >= 0:
+        return float(value)
+    raise ValueError(f"expected a time >= 0 s or 'auto', got {show(value)}")

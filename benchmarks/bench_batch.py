@@ -58,13 +58,9 @@ def build_library(root: Path, copies: int, corrupt: bool) -> int:
 
 
 def child(argv: list[str]) -> None:
-    """Run ``animtool batch`` with the pipeline commands registered (not yet in main.py)."""
-    from animtool.cli.main import cli, main
-    from animtool.cli.pipeline import COMMANDS
+    """Run ``animtool batch`` in this process."""
+    from animtool.cli.main import main
 
-    for command in COMMANDS:
-        if command.name not in cli.commands:
-            cli.add_command(command)
     main(argv)
 
 

@@ -266,9 +266,7 @@ def test_ctrl_c_leaves_no_partial_output_and_skip_existing_resumes(tmp_path: Pat
         shutil.copy(SAMPLES / "humanoid.glb", lib / f"h{i}.glb")
     toml = tmp_path / "p.toml"
     toml.write_text('[[pass]]\nname = "compress"\n')
-    script = ("import sys\nfrom animtool.cli.main import cli, main\n"
-              "from animtool.cli.pipeline import COMMANDS\n"
-              "[cli.add_command(c) for c in COMMANDS if c.name not in cli.commands]\n"
+    script = ("import sys\nfrom animtool.cli.main import main\n"
               "if __name__ == '__main__':\n    main(sys.argv[1:])\n")
     (tmp_path / "entry.py").write_text(script)
     env = dict(os.environ, PYTHONPATH=str(REPO))

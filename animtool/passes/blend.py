@@ -51,6 +51,7 @@ from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track, uniform_times
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
+from animtool.options import option
 from animtool.passes import transition as tx
 
 NAME = "blend"
@@ -75,12 +76,27 @@ class BlendOptions:
         verify: measure the quality figures for the report.
     """
 
-    clips: tuple[str, ...] = ()
-    weights: tuple[float, ...] = ()
-    mask: tuple[str, ...] = ()
-    name: str | None = None
-    rate: float | None = None
-    sync: str = "none"
+    clips: tuple[str, ...] = option(
+        (), required=True, multiple=False, metavar="A,B,...", toml_default=None,
+        example=["Walk", "Run"],
+        help="Clips to mix (the first is the base outside mask).")
+    weights: tuple[float, ...] = option(
+        (), required=True, metavar="W1,W2,...", toml_default=None, example=[0.5, 0.5],
+        help="One weight per clip (>= 0), normalised to sum to 1.")
+    mask: tuple[str, ...] = option(
+        (), multiple=False, metavar="BONES", toml_default=None, default_text="every bone",
+        example=["Spine"], help="Mix only the subtrees of these bones; the rest plays the "
+        "first clip.")
+    sync: str = option(
+        "none", choices=SYNCS, help="none: every clip at the same normalised time (the leader, "
+        "the largest weight, sets the length); phase: follow the leader's locomotion phase.")
+    rate: float | None = option(
+        None, unit="Hz", minimum=tx.RATE_RANGE[0], maximum=tx.RATE_RANGE[1], example=30.0,
+        default_text=f"the clips' key rate, {tx.DEFAULT_RATE:g} Hz when they have none",
+        help="Bake rate.")
+    name: str | None = option(
+        None, key="as", cli_flags=("--name",), metavar="NAME", example="Walk_Run",
+        default_text="the clip names joined by _ plus _blend", help="Name of the new clip.")
     verify: bool = True
 
     def __post_init__(self) -> None:
@@ -450,3 +466,35 @@ def _measure(asset: Asset, sk: Skeleton, clips: list[Clip], clip: Clip, times: F
 
 
 __all__ = ["NAME", "SYNCS", "BlendOptions", "BlendReport", "blend", "mix_rotations", "run"]
+
+
+# ---------------------------------------------------------------------------- command hooks
+COMMAND_HELP = """Mix clips with weights (slerp/lerp per bone) into a new clip, optionally on a
+mask.
+
+Clips are time-warped to the leader's length (the clip with the largest weight). Exit 2 for
+an unknown clip or bone or bad weights; exit 1 when the clips animate different skeletons.
+Nothing is written on error.
+"""
+
+
+def _num(value: float | None, fmt: str = ".3g") -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def report_lines(data: dict[str, Any]) -> list[str]:
+    """The command's text report of :meth:`BlendReport.as_dict` (plus input/output)."""
+    mix = ", ".join(f"{c} {w:.3g}" for c, w in zip(data["clips"], data["weights"], strict=True))
+    mask = ", ".join(data["mask"]) if data["mask"] else "every bone"
+    lines = [
+        f"{data['input']} -> {data['output']}",
+        f"{data['name']}: {mix} (leader {data['leader']}, sync {data['sync']}), "
+        f"{data['duration']:.4g} s at {data['rate']:g} Hz",
+        f"  mask: {mask} ({data['masked_bones']} bones); {data['tracks']} tracks, "
+        f"{data['keys']} keys",
+        f"  largest velocity change {_num(data['max_jump'])} (sources "
+        f"{_num(data['source_max_jump'])}); foot skate {_num(data['foot_skate'])} (sources "
+        f"{', '.join(_num(v) for v in data['foot_skate_sources'] or [])})",
+    ]
+    lines += [f"  note: {n}" for n in data["notes"]]
+    return lines

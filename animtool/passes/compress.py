@@ -51,6 +51,7 @@ from animtool.errors import UsageError
 from animtool.io import meshopt
 from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT, encode
 from animtool.metrics import DEFAULT_RATE, ClipError, ShellReference, clip_error, measure_times
+from animtool.options import option
 from animtool.units import Length
 
 NAME = "compress"
@@ -90,23 +91,44 @@ class CompressOptions:
         shell: virtual vertex distance (default max(0.03 scene units, 1.67% of rig height)).
         weights_tolerance: bound on morph weight error, absolute (default 1e-3).
         rotation_bits: ``None`` picks 8 or 16 bits per track; 16 forces SHORT, 8 allows BYTE
-            where it fits (else SHORT), 32 keeps FLOAT.
+            where it fits (else SHORT).
         keep_constant: keep tracks that equal the rest pose (as one key) instead of dropping.
         rate: Hz of the dense grid the error is measured on, besides every key.
         max_attempts: rebuilds with tighter budgets before a clip is kept as it came.
         meshopt: choose values for EXT_meshopt_compression filters (QUATERNION for rotations,
             bits per track from the budget; EXPONENTIAL for translation and scale); the writer
             must then be asked for meshopt output. ``rotation_bits`` (4-16) fixes the bits.
+        meshopt_fallback: with ``meshopt``: the writer keeps plain data beside the compressed
+            streams (the extension is then optional); used by :func:`write_mode` only.
     """
 
-    max_error: Length = DEFAULT_MAX_ERROR
-    shell: Length | None = None
-    weights_tolerance: float = DEFAULT_WEIGHTS_TOLERANCE
-    rotation_bits: int | None = None
-    keep_constant: bool = False
+    max_error: Length = option(
+        DEFAULT_MAX_ERROR, help="Bound on world-space vertex error per clip (0.01% = 1e-4 x "
+        "rig height, 0.18 mm on a 1.8 m character).")
+    shell: Length | None = option(
+        None, default_text="max(0.03 scene units, 1.67% of rig height)", example="3cm",
+        help="Virtual vertex distance from each joint.")
+    weights_tolerance: float = option(
+        DEFAULT_WEIGHTS_TOLERANCE, minimum=0.0, min_open=True,
+        help="Bound on morph weight error (absolute, weights are unitless).")
+    rotation_bits: int | None = option(
+        None, minimum=4, maximum=16, range_note="8 or 16 (4-16 with meshopt)",
+        default_text="chosen per track", example=16,
+        help="Rotation storage: 16 (normalized SHORT), 8 (BYTE where it fits, else SHORT); "
+        "4-16 with meshopt.")
+    keep_constant: bool = option(
+        False, help="Keep tracks that equal the rest pose (as one key) instead of dropping "
+        "them.")
     rate: float = DEFAULT_RATE
     max_attempts: int = 12
-    meshopt: bool = False
+    meshopt: bool = option(
+        False, help="Write EXT_meshopt_compression buffer views: quaternion filter with bits "
+        "per track from the budget, exponential filter for translation and scale, times "
+        "unfiltered (needs animtool[meshopt]; the extension is required). Only on the last "
+        "pass.")
+    meshopt_fallback: bool = option(
+        False, help="With meshopt: keep plain data beside the compressed streams, so readers "
+        "without the extension still load the file (the extension is then optional).")
 
     def problems(self) -> list[str]:
         """Every reason these options cannot be used (empty when they are fine)."""
@@ -115,9 +137,11 @@ class CompressOptions:
             if self.rotation_bits is not None and not 4 <= self.rotation_bits <= 16:
                 out.append(f"rotation_bits: expected 4-16 (the meshopt quaternion filter), "
                            f"got {self.rotation_bits}")
-        elif self.rotation_bits not in (None, 8, 16, 32):
-            out.append(f"rotation_bits: expected 8, 16 or 32 (glTF stores rotations as "
-                       f"normalized BYTE, SHORT or FLOAT), got {self.rotation_bits}")
+        elif self.rotation_bits not in (None, 8, 16):
+            out.append(f"rotation_bits: expected 8 or 16 (glTF stores rotations as normalized "
+                       f"BYTE or SHORT), got {self.rotation_bits}")
+        if self.meshopt_fallback and not self.meshopt:
+            out.append("meshopt_fallback: needs meshopt = true")
         if not (self.weights_tolerance > 0 and np.isfinite(self.weights_tolerance)):
             out.append(f"weights_tolerance: expected a positive number, got "
                        f"{self.weights_tolerance}")
@@ -750,3 +774,84 @@ def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[
     tracks[i] = Track(base.node, base.path, times, values, base.interpolation,
                       base.output_format)
     return tracks
+
+
+# ---------------------------------------------------------------------------- command hooks
+COMMAND_HELP = """Compress every clip of IN within a guaranteed world-space error bound.
+
+Drops tracks that equal the rest pose, collapses constant tracks, removes keys that
+interpolation reproduces, and stores rotations as normalized SHORT or BYTE; the result is
+decoded and measured against IN on every key and a 120 Hz grid, and any clip over the bound
+is rebuilt tighter (or kept as it came). Timing and interpolation meaning never change.
+"""
+PLOT = "animtool.before_after:compress_draw"
+
+
+def write_mode(options: CompressOptions) -> str | None:
+    """The writer's meshopt mode: ``None`` (plain glTF), ``"required"`` or ``"fallback"``."""
+    if not options.meshopt:
+        return None
+    return "fallback" if options.meshopt_fallback else "required"
+
+
+def finish(before: Asset, after: Asset, report: CompressReport,
+           roundtrip: Any) -> tuple[Asset, CompressReport, Asset]:
+    """The post-write check: the result as a reader decodes it, measured against the input.
+
+    ``roundtrip(asset) -> Asset`` writes ``asset`` in the write mode and reads it back (in
+    memory; supplied by the pipeline or the command, so this pass never touches files). Each
+    clip's errors and bytes become those of the written data; a clip over the bound (which the
+    pass's own check makes unexpected) is replaced by the input clip, exactly as it came, and
+    the result written again. Returns ``(after, report, written)``.
+    """
+    for _ in range(len(before.clips) + 1):  # each round keeps at least one more clip as it came
+        written = roundtrip(after)
+        failed = check_written(before, written, report)
+        if not failed:
+            return after, report, written
+        after = keep_as_they_came(after, before, report, failed)
+    raise AssertionError("unreachable: every clip kept as it came passes the check")
+
+
+def report_lines(data: dict[str, Any]) -> list[str]:
+    """The command's text report of :meth:`CompressReport.as_dict` (plus input/output)."""
+    lines = [
+        f"{data['input']} -> {data['output']}",
+        f"bound {data['max_error']:.4g} scene units (rig height {data['rig_height']:.4g}), "
+        f"shell {data['shell']:.4g}",
+    ]
+    width = max([4, *(len(c["name"]) for c in data["clips"])])
+    lines.append(f"  {'clip':<{width}}  {'keys':>15}  {'bytes':>17}  {'max err':>9}  "
+                 f"{'p99 err':>9}  stages")
+    for c in data["clips"]:
+        keys = f"{c['keys_before']}->{c['keys_after']}"
+        size = f"{c['bytes_before']}->{c['bytes_after']}"
+        stages = "kept as it came" if c["kept_original"] else ", ".join(c["stages"]) or "-"
+        lines.append(f"  {c['name']:<{width}}  {keys:>15}  {size:>17}  {c['max_error']:9.3g}  "
+                     f"{c['p99_error']:9.3g}  {stages}")
+    before, after = data["bytes_before"], data["bytes_after"]
+    ratio = after / before if before else 1.0
+    lines.append(f"animation bytes {before} -> {after} ({ratio:.1%})")
+    return lines
+
+
+def summarize(d: dict[str, Any]) -> dict[str, Any]:
+    """The few figures a batch report keeps of a compress report."""
+    clips = d.get("clips", [])
+    return {
+        "clips": len(clips),
+        "bytes_before": d.get("bytes_before", 0),
+        "bytes_after": d.get("bytes_after", 0),
+        "max_error": max((c["max_error"] for c in clips), default=0.0),
+        "bound": d.get("max_error"),
+        "kept_original": sum(bool(c.get("kept_original")) for c in clips),
+    }
+
+
+def describe(s: dict[str, Any]) -> str:
+    """One line of :func:`summarize`'s figures."""
+    before, after = s["bytes_before"], s["bytes_after"]
+    ratio = f" ({after / before:.1%})" if before else ""
+    kept = f", {s['kept_original']} kept as they came" if s["kept_original"] else ""
+    return (f"bytes {before} -> {after}{ratio}, max error {s['max_error']:.3g} <= "
+            f"{s['bound']:.3g}{kept}")

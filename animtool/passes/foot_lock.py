@@ -63,6 +63,7 @@ from animtool.core.humanoid import find_humanoid, is_leg_name, side_of
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.metrics import foot_skate
+from animtool.options import auto_to_empty, names_or_auto, option, show, speed
 from animtool.passes.ik import (
     Chain,
     ChainFrames,
@@ -121,17 +122,49 @@ class FootLockOptions:
         rate: Hz of the grid solved besides the clip's keys (default 60).
     """
 
-    clips: tuple[str, ...] = ()
-    feet: tuple[str, ...] = ()
-    legs: tuple[tuple[str, str, str], ...] = ()
-    height: Length = DEFAULT_HEIGHT
-    slow: Length = DEFAULT_SLOW
-    speed: Length | None = None  # per second
-    mode: str = "auto"
-    blend: float = DEFAULT_BLEND  # s
-    min_contact: float = DEFAULT_MIN_CONTACT  # s
-    soften: float = DEFAULT_SOFTEN
-    rate: float = DEFAULT_RATE  # Hz
+    clips: tuple[str, ...] = option(
+        (), key="clip", metavar="NAME", example=["Walk"],
+        help="Clips to process, by name [default: every clip].")
+    feet: tuple[str, ...] = option(
+        (), kind="value", parse=names_or_auto, to_field=auto_to_empty, toml_default="auto",
+        metavar="auto|BONE,BONE", exclusive="legs", type_note="'auto' or an array of bone names",
+        help="The foot bones, or auto: the humanoid's feet by name and shape (Mixamo LeftFoot, "
+        "Blender Foot.L controllers, Fox b_LeftFoot01_017 ...).")
+    legs: tuple[tuple[str, str, str], ...] = option(
+        (), key="leg", kind="value", parse=lambda v: parse_legs(v), multiple=True,
+        metavar="THIGH,SHIN,FOOT", exclusive="legs",
+        type_note="array of [thigh, shin, foot] bone names",
+        help="Legs named by hand, each [thigh, shin, foot] (or \"THIGH,SHIN,FOOT\"): the thigh "
+        "the shin's parent, the foot the shin's child or a foot controller beside the leg "
+        "(Blender IK rigs) [default: found from feet].")
+    height: Length = option(
+        DEFAULT_HEIGHT,
+        help="A foot is low when it is within this of its lowest point in the clip.")
+    slow: Length = option(  # per second
+        DEFAULT_SLOW, kind="value", parse=speed, toml_default="20%/s", metavar="LEN/s",
+        type_note="speed like '20%/s' (of rig height), '1.4m/s' or 1.4 (scene units/s)",
+        range_note="> 0", help="A foot is slow when its speed over the ground (in place: "
+        "relative to the ground, or within half the ground speed) is under this.")
+    speed: Length | None = option(  # per second
+        None, kind="value", parse=speed, metavar="LEN/s",
+        type_note="speed like '1.4m/s', '80%/s' or 1.4 (scene units/s)", range_note="> 0",
+        default_text="estimated from the planted feet", example="1.4m/s",
+        help="Ground speed of in-place clips.")
+    mode: str = option(
+        "auto", choices=MODES, help="travel: planted feet still in world space; in-place: they "
+        "glide at the ground speed; auto: travel when the hips move a quarter of the rig "
+        "height.")
+    blend: float = option(DEFAULT_BLEND, unit="s", minimum=0.0,  # s
+                          help="Seconds of easing in before and out after each contact.")
+    min_contact: float = option(DEFAULT_MIN_CONTACT, unit="s", minimum=0.0,  # s
+                                help="Seconds a foot must stay low and slow to count as "
+                                "planted.")
+    soften: float = option(
+        DEFAULT_SOFTEN, minimum=0.0, min_open=True, maximum=1.0, metavar="R",
+        help="Fraction of the leg's reach where the knee starts easing straight (1: exact, the "
+        "knee may pop).")
+    rate: float = option(DEFAULT_RATE, unit="Hz", minimum=0.0, min_open=True,  # Hz
+                         help="Grid solved besides the clip's keys.")
 
     def __post_init__(self) -> None:
         for name in ("clips", "feet"):
@@ -740,3 +773,55 @@ __all__ = [
     "foot_lock",
     "run",
 ]
+
+
+# ---------------------------------------------------------------------------- option forms
+def parse_legs(value: Any) -> tuple[tuple[str, str, str], ...]:
+    """Legs, each ``[thigh, shin, foot]`` or ``"THIGH,SHIN,FOOT"`` (the command's --leg)."""
+    if not isinstance(value, list | tuple):
+        raise ValueError(f"expected an array of legs like [[\"LeftUpLeg\", \"LeftLeg\", "
+                         f"\"LeftFoot\"]], got {show(value)}")
+    out = []
+    for leg in value:
+        names = leg.split(",") if isinstance(leg, str) else leg
+        if not (isinstance(names, list | tuple) and len(names) == 3 and
+                all(isinstance(n, str) and n.strip() for n in names)):
+            raise ValueError(f"expected three bone names THIGH,SHIN,FOOT, got {show(leg)} (a "
+                             "pipeline also takes [thigh, shin, foot])")
+        out.append(tuple(n.strip() for n in names))
+    return tuple(out)  # type: ignore[return-value]
+
+
+# ---------------------------------------------------------------------------- command hooks
+COMMAND_HELP = """Remove foot sliding: detect foot contacts (a foot near its lowest height and
+slow) and hold each planted foot with two-bone IK on its leg, blending in and out.
+
+Travelling clips hold a planted foot still in world space; in-place clips make it glide
+at the clip's ground speed, so it matches an engine moving the character. Only the legs
+and feet change, and only around contacts. The legs are found from the feet; name them
+with --leg THIGH,SHIN,FOOT (once per leg) when the rig's names are not recognised. Exit 2
+for bad options, an unknown clip or bone, or a --leg that is not a leg; exit 1 when no
+feet or legs are found. Nothing is written on error.
+"""
+PLOT = "animtool.before_after:foot_lock_png"
+
+
+def report_lines(d: dict[str, Any]) -> list[str]:
+    """The command's text report of :meth:`FootLockReport.as_dict` (plus input/output)."""
+    legs = "; ".join(f"{f['foot']} on {' > '.join(f['leg'])}"
+                     + (" (controller)" if f["controller"] else "") for f in d["feet"])
+    lines = [f"{d['input']} -> {d['output']}",
+             f"feet: {legs}; low < {d['height']:.3g}, slow < {d['slow']:.3g}/s (rig height "
+             f"{d['rig_height']:.4g})"]
+    width = max([4, *(len(c["name"]) for c in d["clips"])])
+    lines.append(f"  {'clip':<{width}}  {'mode':>8}  {'contacts':>8}  {'skate before':>12}  "
+                 f"{'after':>9}  {'cut':>6}  {'residual':>9}  keys")
+    for c in d["clips"]:
+        if c["status"] != "locked":
+            lines.append(f"  {c['name']:<{width}}  skipped: {c['reason']}")
+            continue
+        lines.append(f"  {c['name']:<{width}}  {c['mode']:>8}  {len(c['contacts']):>8}  "
+                     f"{c['skate_before']:12.4g}  {c['skate_after']:9.3g}  "
+                     f"{100 * c['skate_cut']:5.1f}%  {c['residual_max']:9.3g}  "
+                     f"{c['keys_before']}->{c['keys_after']}")
+    return lines

@@ -51,6 +51,7 @@ from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Pose, Track, uniform_times
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
+from animtool.options import option, show
 from animtool.passes.look_at import TargetTrack
 from animtool.units import Length
 
@@ -71,6 +72,13 @@ STRAIGHT = math.radians(2.0)  # a knee bent less than this has no bend plane of 
 
 
 # ---------------------------------------------------------------------------- options
+INLINE = ("In a pipeline the value is written inline, not as a file path as on the command "
+          "line: a pipeline runs in other processes and on other machines (batch, Dask), so it "
+          "carries its data.")
+TRACK_TYPE = "table { times = [s, ...], points = [[x, y, z], ...] }"
+TRACK_EXAMPLE = {"times": [0.0, 1.0], "points": [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]]}
+
+
 @dataclass(frozen=True)
 class IKOptions:
     """Settings of the ik pass.
@@ -105,26 +113,73 @@ class IKOptions:
         rate: Hz of the grid solved in the window, besides the clip's keys (default 30).
     """
 
-    clip: str = ""
-    effector: str = ""
-    target: tuple[float, float, float] | None = None
-    target_node: str | None = None
-    target_track: TargetTrack | None = None
-    chain_length: int | None = None
-    root: str | None = None
-    solver: str = "auto"
-    max_angle: float | None = None  # rad
-    limit_reference: str = "input"
-    weight: float = 1.0
-    start: float | None = None  # s
-    end: float | None = None  # s
-    blend: float = 0.0  # s
-    pole: tuple[float, float, float] | None = None  # world direction
-    soften: float = 1.0  # fraction of the reach
-    effector_rotation: str = "local"
-    max_iterations: int = ik.DEFAULT_MAX_ITERATIONS
-    tolerance: Length = DEFAULT_TOLERANCE
-    rate: float = DEFAULT_RATE  # Hz
+    clip: str = option("", required=True, metavar="NAME", toml_default=None, example="Idle",
+                       help="The clip to change.")
+    effector: str = option("", required=True, metavar="BONE", toml_default=None,
+                           example="LeftHand",
+                           help="The bone that reaches: a hand, a foot, a tail tip.")
+    target: tuple[float, float, float] | None = option(
+        None, unit="scene units", exclusive="target", exclusive_required=True,
+        default_text="one of the three targets is required", example=[0.45, 1.2, 0.3],
+        help="A fixed world point to reach, [x, y, z] in scene units (glTF: +Y up); one of "
+        "target, target_node, target_track.")
+    target_node: str | None = option(
+        None, metavar="NODE", exclusive="target", default_text="see target", example="Target",
+        help="Reach this node's world position on every frame (animated by the clip). It must "
+        "not move with the chain.")
+    target_track: TargetTrack | None = option(
+        None, parse=lambda v: parse_target_track(v), metavar="FILE", exclusive="target",
+        cli_parse="animtool.cli.readers:track_file", type_note=TRACK_TYPE,
+        default_text="see target", example=TRACK_EXAMPLE,
+        help="Reach points over time; linear, held before the first and after the last time. "
+        + INLINE,
+        cli_help='Reach points over time: a JSON file {"times": [s, ...], "points": [[x, y, '
+        'z], ...]} or a .csv of t,x,y,z rows; linear, held before the first and after the last '
+        "time.")
+    chain_length: int | None = option(
+        None, minimum=1, metavar="N", exclusive="chain", example=2,
+        default_text=f"{DEFAULT_CHAIN_LENGTH}, e.g. upper arm and forearm",
+        help="Bones turned above the effector.")
+    root: str | None = option(
+        None, metavar="BONE", exclusive="chain", default_text="see chain_length",
+        example="LeftArm", help="The topmost bone turned: the chain is every bone from it down "
+        "to the effector's parent (instead of chain_length).")
+    solver: str = option(
+        "auto", choices=SOLVERS, help="two-bone (analytic, pole, softening), ccd (any length, "
+        "limits), or auto: two-bone for 2-bone chains, else ccd.")
+    max_angle: float | None = option(  # rad
+        None, unit="degrees", minimum=0.0, min_open=True, maximum=180.0,
+        default_text="no limit", example=45.0, to_field=math.radians,
+        help="CCD: each chain bone turns at most this many degrees from its limit_from pose.")
+    limit_reference: str = option(
+        "input", key="limit_from", choices=LIMIT_REFERENCES,
+        help="What max_angle is measured from: the animated pose or the rest pose.")
+    weight: float = option(1.0, minimum=0.0, maximum=1.0, metavar="W",
+                           help="How much of the reach is applied.")
+    start: float | None = option(None, unit="s", default_text="the clip's start", example=0.5,
+                                 help="Where the reach starts, within the clip.")
+    end: float | None = option(None, unit="s", default_text="the clip's end", example=1.5,
+                               help="Where the reach ends, within the clip.")
+    blend: float = option(
+        0.0, unit="s", minimum=0.0, range_note=">= 0, at most half the window",
+        help="Seconds of smoothstep easing in after start and out before end.")
+    pole: tuple[float, float, float] | None = option(  # world direction
+        None, default_text="where the animation bends it", example=[0.0, 0.0, 1.0],
+        help="two-bone: world direction [x, y, z] the knee or elbow bends toward.")
+    soften: float = option(  # fraction of the reach
+        1.0, minimum=0.0, min_open=True, maximum=1.0, metavar="R",
+        help="two-bone: fraction of the chain's reach where softening starts; below 1 the knee "
+        "eases straight instead of popping (0.97 is typical).")
+    effector_rotation: str = option(
+        "local", choices=EFFECTOR_ROTATIONS, help="local: the effector turns with the chain; "
+        "world: it keeps its animated world rotation.")
+    max_iterations: int = option(ik.DEFAULT_MAX_ITERATIONS, key="iterations", minimum=1,
+                                 help="CCD sweeps at most.")
+    tolerance: Length = option(
+        DEFAULT_TOLERANCE, help="A frame reaches its target within this distance (0.001% = "
+        "1e-5 x rig height).")
+    rate: float = option(DEFAULT_RATE, unit="Hz", minimum=0.0, min_open=True,  # Hz
+                         help="Grid solved in the window, besides the clip's own keys.")
 
     def problems(self) -> list[str]:
         """Every reason these options cannot be used (empty when they are fine)."""
@@ -711,3 +766,63 @@ __all__ = [
     "ik_pass",
     "run",
 ]
+
+
+# ---------------------------------------------------------------------------- option forms
+def parse_target_track(value: Any) -> TargetTrack:
+    """A table ``{ times = [s, ...], points = [[x, y, z], ...] }`` (the command line's JSON
+    object, or a .csv's rows read into one) as a target track; ValueError says what is wrong."""
+    if not isinstance(value, dict) or "times" not in value or "points" not in value:
+        keys = f" with keys {sorted(value)}" if isinstance(value, dict) else ""
+        raise ValueError(f"expected an object with 'times' and 'points', got "
+                         f"{type(value).__name__}{keys}")
+    times, points = value["times"], value["points"]
+    if not isinstance(times, list) or not all(_number(v) for v in times):
+        raise ValueError("'times' must be a list of finite numbers (seconds)")
+    if not isinstance(points, list):
+        raise ValueError("'points' must be a list of [x, y, z]")
+    for i, p in enumerate(points):
+        if not (isinstance(p, list) and len(p) == 3 and all(_number(v) for v in p)):
+            raise ValueError(f"point {i} is {show(p)}, expected [x, y, z] numbers")
+    if len(times) != len(points) or not times:
+        raise ValueError(f"expected as many points as times (at least one), got "
+                         f"{len(points)} points and {len(times)} times")
+    track = TargetTrack(np.asarray(times, dtype=np.float64),
+                        np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    problems = track.problems()
+    if problems:
+        raise ValueError("; ".join(problems))
+    return track
+
+
+# ---------------------------------------------------------------------------- command hooks
+COMMAND_HELP = """Bake a reach into a clip: the effector lands on a target, the bones above it
+turned by inverse kinematics (analytic two-bone with a pole vector and softening, or CCD with angle
+limits), blended in and out.
+
+Only the chain's rotation channels change (and the effector's with --effector-rotation
+world), and only inside the window: outside it playback is exactly the input's. Exit 2 for
+bad options, an unknown clip, bone or node, a chain that is not a parent line, an effector
+outside the chain, or an unreadable target track; exit 1 when a chain bone has a
+non-uniform scale. Nothing is written on error.
+"""
+
+
+def report_lines(d: dict[str, Any]) -> list[str]:
+    """The command's text report of :meth:`IKReport.as_dict` (plus input/output)."""
+    rel = d["residual_max_relative"]
+    return [
+        f"{d['input']} -> {d['output']}",
+        f"clip {d['clip']!r}: {d['effector']} reaches {d['target']} with {d['solver']} on "
+        f"{' > '.join(d['chain'])} (chain {d['chain_length']:.4g} scene units), window "
+        f"{d['window'][0]:g}-{d['window'][1]:g} s, blend {d['blend']:g} s, weight "
+        f"{d['weight']:g}",
+        f"  reached {d['reached']} of {d['frames']} frames ({d['unreachable']} out of reach); "
+        f"residual max {d['residual_max']:.3g} (x{rel:.2g} of the chain), mean "
+        f"{d['residual_mean']:.3g}, p99 {d['residual_p99']:.3g} scene units",
+        f"  changed {', '.join(d['changed'])}"
+        + (f" (resampled {', '.join(d['resampled'])})" if d["resampled"] else "")
+        + f"; keys {d['keys_before']} -> {d['keys_after']}; solved in "
+        f"{d['solve_seconds'] * 1e3:.1f} ms ({d['frames_per_second']:,.0f} frames/s, "
+        f"{d['iterations_max']} sweeps at most)",
+    ]

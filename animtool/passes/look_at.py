@@ -67,6 +67,7 @@ from animtool.core.clip import Clip, Track, uniform_times
 from animtool.core.humanoid import find_humanoid, name_tokens
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
+from animtool.options import auto_to_empty, names_or_auto, option, show
 
 NAME = "look_at"
 
@@ -203,6 +204,13 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+INLINE = ("In a pipeline the value is written inline, not as a file path as on the command "
+          "line: a pipeline runs in other processes and on other machines (batch, Dask), so it "
+          "carries its data.")
+TRACK_TYPE = "table { times = [s, ...], points = [[x, y, z], ...] }"
+TRACK_EXAMPLE = {"times": [0.0, 1.0], "points": [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]]}
+
+
 @dataclass(frozen=True)
 class LookAtOptions:
     """Settings of the look_at pass.
@@ -229,23 +237,74 @@ class LookAtOptions:
         rate: Hz of the bake grid besides the clip's own keys (default 30).
     """
 
-    clip: str = ""
-    target: tuple[float, float, float] | None = None
-    target_node: str | None = None
-    target_track: TargetTrack | None = None
-    chain: tuple[str, ...] = ()
-    weights: tuple[float, ...] = ()
-    weight: float = 1.0
-    max_angle: float = DEFAULT_MAX_ANGLE
-    limits: Mapping[str, float] = field(default_factory=dict)
-    forward: str | tuple[float, float, float] = "auto"
-    eye_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    blend_in: float = 0.0
-    blend_out: float = 0.0
-    start: float | None = None
-    end: float | None = None
-    new_name: str | None = None
-    rate: float = DEFAULT_RATE
+    clip: str = option("", required=True, metavar="NAME", toml_default=None, example="Idle",
+                       help="The clip to process.")
+    target: tuple[float, float, float] | None = option(
+        None, unit="scene units", exclusive="target", exclusive_required=True,
+        default_text="one of the three targets is required", example=[0.0, 1.6, 2.0],
+        help="A fixed world point to look at, [x, y, z] in scene units (glTF: +Y up, +Z "
+        "forward); one of target, target_node, target_track.")
+    target_node: str | None = option(
+        None, metavar="NODE", exclusive="target", default_text="see target", example="Target",
+        help="Look at this node's world position on every frame (animated by the clip, so a "
+        "moving node is followed). It must not move with the chain.")
+    target_track: TargetTrack | None = option(
+        None, parse=lambda v: parse_target_track(v), metavar="FILE", exclusive="target",
+        cli_parse="animtool.cli.readers:json_file", type_note=TRACK_TYPE,
+        default_text="see target", example=TRACK_EXAMPLE,
+        help="Look at points over time, linearly interpolated and held before the first and "
+        "after the last time. " + INLINE,
+        cli_help='Look at points over time: a JSON file {"times": [s, ...], "points": [[x, y, '
+        'z], ...]}, linearly interpolated and held before the first and after the last time.')
+    chain: tuple[str, ...] = option(
+        (), kind="value", parse=names_or_auto, to_field=auto_to_empty, toml_default="auto",
+        metavar="auto|HEAD,NECK,...", type_note="'auto' or an array of bone names",
+        help="Chain bones from the head down (tip first), e.g. [\"Head\", \"Neck\", "
+        "\"Spine2\", \"Spine1\"]; auto finds head, neck and two spine joints (Mixamo, "
+        "Blender, Fox b_Head_05/b_Neck_04 ...).")
+    weights: tuple[float, ...] = option(
+        (), toml_default=None, metavar="W,W,...", default_text="1, 0.6, 0.3, 0.15, then halving",
+        example=[1.0, 0.6, 0.3],
+        help="Per chain joint, tip first; a joint turns w / sum(w) of the gaze. Each > 0.")
+    weight: float = option(1.0, minimum=0.0, maximum=1.0, help="Global weight of the gaze.")
+    max_angle: float = option(
+        DEFAULT_MAX_ANGLE, unit="degrees", minimum=0.0, min_open=True, maximum=180.0,
+        help="Limit on each chain joint's added rotation (the angle is cut to this, the axis "
+        "kept).")
+    limits: Mapping[str, float] = option(
+        kind="value", default_factory=dict, parse=lambda v: parse_limits(v), toml_default=None,
+        metavar="FILE", cli_parse="animtool.cli.readers:json_file",
+        type_note="table of bone name to degrees", range_note="(0, 180]",
+        default_text="every joint: max_angle", example={"Head": 70.0, "Neck": 45.0},
+        help="Per-joint limits in degrees, e.g. { Head = 70, Neck = 45 }; joints not listed "
+        "use max_angle. " + INLINE,
+        cli_help='Per-joint limits, a JSON file {"Head": 70, "Neck": 45} in degrees; joints '
+        "not listed use --max-angle.")
+    forward: str | tuple[float, float, float] = option(
+        "auto", kind="value", parse=lambda v: parse_forward(v, "[x, y, z]"), metavar="AXIS",
+        type_note="'auto', an axis or [x, y, z]",
+        help="The head-local forward axis: auto (the head-local direction of the character's "
+        "facing, +Z, in the rest pose), +x, -x, +y, -y, +z, -z or [x, y, z].")
+    eye_offset: tuple[float, float, float] = option(
+        (0.0, 0.0, 0.0), unit="head-local units",
+        help="The eyes relative to the head, [x, y, z] in head-local units (the head node's "
+        "own space, as the mesh is).")
+    blend_in: float = option(
+        0.0, unit="s", minimum=0.0,
+        help="Seconds of smoothstep ramp from no gaze to the full gaze after start.")
+    blend_out: float = option(
+        0.0, unit="s", minimum=0.0,
+        help="Seconds of smoothstep ramp back to no gaze before end.")
+    start: float | None = option(None, unit="s", default_text="the clip's start", example=0.5,
+                                 help="Where the gaze starts, within the clip.")
+    end: float | None = option(None, unit="s", default_text="the clip's end", example=1.5,
+                               help="Where the gaze ends, within the clip.")
+    new_name: str | None = option(
+        None, key="as", metavar="NEW_CLIP_NAME", default_text="the clip is changed in place",
+        example="Idle_look",
+        help="Write the result as a new clip of this name and keep the original.")
+    rate: float = option(DEFAULT_RATE, unit="Hz", minimum=0.0, min_open=True,
+                         help="Bake grid, besides the clip's own keys.")
 
     def __post_init__(self) -> None:
         for name in ("chain", "weights"):
@@ -1100,3 +1159,72 @@ __all__ = [
     "smoothstep",
     "target_track_from_json",
 ]
+
+
+# ---------------------------------------------------------------------------- option forms
+def parse_target_track(value: Any) -> TargetTrack:
+    """A table ``{ times = [s, ...], points = [[x, y, z], ...] }`` (or the same JSON object)
+    as a :class:`TargetTrack`; ValueError says what was expected."""
+    try:
+        track = target_track_from_json(value)
+    except UsageError as exc:
+        raise ValueError(str(exc).removeprefix(f"{NAME}: ").removeprefix("target track: ")
+                         ) from None
+    return track
+
+
+def parse_limits(value: Any) -> dict[str, float]:
+    """A table of bone name -> degrees in (0, 180] (the content of the command's --limits)."""
+    if not isinstance(value, Mapping):
+        raise ValueError(f"expected a table of bone name to degrees like {{ Head = 70, Neck = "
+                         f"45 }} (a JSON object in a --limits file), got {show(value)}")
+    bad = [f"{k}: {show(v)}" for k, v in value.items()
+           if not (_is_number(v) and math.isfinite(v) and 0 < v <= 180)]
+    if bad:
+        raise ValueError("expected degrees in (0, 180], got " + ", ".join(bad))
+    return {str(k): float(v) for k, v in value.items()}
+
+
+# ---------------------------------------------------------------------------- command hooks
+COMMAND_HELP = """Bake a look-at into a clip: the head turns toward a target, the turn shared by the
+head, neck and upper spine by weights, each joint's share clamped to its limit.
+
+Unity's SetLookAtWeight and ozz-animation's look-at, offline, on glTF: the chain's rotation
+channels are rebaked (LINEAR, the clip's keys plus a --rate grid); every other channel and
+the clip's duration stay exactly as they were. Behind the character the gaze fades back to
+straight ahead so it never flips sides. Exit 2 for bad options, an unknown clip, bone or
+node, or an unreadable target track; exit 1 when no head chain is found. Nothing is
+written on error.
+"""
+PLOT = "animtool.before_after:look_at_png"
+
+
+def report_lines(data: dict[str, Any]) -> list[str]:
+    """The command's text report of :meth:`LookAtReport.as_dict` (plus input/output)."""
+    lines = [f"{data['input']} -> {data['output']}"]
+    for c in data["clips"]:
+        into = "replaced" if c["output_name"] == c["name"] else f"new clip {c['output_name']!r}"
+        shares = "/".join(f"{100 * s:.0f}" for s in c["shares"])
+        weights = ",".join(f"{w:g}" for w in c["weights"])
+        lines.append(f"clip {c['name']!r} ({into}): look at {c['target']}, forward "
+                     f"{c['forward_label']}, window {c['window'][0]:g}-{c['window'][1]:g} s, "
+                     f"blend {c['blend_in']:g}/{c['blend_out']:g} s")
+        lines.append(f"  chain {' > '.join(c['chain'])}, weights {weights} (shares {shares}%), "
+                     f"reach {c['reach']:.1f} deg")
+        lines.append(f"  residual to target: max {c['residual_max']:.3g} deg, mean "
+                     f"{c['residual_mean']:.3g} deg over {c['full_weight_frames']} full-weight "
+                     f"frames (between keys max {c['residual_between_max']:.3g} deg); faded "
+                     f"behind {c['faded_frames']}, limited {c['frames_limited']} of "
+                     f"{c['frames']} frames")
+        width = max([5, *(len(n) for n in c["chain"])])
+        lines.append(f"  {'joint':<{width}}  {'limit':>6}  {'bound':>13}  {'max added':>9}  "
+                     f"{'mean added':>10}  {'max step':>8}")
+        for i, n in enumerate(c["chain"]):
+            bound = f"{c['limit_bound'][n]} ({100 * c['limit_bound_fraction'][n]:.0f}%)"
+            lines.append(f"  {n:<{width}}  {c['limits'][i]:6.1f}  {bound:>13}  "
+                         f"{c['max_added'][n]:9.2f}  {c['mean_added'][n]:10.2f}  "
+                         f"{c['max_step'][n]:8.2f}")
+        lines.append(f"  keys {c['keys_before']} -> {c['keys_after']}; solved {c['frames']} "
+                     f"frames in {c['solve_seconds'] * 1e3:.1f} ms "
+                     f"({c['solve_fps']:.0f} frames/s)")
+    return lines

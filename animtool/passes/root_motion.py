@@ -64,6 +64,7 @@ from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.io.gltf import insert_parent
 from animtool.metrics import DEFAULT_RATE
+from animtool.options import option
 from animtool.units import Length
 
 NAME = "root_motion"
@@ -118,13 +119,29 @@ class RootMotionOptions:
         verify: measure world-space change, hips drift and loop quality for the report.
     """
 
-    clips: tuple[str, ...] = ()
-    source: str | None = None
-    position: str = "xz"
-    rotation: str = "yaw"
-    reference: str = "rest"
-    output: str = "node"
-    loop: bool = False
+    clips: tuple[str, ...] = option(
+        (), key="clip", metavar="NAME", example=["Walk"],
+        help="Clips to process, by name [default: every clip whose hips move].")
+    source: str | None = option(
+        None, key="root", metavar="BONE", example="Hips",
+        default_text="found by name and shape: Hips, mixamorig:Hips, pelvis, b_Hip_01, the "
+        "first bone with two legs ...", help="The hips bone the motion is taken from.")
+    position: str = option(
+        "xz", choices=POSITION_MODES, help="Axes of the hips' translation moved to the root "
+        "(glTF +Y up: xz is the ground plane).")
+    rotation: str = option(
+        "yaw", choices=ROTATION_MODES, help="Rotation moved to the root: yaw about +Y "
+        "(swing-twist, unwrapped over time), the full rotation, or none.")
+    reference: str = option(
+        "rest", choices=REFERENCES,
+        help="Measure the motion against the hips' rest pose or the clip's first frame.")
+    output: str = option(
+        "node", choices=OUTPUTS, help="node: animate the rig's top node (lossless); extras: "
+        "clip in place, motion as per-frame arrays in the animation's "
+        "extras.animtool_root_motion; none: clip in place, motion dropped.")
+    loop: bool = option(
+        False, help="Make the in-place clip's last pose equal its first (lossy; the root keeps "
+        "the full travel).")
     tolerance: Length = DEFAULT_TOLERANCE
     max_subdivisions: int = DEFAULT_MAX_SUBDIVISIONS
     rate: float = DEFAULT_RATE
@@ -886,3 +903,65 @@ __all__ = [
     "run",
     "twist_angle",
 ]
+
+
+# ---------------------------------------------------------------------------- command hooks
+COMMAND_HELP = """Extract root motion: the hips' ground-plane travel and yaw move to a root node.
+
+Unity's "Bake Into Pose" and ozz-animation's motion extractor, offline, on glTF: the rig's
+top node (e.g. Armature) gets the travel and the turn, the hips keep only the in-place
+remainder, and with --output node every joint stays where it was in world space. Exit 1
+when the rig has no recognisable hips, its top node cannot carry the motion, or a named clip
+does not move the hips; exit 2 for an unknown clip or bone. Nothing is written on error.
+"""
+PLOT = "animtool.before_after:root_motion_png"
+
+
+def report_lines(data: dict[str, Any]) -> list[str]:
+    """The command's text report of :meth:`RootMotionReport.as_dict` (plus input/output)."""
+    o = data["options"]
+    lines = [
+        f"{data['input']} -> {data['output']}",
+        f"moved translation {o['position']}, rotation {o['rotation']} against the "
+        f"{o['reference']} pose, output {o['output']}{', looped' if o['loop'] else ''} "
+        f"(rig height {data['rig_height']:.4g} scene units)",
+    ]
+    clips = data["clips"]
+    width = max([4, *(len(c["name"]) for c in clips)])
+    lines.append(f"  {'clip':<{width}}  {'distance':>9}  {'path':>9}  {'speed/s':>9}  "
+                 f"{'turn deg':>8}  {'hips drift':>10}  {'world err':>9}  {'loop err':>9}  "
+                 f"{'keys':>12}  root")
+    for c in clips:
+        if c["status"] != "extracted":
+            lines.append(f"  {c['name']:<{width}}  skipped: {c['reason']}")
+            continue
+        err = "-" if c["max_world_error"] is None else f"{c['max_world_error']:.3g}"
+        keys = f"{c['keys_before']}->{c['keys_after']}"
+        where = c["root"] if c["root"] is not None else f"({c['output']})"
+        lines.append(
+            f"  {c['name']:<{width}}  {c['distance']:9.4g}  {c['path_length']:9.4g}  "
+            f"{c['average_speed']:9.4g}  {c['total_turn']:8.2f}  {c['hips_drift']:10.3g}  "
+            f"{err:>9}  {c['loop_error_after']:9.3g}  {keys:>12}  {where} <- {c['source']}"
+        )
+    return lines
+
+
+def summarize(d: dict[str, Any]) -> dict[str, Any]:
+    """The few figures a batch report keeps of a root_motion report."""
+    clips = d.get("clips", [])
+    done = [c for c in clips if c.get("status") == "extracted"]
+    errors = [c["max_world_error"] for c in done if c.get("max_world_error") is not None]
+    return {
+        "clips": len(clips),
+        "extracted": len(done),
+        "skipped": len(clips) - len(done),
+        "distance": max((c["distance"] for c in done), default=0.0),
+        "max_world_error": max(errors, default=None),
+    }
+
+
+def describe(s: dict[str, Any]) -> str:
+    """One line of :func:`summarize`'s figures."""
+    err = "" if s["max_world_error"] is None else f", world error {s['max_world_error']:.3g}"
+    return (f"{s['extracted']} of {s['clips']} clips extracted, longest travel "
+            f"{s['distance']:.4g}{err}")

@@ -105,6 +105,7 @@ from animtool.metrics import (
     velocity_changes,
     velocity_jumps,
 )
+from animtool.options import option, seconds_or_auto
 from animtool.passes.root_motion import twist_angle
 
 NAME = "transition"
@@ -175,21 +176,55 @@ class TransitionOptions:
         verify: measure the quality figures and deviations for the report.
     """
 
-    from_clip: str = ""
-    to_clip: str = ""
-    at: float | str | None = None
-    duration: float = DEFAULT_DURATION
-    method: str = "crossfade"
-    curve: str = "smootherstep"
-    sync: str = "none"
-    target_start: float | str | None = None
-    name: str | None = None
-    half_life: float | None = None
-    decay: str = "quintic"
-    rate: float | None = None
-    root: str = "align"
-    hips: str | None = None
-    velocity_time: float = DEFAULT_VELOCITY_TIME
+    from_clip: str = option("", key="from", required=True, metavar="CLIP", toml_default=None,
+                            example="Walk", help="The clip to transition from (A).")
+    to_clip: str = option("", key="to", required=True, metavar="CLIP", toml_default=None,
+                          example="Run", help="The clip to transition to (B).")
+    at: float | str | None = option(
+        None, kind="value", parse=seconds_or_auto, unit="s", metavar="SECONDS|auto",
+        type_note="seconds or 'auto'", range_note=">= 0", example="auto",
+        default_text="the latest start: A's end minus the duration for crossfade, A's end "
+        "otherwise", help="Time in A where the window starts, or 'auto' to choose A's and B's "
+        "frames by motion matching.")
+    duration: float = option(DEFAULT_DURATION, unit="s", minimum=0.0, min_open=True,
+                             help="Window length (at most the clips' lengths).")
+    method: str = option(
+        "crossfade", choices=METHODS, help="crossfade: slerp/lerp A to B; inertialize: B plus "
+        "A's offset and velocity decaying to zero (Bollo); dead-blend: A extrapolated with "
+        "decaying velocity, faded to B (Holden).")
+    curve: str = option("smootherstep", choices=CURVES,
+                        help="Blend weight curve of crossfade and dead-blend.")
+    decay: str = option(
+        "quintic", choices=DECAYS, help="Inertialization offset decay: Bollo's quintic, or a "
+        "critically damped spring with half_life.")
+    half_life: float | None = option(
+        None, unit="s", minimum=0.0, min_open=True, default_text="duration / 2", example=0.15,
+        help="Half-life of inertialize's damped spring or dead-blend's extrapolated velocity.")
+    sync: str = option(
+        "none", choices=SYNCS, help="phase: choose B's time so its locomotion phase (left foot "
+        "touchdown = 0) matches A's at the window's start.")
+    target_start: float | str | None = option(
+        None, kind="value", parse=seconds_or_auto, unit="s", metavar="SECONDS|auto",
+        type_note="seconds or 'auto'", range_note=">= 0", example=0.0,
+        default_text="auto with at = 'auto', else B's start",
+        help="B's time at the window's start, or 'auto'.")
+    root: str = option(
+        "align", choices=ROOT_MODES, help="align: B continues from A's position and facing, "
+        "the root's velocity is blended (when the clips travel or turn); none: local "
+        "transforms only.")
+    hips: str | None = option(None, metavar="BONE", default_text="found by name and shape",
+                              example="Hips", help="The hips bone.")
+    velocity_time: float = option(
+        DEFAULT_VELOCITY_TIME, unit="s", minimum=0.0, help="Weight of velocities in the "
+        "motion-matching cost of 'auto' times: a velocity difference of 1 scene unit/s costs "
+        "like this many scene units of pose.")
+    rate: float | None = option(
+        None, unit="Hz", minimum=RATE_RANGE[0], maximum=RATE_RANGE[1], example=30.0,
+        default_text=f"the clips' key rate, {DEFAULT_RATE:g} Hz when they have none",
+        help="Bake rate.")
+    name: str | None = option(
+        None, key="as", cli_flags=("--name",), metavar="NAME", example="Walk_to_Run",
+        default_text="<from>_to_<to>", help="Name of the new clip.")
     verify: bool = True
 
     def problems(self) -> list[str]:
@@ -1552,3 +1587,67 @@ __all__ = [
     "velocity_changes",
     "velocity_jumps",
 ]
+
+
+# ---------------------------------------------------------------------------- command hooks
+COMMAND_HELP = """Bake a smooth transition from clip A to clip B as a new clip.
+
+The new clip plays A up to --at, blends into B over --duration seconds, then plays B
+(from --target-start) to its end, continuing from A's position and facing. The report
+gives the chosen frames and the quality: the world-space joint velocity jump at the
+window's edges against a hard cut's, peak acceleration, overshoot and foot skate. Exit 2
+for an unknown clip, a window that does not fit, or a bad option; exit 1 when the clips
+animate different skeletons. Nothing is written on error.
+"""
+PLOT = "animtool.before_after:transition_png"
+
+
+def _num(value: float | None, fmt: str = ".3g") -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def report_lines(data: dict[str, Any]) -> list[str]:
+    """The command's text report of :meth:`TransitionReport.as_dict` (plus input/output)."""
+    q = data["quality"]
+    auto = []
+    if data["at_auto"]:
+        auto.append("at")
+    if data["target_start_auto"]:
+        auto.append("target start")
+    chosen = f" (chosen: {', '.join(auto)}; cost {data['cost']:.4g})" if auto else \
+        f" (cost {data['cost']:.4g})"
+    method = data["method"] + (f" {data['decay']}" if data["method"] == "inertialize" else
+                               f" {data['curve']}")
+    align = data["alignment"]
+    lines = [
+        f"{data['input']} -> {data['output']}",
+        f"{data['name']}: {data['from_clip']} -> {data['to_clip']}, {method}, "
+        f"{data['duration']:g} s at {data['rate']:g} Hz",
+        f"  window: {data['from_clip']} {data['at']:.4g} s (frame {data['at_frame']:.1f}) -> "
+        f"{data['to_clip']} {data['target_start']:.4g} s (frame {data['target_frame']:.1f})"
+        f"{chosen}",
+        f"  phase: {_num(data['phase_from'], '.2f')} -> {_num(data['phase_to'], '.2f')} "
+        f"(sync {data['sync']})",
+        f"  root: {data['root']}" + (
+            f" ({data['carrier']}; B moved by {[round(v, 4) for v in align['translation']]}, "
+            f"yaw {align['yaw']:.2f} deg)" if data["carrier"] else ""),
+        f"  clip: {data['start']:.4g}-{data['end']:.4g} s, {data['tracks']} tracks, "
+        f"{data['keys']} keys",
+        f"  velocity jump (scene units/s): start {_num(q['start_jump'])}, end "
+        f"{_num(q['end_jump'])}; hard cut {_num(q['cut_jump'])} "
+        f"({_num(None if q['reduction'] is None else 100 * q['reduction'], '.1f')}% less)",
+        f"  peak acceleration {_num(q['peak_acceleration'])} (sources "
+        f"{_num(q['source_peak_acceleration'])}); overshoot {_num(q['overshoot'])}"
+        + ("" if q.get("offset_overshoot_rotation") is None else
+           f" (offsets past B's pose: {q['offset_overshoot_rotation']:.3g}"
+           f" deg, {q['offset_overshoot_translation']:.3g}; "
+           f"{len(q['crossing_channels'])} channels where A was heading through B's pose "
+           "settle on it)")
+        + "; "
+        f"foot skate {_num(q['foot_skate'])} (A {_num(q['foot_skate_from'])}, B "
+        f"{_num(q['foot_skate_to'])})",
+        f"  outside the window: {_num(q['max_deviation_before'])} from A, "
+        f"{_num(q['max_deviation_after'])} from B (rig height {data['rig_height']:.4g})",
+    ]
+    lines += [f"  note: {n}" for n in data["notes"]]
+    return lines

@@ -153,7 +153,7 @@ def test_wizard_arm(run, shared_gltf: Path, tmp_path: Path) -> None:
     (["--clip", "Walk", "--effector", "LeftHand", "--target", "0,1,0", "--solver", "two-bone",
       "--chain-length", "3"], "solver two-bone: expected a chain of 2 bones"),
     (["--clip", "Walk", "--effector", "LeftHand", "--target", "0,1,0", "--max-angle", "30",
-      "--solver", "two-bone"], "max_angle: joint limits need the ccd solver"),
+      "--solver", "two-bone"], "--max-angle: joint limits need the ccd solver"),
     (["--clip", "Walk", "--effector", "LeftHand", "--target", "0,1,0", "--max-angle", "200"],
      "--max-angle"),
     (["--clip", "Walk", "--effector", "LeftHand", "--target", "0,1,0", "--weight", "2"],
@@ -275,7 +275,7 @@ def test_foot_lock_output_passes_the_validator(run, tmp_path: Path) -> None:
 @pytest.mark.parametrize(("args", "message"), [
     (["--clip", "Jog"], "foot_lock: no clip named 'Jog'"),
     (["--feet", "LeftPaw"], "foot_lock: no bone named 'LeftPaw'"),
-    (["--feet", "LeftFoot,,"], "expected auto or bone names separated by commas"),
+    (["--feet", "LeftFoot,,"], "expected 'auto' or bone names"),
     (["--speed", "fast"], "'--speed'"),
     (["--height", "-2cm"], "'--height'"),
     (["--mode", "travel", "--speed", "1.4"], "speed: a ground speed applies to in-place clips"),
@@ -286,7 +286,7 @@ def test_foot_lock_output_passes_the_validator(run, tmp_path: Path) -> None:
      "'LeftUpLeg,LeftLeg,LeftPaw': no bone named 'LeftPaw'; children of 'LeftLeg': LeftFoot"),
     (["--leg", "LeftUpLeg,LeftFoot,LeftToeBase"], "'LeftFoot' is not a child of 'LeftUpLeg'"),
     (["--leg", "LeftUpLeg,LeftLeg,LeftFoot", "--feet", "LeftFoot"],
-     "expected --leg or --feet, got both"),
+     "expected one of --feet and --leg, got both"),
 ])
 def test_foot_lock_bad_input_exit_2(run, tmp_path: Path, args, message) -> None:
     out = tmp_path / "out.glb"

@@ -206,8 +206,8 @@ def test_bad_target_track_files(run, tmp_path: Path, content: str, message: str)
 def test_bad_limits_files(run, tmp_path: Path) -> None:
     limits = tmp_path / "limits.json"
     out = tmp_path / "out.glb"
-    for content, message in (('{"Head": 0}', "expected degrees in (0, 180], got 'Head': 0"),
-                             ("[45]", "expected an object of bone name to degrees"),
+    for content, message in (('{"Head": 0}', "expected degrees in (0, 180], got Head: 0"),
+                             ("[45]", "expected a table of bone name to degrees"),
                              ('{"LeftHand": 10}', "limits: 'LeftHand' not in the chain")):
         limits.write_text(content)
         res = run("look-at", SAMPLE, "-o", out, "--clip", "Idle", "--target", "1,2,3",

@@ -1,5 +1,5 @@
 """``animtool run``, ``passes`` and ``batch``: byte-identical to the commands, exit codes, reports;
-every pass's pipeline options are its command's options."""
+every pass has a generated command whose options are the pass's declared ones."""
 
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ import animtool
 from animtool import batch as batch_mod
 from animtool import pipeline as pl
 from animtool.cli.main import cli
-from animtool.cli.params import NumbersType, NumberType
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
 SHARED_GLTF = Path(__file__).resolve().parents[3] / "shared" / "assets" / "gltf"
@@ -144,18 +143,16 @@ def test_passes_reference_is_the_registry_reference_and_parses(run) -> None:
     assert [t["name"] for t in data["pass"]] == pl.registry().names
 
 
-def _range(param_type: click.ParamType) -> tuple[float | None, bool, float | None] | None:
-    """``(low, low_open, high)`` of a command's number type, ``None`` when it has no range."""
-    if isinstance(param_type, NumberType):
-        return param_type.low, param_type.low_open, param_type.high
-    if isinstance(param_type, click.IntRange | click.FloatRange):
-        return param_type.min, param_type.min_open, param_type.max
-    return None
+def _command(name: str) -> click.Command:
+    ctx = click.Context(cli)
+    command = cli.get_command(ctx, name)
+    assert command is not None, name
+    return command
 
 
 def _matched(name: str) -> tuple[click.Command, dict[str, click.Option]]:
     """The command and, per pipeline option key, the command's option of that name."""
-    command = cli.commands[name]
+    command = _command(name)
     params = [p for p in command.params
               if isinstance(p, click.Option) and p.name not in IO_PARAMS]
     spec = pl.registry().get(name)
@@ -168,35 +165,26 @@ def _matched(name: str) -> tuple[click.Command, dict[str, click.Option]]:
 
 
 def test_every_pass_is_a_command() -> None:
-    assert set(pl.registry().names) <= set(cli.commands)
+    """Every registered pass has a command, generated from its declarations."""
+    assert set(pl.registry().names) <= set(cli.list_commands(click.Context(cli)))
+    for name in pl.registry().names:
+        assert _command(name).name == name
 
 
 @pytest.mark.parametrize("name", pl.registry().names)
-def test_pipeline_options_are_the_commands_options(name: str) -> None:
-    """Same names (dashes as underscores), defaults, choices and ranges as the pass's command."""
-    command, params = _matched(name)
+def test_every_option_of_the_command_is_declared(name: str) -> None:
+    """The command's options are the pass's declared options plus the per-run ones, and a
+    pass option left out on the command line leaves the dataclass default (the declaration's
+    default is that default)."""
+    _, params = _matched(name)
     spec = pl.registry().get(name)
-    # the values the command gets when no option is given (click's conversion applied)
-    values = command.make_context(name, [str(SAMPLE), "-o", "x.glb", *REQUIRED.get(name, [])]
-                                  ).params
+    defaults = spec.options_class()
     for o in spec.options:
-        param = params[o.key]
         assert o.help, o.key
-        if param.required:
-            assert o.default is None and o.default_text == "required", o.key
-            continue
-        want = None if o.default is None else o.convert(o.default)
-        assert values[param.name] == want, (o.key, values[param.name], want)
-        if isinstance(param.type, click.Choice) or o.kind == "choice":
-            assert isinstance(param.type, click.Choice), o.key
-            assert tuple(param.type.choices) == o.choices, o.key
-        if param.is_flag:
-            assert o.kind == "bool", o.key
-        limits = _range(param.type)
-        if limits is not None:
-            assert (o.minimum, o.min_open, o.maximum) == limits, o.key
-        if isinstance(param.type, NumbersType):
-            assert o.kind == "numbers" and o.size == param.type.count, o.key
+        if params[o.key].required:
+            assert o.default_text == "required", o.key
+        elif o.default is not None:
+            assert o.field_value(o.convert(o.default)) == getattr(defaults, o.field), o.key
 
 
 # per pass, a pipeline setting (nearly) every option away from its default; the same values
@@ -265,10 +253,10 @@ def test_pipeline_values_give_the_commands_options(name: str, tmp_path: Path,
     assert set(values) <= set(params)
     piped = pl.from_passes([(name, values)]).steps[0].options
 
-    def capture(asset: object, options: object) -> None:
+    def capture(spec: object, asset: object, options: object, mode: object) -> None:
         raise _Captured(options)
 
-    monkeypatch.setattr(importlib.import_module(pl.registry().get(name).module), "run", capture)
+    monkeypatch.setattr(importlib.import_module("animtool.pipeline.run"), "run_step", capture)
     with pytest.raises(_Captured) as got:
         command.main([str(SAMPLE), "-o", str(tmp_path / "x.glb"),
                       *_cli_args(params, values, tmp_path)], standalone_mode=False)
