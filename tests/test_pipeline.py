@@ -210,11 +210,11 @@ def test_the_issue_message_for_a_bad_length() -> None:
      ["pass[0].weights_tolerance: expected > 0, got 0"]),
     ('[[pass]]\nname = "compress"\nweights_tolerance = true\n',
      ["pass[0].weights_tolerance: expected a number, got true"]),
-    ('[[pass]]\nname = "compress"\nrotation_bits = 32\n',
-     ["pass[0].rotation_bits: expected 8 or 16 (4-16 with meshopt), got 32"]),
+    ('[[pass]]\nname = "compress"\nrotation_bits = 33\n',
+     ["pass[0].rotation_bits: expected 8, 16 or 32 (4-16 with meshopt), got 33"]),
     ('[[pass]]\nname = "compress"\nrotation_bits = 12\n',
-     ["pass[0].rotation_bits: expected 8 or 16 (glTF stores rotations as normalized BYTE or "
-      "SHORT), got 12"]),
+     ["pass[0].rotation_bits: expected 8, 16 or 32 (glTF stores rotations as normalized BYTE, "
+      "SHORT or FLOAT), got 12"]),
     ('[[pass]]\nname = "compress"\nmax_error = -1\n',
      ["pass[0].max_error: expected a positive length, got -1"]),
     ('[[pass]]\nname = "compress"\nmeshopt_fallback = true\n',

@@ -6,12 +6,12 @@ Errors are one line on stderr (``animtool: error: ...``); ``--debug`` shows the 
 
 from __future__ import annotations
 
-import ast
 import importlib
-import importlib.util
 import re
 import sys
 from functools import cache
+from pathlib import Path
+from typing import Any
 
 import click
 
@@ -35,20 +35,58 @@ COMMANDS = {
 }
 
 
-def _pass_modules() -> dict[str, str]:
-    """Pass command name -> module path, without importing a pass."""
+_REGISTRY: Any = None  # a Registry set by use_registry(); None: animtool's own passes
+
+
+def use_registry(registry: Any) -> None:
+    """Make the CLI's pass commands those of ``registry`` (an
+    :class:`animtool.pipeline.Registry`, e.g. with extra pass modules); ``None``: the default."""
+    global _REGISTRY
+    _REGISTRY = registry
+    short_help.cache_clear()
+
+
+def _registry() -> Any:
+    if _REGISTRY is not None:
+        return _REGISTRY
     from animtool.pipeline.registry import registry
 
-    reg = registry()
-    return {name: reg.module_of(name) or "" for name in reg.names}
+    return registry()
+
+
+def _package_file(module: str) -> Path | None:
+    """The source file of an ``animtool.*`` module, found without importing anything."""
+    parts = module.split(".")
+    if parts[0] != "animtool":
+        return None
+    base = Path(__file__).resolve().parents[1].joinpath(*parts[1:])
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _pass_modules() -> dict[str, str]:
+    """Pass command name -> module path, without importing a pass or the pipeline package: the
+    registry's PASSES lines read from its source (a registry set by :func:`use_registry` is
+    asked instead)."""
+    if _REGISTRY is not None:
+        return {name: _REGISTRY.module_of(name) for name in _REGISTRY.names}
+    source = _source("animtool.pipeline.registry")
+    block = re.search(r"^PASSES[^=]*= \((.*?)^\)", source, re.S | re.M)
+    modules = re.findall(r'"([\w.]+)"', block.group(1)) if block else []
+    return {m.rsplit(".", 1)[-1].replace("_", "-"): m for m in modules
+            if _package_file(m) is not None}
 
 
 def _source(module: str) -> str:
-    spec = importlib.util.find_spec(module)
-    if spec is None or spec.origin is None:
-        return ""
-    with open(spec.origin, encoding="utf-8") as f:
-        return f.read()
+    path = _package_file(module)
+    if path is None:
+        import importlib.util
+
+        spec = importlib.util.find_spec(module)
+        path = Path(spec.origin) if spec is not None and spec.origin else None
+    return path.read_text(encoding="utf-8") if path is not None else ""
 
 
 @cache
@@ -58,10 +96,10 @@ def short_help(name: str) -> str:
     ``COMMAND_HELP`` (or its module docstring's first line)."""
     if name in COMMANDS:
         module, _, function = COMMANDS[name].partition(":")
-        for node in ast.parse(_source(module)).body:
-            if isinstance(node, ast.FunctionDef) and node.name == function:
-                return ast.get_docstring(node) or ""
-        return ""
+        text = _source(module)
+        start = text.find(f"\ndef {function}(")
+        doc = re.search(r'"""(.*?)"""', text[start:], re.S) if start >= 0 else None
+        return doc.group(1).strip() if doc else ""
     text = _source(_pass_modules()[name])
     match = re.search(r'^COMMAND_HELP = """(.*?)(?:\n\s*\n|""")', text, re.S | re.M)
     if match:
@@ -83,9 +121,8 @@ class LazyGroup(click.Group):
             return getattr(importlib.import_module(module), function)
         if cmd_name in _pass_modules():
             from animtool.cli.pass_command import build_command
-            from animtool.pipeline.registry import registry
 
-            return build_command(registry().get(cmd_name))  # type: ignore[arg-type]
+            return build_command(_registry().get(cmd_name))
         return None
 
     def format_help_text(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
@@ -99,7 +136,9 @@ class LazyGroup(click.Group):
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         names = self.list_commands(ctx)
         limit = formatter.width - 6 - max(len(n) for n in names)
-        rows = [(n, click.utils.make_default_short_help(short_help(n), limit)) for n in names]
+        # a bare Command of the cheap help text: click's own shortening, nothing imported
+        rows = [(n, click.Command(n, help=short_help(n)).get_short_help_str(limit))
+                for n in names]
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 

@@ -11,7 +11,7 @@ kind       command line
 bool       a flag (``--loop``; ``--x/--no-x`` when the default is true)
 length     ``LengthType`` (``0.1mm``, ``3cm``, ``0.03``, ``0.01%``)
 choice     ``click.Choice``
-number     a number in the declared range; ``integer``: ``click.IntRange``
+number     a number in the declared range; ``integer``: an integer in it
 numbers    comma-separated numbers (``X,Y,Z`` when the size is 3)
 string     text; ``strings``: repeated (``--clip A --clip B``) or, with
            ``multiple=False``, comma-separated (``--clips A,B``)
@@ -99,11 +99,10 @@ def cli_range(o: OptionSpec) -> str:
     return o.range_text
 
 
-def _help(o: OptionSpec, names: dict[str, str]) -> str:
+def _help(o: OptionSpec, cli_names: dict[str, str]) -> str:
     """The option's help on the command line: its text (pipeline keys with underscores named
     as their options: ``half_life`` -> ``--half-life``), unit, range, unset default."""
     text = o.cli_help or o.help
-    text = re.sub(r"\b[a-z]+(?:_[a-z]+)+\b", lambda m: names.get(m.group(0), m.group(0)), text)
     if o.unit and o.unit not in ("length",):
         text += f" Unit: {o.unit}."
     rng = cli_range(o)
@@ -115,7 +114,8 @@ def _help(o: OptionSpec, names: dict[str, str]) -> str:
         text += " Comma-separated."
     if o.default is None and o.default_text and not o.required:
         text += f" [default: {o.default_text}]"
-    return text
+    return re.sub(r"\b[a-z]+(?:_[a-z]+)+\b", lambda m: cli_names.get(m.group(0), m.group(0)),
+                  text)
 
 
 def _default_text(o: OptionSpec) -> Any:
@@ -163,6 +163,8 @@ def _text_value(text: str) -> Any:
 
 def _scalar(text: str) -> Any:
     text = text.strip()
+    if re.fullmatch(r"[+-]?\d+", text):
+        return int(text)
     try:
         number = float(text)
     except ValueError:
@@ -173,15 +175,12 @@ def _scalar(text: str) -> Any:
 def _param_type(o: OptionSpec, command: str) -> Any:
     if o.repeated and o.kind == "value":
         return click.STRING  # the list of texts is converted as one value (see _given)
-    if o.cli_parse or o.kind == "value" or (o.kind == "strings" and not o.repeated):
+    if o.cli_parse or o.kind in ("value", "integer") or (o.kind == "strings" and not o.repeated):
         return _Declared(o, command)
     if o.kind == "length":
         return LengthType()
     if o.kind == "choice":
         return click.Choice(o.choices)
-    if o.kind == "integer":
-        return click.IntRange(min=o.minimum, max=o.maximum, min_open=o.min_open,
-                              max_open=o.max_open)
     if o.kind == "number":
         return NumberType(o.minimum, o.maximum, o.min_open, metavar_of(o))
     if o.kind == "numbers":

@@ -91,7 +91,7 @@ class CompressOptions:
         shell: virtual vertex distance (default max(0.03 scene units, 1.67% of rig height)).
         weights_tolerance: bound on morph weight error, absolute (default 1e-3).
         rotation_bits: ``None`` picks 8 or 16 bits per track; 16 forces SHORT, 8 allows BYTE
-            where it fits (else SHORT).
+            where it fits (else SHORT), 32 keeps FLOAT.
         keep_constant: keep tracks that equal the rest pose (as one key) instead of dropping.
         rate: Hz of the dense grid the error is measured on, besides every key.
         max_attempts: rebuilds with tighter budgets before a clip is kept as it came.
@@ -112,10 +112,10 @@ class CompressOptions:
         DEFAULT_WEIGHTS_TOLERANCE, minimum=0.0, min_open=True,
         help="Bound on morph weight error (absolute, weights are unitless).")
     rotation_bits: int | None = option(
-        None, minimum=4, maximum=16, range_note="8 or 16 (4-16 with meshopt)",
+        None, minimum=4, maximum=32, range_note="8, 16 or 32 (4-16 with meshopt)",
         default_text="chosen per track", example=16,
-        help="Rotation storage: 16 (normalized SHORT), 8 (BYTE where it fits, else SHORT); "
-        "4-16 with meshopt.")
+        help="Rotation storage: 16 (normalized SHORT), 8 (BYTE where it fits, else SHORT), 32 "
+        "(FLOAT, no quantization); 4-16 with meshopt.")
     keep_constant: bool = option(
         False, help="Keep tracks that equal the rest pose (as one key) instead of dropping "
         "them.")
@@ -137,9 +137,9 @@ class CompressOptions:
             if self.rotation_bits is not None and not 4 <= self.rotation_bits <= 16:
                 out.append(f"rotation_bits: expected 4-16 (the meshopt quaternion filter), "
                            f"got {self.rotation_bits}")
-        elif self.rotation_bits not in (None, 8, 16):
-            out.append(f"rotation_bits: expected 8 or 16 (glTF stores rotations as normalized "
-                       f"BYTE or SHORT), got {self.rotation_bits}")
+        elif self.rotation_bits not in (None, 8, 16, 32):
+            out.append(f"rotation_bits: expected 8, 16 or 32 (glTF stores rotations as "
+                       f"normalized BYTE, SHORT or FLOAT), got {self.rotation_bits}")
         if self.meshopt_fallback and not self.meshopt:
             out.append("meshopt_fallback: needs meshopt = true")
         if not (self.weights_tolerance > 0 and np.isfinite(self.weights_tolerance)):

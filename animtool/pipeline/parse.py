@@ -220,8 +220,11 @@ def _parse_step(i: int, table: dict[str, Any], reg: Registry,
     for option in spec.options:
         if option.key not in settings:
             settings[option.key] = default_value(option)
-    # only the options given go to the dataclass: the rest take the pass's own defaults
-    options, pass_problems = build_options(spec, {k: settings[k] for k in given})
+    # only the options given go to the dataclass: the rest take the pass's own defaults; the
+    # paths of file options are loaded when the pipeline runs (run.with_inputs)
+    files = {o.key for o in spec.options if o.kind in ("file", "files")}
+    options, pass_problems = build_options(
+        spec, {k: settings[k] for k in given if k not in files})
     _add_pass_problems(where, spec, pass_problems, bad, problems, start)
     if len(problems) > start or options is None:
         return None

@@ -12,22 +12,23 @@ mode must therefore be the last one.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from animtool.errors import AnimtoolError, OutputError
+from animtool.errors import AnimtoolError, OutputError, UsageError
 from animtool.pipeline.forms import default_describe, default_summary
-from animtool.pipeline.parse import Pipeline
+from animtool.pipeline.parse import Pipeline, Step
 from animtool.pipeline.registry import PassSpec, registry
 
 if TYPE_CHECKING:
     from animtool.core.asset import Asset
 
 __all__ = ["FileRun", "StageFailed", "StepFailed", "StepReport", "check_output",
-           "output_files", "roundtrip", "run_file", "run_pipeline", "run_step"]
+           "output_files", "roundtrip", "run_file", "run_pipeline", "run_step", "with_inputs"]
 
 
 class StepFailed(AnimtoolError):
@@ -109,6 +110,27 @@ def run_step(spec: PassSpec, asset: Asset, options: Any,
     return result, report, written
 
 
+def with_inputs(step: Step) -> Any:
+    """The step's options with its ``file``/``files`` options' paths loaded as Assets (the
+    pass never reads files); the options again checked with ``problems()``."""
+    files = [o for o in step.spec.options if o.kind in ("file", "files") and o.key in step.given]
+    if not files:
+        return step.options
+    from animtool.io.anyformat import load_any
+
+    loaded = {}
+    for o in files:
+        value = step.settings[o.key]
+        paths = [value] if o.kind == "file" else list(value)
+        assets = tuple(load_any(Path(p)) for p in paths)
+        loaded[o.field] = assets[0] if o.kind == "file" else assets
+    options = dataclasses.replace(step.options, **loaded)
+    problems = options.problems() if callable(getattr(options, "problems", None)) else []
+    if problems:
+        raise UsageError(f"{step.spec.module.rsplit('.', 1)[-1]}: " + "; ".join(problems))
+    return options
+
+
 def run_pipeline(asset: Asset, pipeline: Pipeline) -> tuple[Asset, list[StepReport]]:
     """Run every pass of ``pipeline`` on ``asset``; returns the result and a report per pass.
 
@@ -122,7 +144,7 @@ def run_pipeline(asset: Asset, pipeline: Pipeline) -> tuple[Asset, list[StepRepo
         start = time.perf_counter()
         try:
             mode = step.write_mode
-            result, report, written = run_step(step.spec, current, step.options, mode)
+            result, report, written = run_step(step.spec, current, with_inputs(step), mode)
             if step.index < last:
                 result = written if written is not None else roundtrip(
                     mode, f"<after pass[{step.index}] {step.name}>")(result)

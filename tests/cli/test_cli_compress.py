@@ -74,7 +74,7 @@ def test_bad_options_exit_2_and_write_nothing(run, humanoid: Path, tmp_path: Pat
 
 def test_rotation_bits_message(run, humanoid: Path, tmp_path: Path) -> None:
     res = run("compress", humanoid, "-o", tmp_path / "out.glb", "--rotation-bits", "12")
-    _assert_one_line_exit_2(res, "--rotation-bits", "expected 8 or 16", "got 12")
+    _assert_one_line_exit_2(res, "--rotation-bits", "expected 8, 16 or 32", "got 12")
 
 
 def test_max_error_message(run, humanoid: Path, tmp_path: Path) -> None:
@@ -204,7 +204,7 @@ def test_help_states_defaults_units_and_ranges(run) -> None:
     assert res.code == 0
     text = " ".join(res.out.split())
     assert "0.01%" in text and "rig height" in text
-    assert "--rotation-bits" in text and "8 or 16" in text
+    assert "--rotation-bits" in text and "8, 16 or 32" in text
     assert "--weights-tolerance" in text and "0.001" in text
     assert text.count("Range") >= 3
 
@@ -217,3 +217,24 @@ def test_shared_asset_json(run, shared_gltf: Path, tmp_path: Path) -> None:
     assert [c["name"] for c in data["clips"]] == ["Survey", "Walk", "Run"]
     assert data["rig_height"] > 10  # Fox is authored about 100 units tall: the bound scales
     assert data["max_error"] == pytest.approx(1e-4 * data["rig_height"])
+
+
+def test_rotation_bits_32_keeps_float_rotations_as_the_library_does(run, humanoid: Path,
+                                                                    tmp_path: Path) -> None:
+    """The library, the pipeline and the command take the same values (issue 15's drift):
+    --rotation-bits 32 writes every rotation output as FLOAT (read from the GLB's JSON)."""
+    import struct
+
+    from animtool import pipeline as pl
+
+    out = tmp_path / "out.glb"
+    res = run("compress", humanoid, "-o", out, "--rotation-bits", "32")
+    assert res.code == 0, res.err
+    assert pl.from_passes([("compress", {"rotation_bits": 32})]).steps[0].options.rotation_bits \
+        == 32
+    data = out.read_bytes()
+    length = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20:20 + length])
+    types = {doc["accessors"][a["samplers"][c["sampler"]]["output"]]["componentType"]
+             for a in doc["animations"] for c in a["channels"] if c["target"]["path"] == "rotation"}
+    assert types == {5126}, types
