@@ -46,7 +46,8 @@ def use_registry(registry: Any) -> None:
     short_help.cache_clear()
 
 
-def _registry() -> Any:
+def current_registry() -> Any:
+    """The registry the CLI's pass commands, ``passes`` and ``run`` use."""
     if _REGISTRY is not None:
         return _REGISTRY
     from animtool.pipeline.registry import registry
@@ -93,7 +94,7 @@ def _source(module: str) -> str:
 def short_help(name: str) -> str:
     """A command's one-line help, read from its module's source without importing it (the
     top-level ``--help`` must not import numpy): a hand-written command's docstring, a pass's
-    ``COMMAND_HELP`` (or its module docstring's first line)."""
+    ``COMMAND_HELP`` (or its module docstring's first line, as the command's own help)."""
     if name in COMMANDS:
         module, _, function = COMMANDS[name].partition(":")
         text = _source(module)
@@ -105,7 +106,7 @@ def short_help(name: str) -> str:
     if match:
         return match.group(1)
     doc = re.match(r'\s*"""(.*?)\n', text)
-    return doc.group(1).split(":", 1)[-1].strip() if doc else ""
+    return doc.group(1).strip() if doc else ""  # as the command's help: see PassSpec
 
 
 class LazyGroup(click.Group):
@@ -122,7 +123,7 @@ class LazyGroup(click.Group):
         if cmd_name in _pass_modules():
             from animtool.cli.pass_command import build_command
 
-            return build_command(_registry().get(cmd_name))
+            return build_command(current_registry().get(cmd_name))
         return None
 
     def format_help_text(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:

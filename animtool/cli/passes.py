@@ -25,7 +25,9 @@ def _option_dict(o: pl.OptionSpec) -> dict[str, Any]:
 @format_option
 def passes(reference: bool, output_format: str) -> None:
     """List the passes a pipeline can use, with their options, defaults, units and ranges."""
-    reg = pl.registry()
+    from animtool.cli.main import current_registry
+
+    reg = current_registry()
     if reference:
         click.echo(pl.reference_toml(reg), nl=False)
         return

@@ -45,7 +45,9 @@ def run(pipeline_path: Path, input_path: Path, output_path: Path, report_path: P
     (every problem, with its TOML path) or unreadable input, 1 when a pass fails; nothing is
     written on error.
     """
-    pipeline = pl.load_pipeline(pipeline_path)
+    from animtool.cli.main import current_registry
+
+    pipeline = pl.load_pipeline(pipeline_path, current_registry())
     check_output_path(input_path, output_path, in_place)
     result = pl.run_file(pipeline, input_path, output_path, overwrite_input=in_place)
     data = {

@@ -18,7 +18,7 @@ from animtool.passes import compress as cp
 from animtool.passes import root_motion as rm
 from animtool.units import Length
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "sample_assets" / "humanoid.glb"
 SHARED_GLTF = REPO.parent / "shared" / "assets" / "gltf"
 
