@@ -21,8 +21,8 @@ COMMANDS = sorted(cli.list_commands(click.Context(cli)))
 
 
 def _normalised(text: str) -> str:
-    # batch's help names this machine's CPU count
-    return re.sub(r"the CPU count, \d+ here", "the CPU count, N here", text)
+    # batch's help names this machine's CPU count (wherever click wraps the line)
+    return re.sub(r"(the CPU count,\s+)\d+(\s+here)", r"\g<1>N\g<2>", text)
 
 
 def _check(name: str, text: str) -> None:
