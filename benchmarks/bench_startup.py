@@ -21,6 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "bench_startup.txt"
 REPEAT = 10
 TARGET = 0.25  # s
+# what the ``animtool`` console script runs (pyproject's [project.scripts])
+ANIMTOOL = ["-c", "import sys; from animtool.cli.main import main; main(sys.argv[1:])"]
 
 
 def _timed(args: list[str]) -> float:
@@ -38,13 +40,15 @@ def main() -> None:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True,
                             capture_output=True).stdout.strip() or "unknown"
     floor = _timed(["-c", "pass"])
-    top = _timed(["-m", "animtool.cli.main", "--help"])
-    command = _timed(["-m", "animtool.cli.main", "compress", "--help"])
+    click_only = _timed(["-c", "import click.core"])
+    top = _timed([*ANIMTOOL, "--help"])
+    command = _timed([*ANIMTOOL, "compress", "--help"])
     lines = [
         machine_line(),
         f"commit: {commit}",
         f"median of {REPEAT} fresh processes, wall seconds",
         f"python -c pass              {floor:.3f}",
+        f"python -c 'import click'    {click_only:.3f}  (the CLI framework alone)",
         f"animtool --help             {top:.3f}  ({top - floor:+.3f} over the floor; target "
         f"< {TARGET:g}: {'met' if top < TARGET else 'NOT met'})",
         f"animtool compress --help    {command:.3f}  (imports the pass and numpy)",
