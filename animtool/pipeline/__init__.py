@@ -65,6 +65,7 @@ from animtool.pipeline.parse import (
 )
 from animtool.pipeline.reference import reference_toml
 from animtool.pipeline.registry import (
+    ENTRIES,
     PASSES,
     PassEntry,
     PassSpec,
@@ -86,6 +87,7 @@ from animtool.pipeline.run import (
 )
 
 __all__ = [
+    "ENTRIES",
     "KINDS",
     "LENGTH_HELP",
     "PASSES",

@@ -29,7 +29,8 @@ from animtool.pipeline.forms import RESERVED_KEYS, options_from_dataclass
 if TYPE_CHECKING:
     from animtool.core.asset import Asset
 
-__all__ = ["HOOKS", "PASSES", "PassEntry", "PassSpec", "Registry", "RegistryError", "registry"]
+__all__ = ["ENTRIES", "HOOKS", "PASSES", "PassEntry", "PassSpec", "Registry", "RegistryError",
+           "registry"]
 
 # One line per pass, in pipeline order.
 PASSES: tuple[str, ...] = (
@@ -220,6 +221,10 @@ def _find_spec(module: str) -> Any:
         return importlib.util.find_spec(module)
     except (ImportError, ValueError):
         return None
+
+
+# the registry's entries as PassEntry objects (the old name of the registry's table)
+ENTRIES: tuple[PassEntry, ...] = tuple(PassEntry(pass_name(m), m) for m in PASSES)
 
 
 @cache
