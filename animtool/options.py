@@ -34,6 +34,7 @@ from typing import Any
 from animtool.units import Length, parse_length, parse_speed
 
 __all__ = [
+    "INLINE",
     "KINDS",
     "LENGTH_HELP",
     "BadValue",
@@ -59,6 +60,11 @@ _KIND_TEXT = {
     "files": "array of paths", "output": "path",
 }
 LENGTH_HELP = "'0.1mm', '3cm', '0.03' (scene units, metres) or '0.01%' (of rig height)"
+# the help of an option whose command takes a file (cli_parse) and whose pipeline key takes the
+# file's content inline
+INLINE = ("In a pipeline the value is written inline, not as a file path as on the command "
+          "line: a pipeline runs in other processes and on other machines (batch, Dask), so it "
+          "carries its data.")
 
 
 _UNSET: Any = object()

@@ -51,7 +51,7 @@ from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Pose, Track, uniform_times
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
-from animtool.options import option, show
+from animtool.options import INLINE, option, show
 from animtool.passes.look_at import TargetTrack
 from animtool.units import Length
 
@@ -72,9 +72,6 @@ STRAIGHT = math.radians(2.0)  # a knee bent less than this has no bend plane of 
 
 
 # ---------------------------------------------------------------------------- options
-INLINE = ("In a pipeline the value is written inline, not as a file path as on the command "
-          "line: a pipeline runs in other processes and on other machines (batch, Dask), so it "
-          "carries its data.")
 TRACK_TYPE = "table { times = [s, ...], points = [[x, y, z], ...] }"
 TRACK_EXAMPLE = {"times": [0.0, 1.0], "points": [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]]}
 

@@ -67,7 +67,7 @@ from animtool.core.clip import Clip, Track, uniform_times
 from animtool.core.humanoid import find_humanoid, name_tokens
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
-from animtool.options import auto_to_empty, names_or_auto, option, show
+from animtool.options import INLINE, auto_to_empty, names_or_auto, option, show
 
 NAME = "look_at"
 
@@ -204,9 +204,6 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
-INLINE = ("In a pipeline the value is written inline, not as a file path as on the command "
-          "line: a pipeline runs in other processes and on other machines (batch, Dask), so it "
-          "carries its data.")
 TRACK_TYPE = "table { times = [s, ...], points = [[x, y, z], ...] }"
 TRACK_EXAMPLE = {"times": [0.0, 1.0], "points": [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]]}
 

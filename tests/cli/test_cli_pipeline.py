@@ -122,8 +122,8 @@ def test_passes_lists_options_defaults_units_and_ranges(run) -> None:
     assert res.code == 0, res.err
     assert "compress: error-bounded keyframe reduction" in res.out
     assert '  max_error = "0.01%"  [length; range > 0]' in res.out
-    assert "  rotation_bits = unset (chosen per track)  [integer; range 8 or 16 (4-16 with " \
-           "meshopt)]" in res.out
+    assert "  rotation_bits = unset (chosen per track)  [integer; range 8, 16 or 32 (4-16 " \
+           "with meshopt)]" in res.out
     assert '  position = "xz"  [one of xz, xyz, y, none]' in res.out
     data = json.loads(run("passes", "--format", "json").out)
     names = [p["name"] for p in data["passes"]]
