@@ -294,6 +294,13 @@ def skin_meshes(parts: Sequence[Any]) -> tuple[SkinMesh, ...]:
                  for p in parts if p.skin is not None and p.joints is not None)
 
 
+def source_skin_meshes(asset: Any) -> tuple[SkinMesh, ...]:
+    """The skinned meshes of an asset read from a file (its source handle reads them: core does
+    not import io); empty for an asset built in code or without skinned meshes."""
+    parts = getattr(getattr(asset, "source", None), "mesh_parts", None)
+    return skin_meshes(parts()) if callable(parts) else ()
+
+
 def capsule_volume(radius: float, length: float) -> float:
     """Volume of a capsule: segment ``length`` plus two hemispheres of ``radius``."""
     return math.pi * radius * radius * length + 4.0 / 3.0 * math.pi * radius ** 3

@@ -47,6 +47,15 @@ class GltfSource:
     container: str  # "glb" or "gltf"
     buffer_files: list[Path] = field(default_factory=list)
 
+    def mesh_parts(self) -> tuple[Any, ...]:
+        """Every triangle primitive instanced on a node (:class:`animtool.io.meshes.MeshPart`),
+        for core code that needs the geometry (a ragdoll's capsule radii) without importing io."""
+        from types import SimpleNamespace
+
+        from animtool.io.meshes import read_meshes
+
+        return read_meshes(SimpleNamespace(source=self))  # type: ignore[arg-type]
+
     def animation_bytes(self, index: int) -> int:
         """Bytes of animation ``index``'s input and output accessors (each counted once)."""
         doc = self.document

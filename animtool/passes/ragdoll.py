@@ -13,7 +13,8 @@ How:
 
 1. **Model** (:mod:`animtool.core.ragdoll`): one capsule per physical bone (fingers, face,
    props and end sites follow their parent), radii from the skinned vertices when the pipeline
-   hands them over (``skin_meshes``; else from the bone lengths), masses from the volumes
+   hands them over (``skin_meshes``, else the asset's own skinned meshes, read through its
+   source handle; else from the bone lengths), masses from the volumes
    scaled to ``mass``, ball joints (hinges for recognised knees and elbows) limited to the
    ranges the rig's clips use plus a margin (humanoid or generic defaults for joints the clips
    do not move), a ground plane at the lowest point the capsules reach in the clip.
@@ -40,7 +41,7 @@ import numpy as np
 
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Pose
-from animtool.core.ragdoll import RagdollModel, SkinMesh, build_model
+from animtool.core.ragdoll import RagdollModel, SkinMesh, build_model, source_skin_meshes
 from animtool.core.ragdoll_sim import (
     BLEND_BACK,
     INSTALL_HINT,
@@ -62,20 +63,13 @@ DEFAULT_RATE = 60.0  # Hz, the bake
 RATE_RANGE = (1.0, 1000.0)  # Hz
 MAX_SEED = 2 ** 32 - 1
 
-COMMAND_HELP = (
-    "Switch a clip to physics at --at seconds and bake the fall as a new clip: a MuJoCo "
-    "ragdoll (one capsule per bone, masses from the volumes, joints limited to the ranges the "
-    "rig's clips use) starts from the pose and velocities the clip had, falls onto a ground "
-    "plane at the clip's lowest foot height and rests (at most 5 s). Needs the physics extra: "
-    "pip install 'animtool[physics]'."
-)
+COMMAND_HELP = """Switch a clip to physics at --at seconds and bake the fall as a new clip.
+
+A MuJoCo ragdoll (one capsule per bone, masses from the volumes, joints limited to the ranges
+the rig's clips use) starts from the pose and velocities the clip had, falls onto a ground
+plane at the clip's lowest foot height and rests (at most 5 s). Needs the physics extra:
+pip install 'animtool[physics]'."""
 PLOT = "animtool.before_after:ragdoll_png"
-# options naming an output file, and the report attribute holding the text to write there
-OUTPUT_FILES = {"write_model": "model_xml"}
-# the internal field the pipeline/CLI layer fills with the asset's skinned vertices:
-# ``animtool.core.ragdoll.skin_meshes(animtool.io.meshes.read_meshes(asset))`` (a pass cannot
-# read them; without them the radii come from the bone lengths and humanoid roles)
-MESH_FIELD = "skin_meshes"
 
 
 class Impulse(NamedTuple):
@@ -105,7 +99,7 @@ def parse_impulse(value: Any) -> Impulse:
 
 @dataclass(frozen=True)
 class RagdollOptions:
-    """Settings of the ragdoll pass (``skin_meshes`` is filled by the pipeline, not users).
+    """Settings of the ragdoll pass (``skin_meshes`` is internal: no user option).
 
     Attributes:
         clip: the source clip.
@@ -118,8 +112,8 @@ class RagdollOptions:
         seed: velocity noise for variety (``None``: none).
         rate: Hz of the bake.
         write_model: where the CLI writes the MJCF model (the pass only reports it).
-        skin_meshes: skinned vertices of the asset's meshes, for the capsule radii (the
-            pipeline layer fills it: ``animtool.core.ragdoll.skin_meshes(read_meshes(asset))``).
+        skin_meshes: skinned vertices for the capsule radii; empty: the asset's own, read
+            through its source handle (``animtool.core.ragdoll.source_skin_meshes``).
     """
 
     clip: str | None = option(None, help="The clip to hand off to physics.", metavar="NAME",
@@ -155,7 +149,8 @@ class RagdollOptions:
                               default_text="no noise", example=1)
     rate: float = option(DEFAULT_RATE, unit="Hz", minimum=RATE_RANGE[0],
                          maximum=RATE_RANGE[1], help="Frames per second of the baked fall.")
-    write_model: str | None = option(None, metavar="PATH", type_note="output path",
+    write_model: str | None = option(None, kind="output", from_report="model_xml",
+                                     metavar="PATH", type_note="output path",
                                      help="Write the MuJoCo model built for the fall (MJCF "
                                      "XML) to this file.", default_text="not written",
                                      example="model.xml")
@@ -299,7 +294,7 @@ def run(asset: Asset, options: RagdollOptions) -> tuple[Asset, RagdollReport]:
     if clip is None or sk is None:
         raise PassError(f"{NAME}: clip {clip_name!r} animates no skeleton's bones")
     clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk]
-    model = build_model(sk, clip, at, clips, options.mass, options.skin_meshes)
+    model = build_model(sk, clip, at, clips, options.mass, _meshes(asset, options))
 
     impulse = None
     if options.impulse is not None:
@@ -380,7 +375,7 @@ def model_of(asset: Asset, options: RagdollOptions) -> RagdollModel:
         raise PassError(f"{NAME}: clip {clip.name!r} animates no skeleton's bones")
     at = options.at if options.at is not None else clip.start
     clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk]
-    return build_model(sk, clip, at, clips, options.mass, options.skin_meshes)
+    return build_model(sk, clip, at, clips, options.mass, _meshes(asset, options))
 
 
 # ---------------------------------------------------------------------------- hooks
@@ -434,9 +429,7 @@ __all__ = [
     "COMMAND_HELP",
     "DEFAULT_RATE",
     "INSTALL_HINT",
-    "MESH_FIELD",
     "NAME",
-    "OUTPUT_FILES",
     "PLOT",
     "Impulse",
     "PhysicsUnavailable",
@@ -450,3 +443,8 @@ __all__ = [
     "run",
     "summarize",
 ]
+
+
+def _meshes(asset: Asset, options: RagdollOptions) -> tuple[SkinMesh, ...]:
+    """The skinned vertices the capsule radii come from: given ones, else the asset's own."""
+    return options.skin_meshes or source_skin_meshes(asset)

@@ -1,5 +1,5 @@
 """``animtool run``, ``passes`` and ``batch``: byte-identical to the commands, exit codes, reports;
-every pass's pipeline options are its command's options."""
+every pass has a generated command whose options are the pass's declared ones."""
 
 from __future__ import annotations
 
@@ -17,7 +17,6 @@ import pytest
 import animtool
 from animtool import pipeline as pl
 from animtool.cli.main import cli
-from animtool.cli.params import NumbersType, NumberType
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
 SHARED_GLTF = Path(__file__).resolve().parents[3] / "shared" / "assets" / "gltf"
@@ -122,8 +121,8 @@ def test_passes_lists_options_defaults_units_and_ranges(run) -> None:
     assert res.code == 0, res.err
     assert "compress: error-bounded keyframe reduction" in res.out
     assert '  max_error = "0.01%"  [length; range > 0]' in res.out
-    assert "  rotation_bits = unset (chosen per track)  [integer; range 8 or 16 (4-16 with " \
-           "meshopt)]" in res.out
+    assert "  rotation_bits = unset (chosen per track)  [integer; range 8, 16 or 32 (4-16 " \
+           "with meshopt)]" in res.out
     assert '  position = "xz"  [one of xz, xyz, y, none]' in res.out
     data = json.loads(run("passes", "--format", "json").out)
     names = [p["name"] for p in data["passes"]]
@@ -143,64 +142,63 @@ def test_passes_reference_is_the_registry_reference_and_parses(run) -> None:
     assert [t["name"] for t in data["pass"]] == pl.registry().names
 
 
-def _range(param_type: click.ParamType) -> tuple[float | None, bool, float | None] | None:
-    """``(low, low_open, high)`` of a command's number type, ``None`` when it has no range."""
-    if isinstance(param_type, NumberType):
-        return param_type.low, param_type.low_open, param_type.high
-    if isinstance(param_type, click.IntRange | click.FloatRange):
-        return param_type.min, param_type.min_open, param_type.max
-    return None
+def _command(name: str) -> click.Command:
+    ctx = click.Context(cli)
+    command = cli.get_command(ctx, name)
+    assert command is not None, name
+    return command
 
 
 def _matched(name: str) -> tuple[click.Command, dict[str, click.Option]]:
     """The command and, per pipeline option key, the command's option of that name."""
-    command = cli.commands[name]
+    command = _command(name)
     params = [p for p in command.params
               if isinstance(p, click.Option) and p.name not in IO_PARAMS]
     spec = pl.registry().get(name)
-    matched = {o.key: [p for p in params if o.cli_name in p.opts] for o in spec.options}
-    unknown = [o.cli_name for o in spec.options if len(matched[o.key]) != 1]
+    arguments = {p.name for p in command.params if isinstance(p, click.Argument)}
+    options = [o for o in spec.options if not (o.cli_argument and f"opt_{o.key}" in arguments)]
+    matched = {o.key: [p for p in params if o.cli_name in p.opts] for o in options}
+    unknown = [o.cli_name for o in options if len(matched[o.key]) != 1]
     assert not unknown, f"{name}: pipeline options the command does not have: {unknown}"
-    extra = [p.opts[-1] for p in params if not any(p in m for m in matched.values())]
+    command_only = {o.cli_name for o in spec.all_options if o.kind == "output"}
+    extra = [p.opts[-1] for p in params if not any(p in m for m in matched.values())
+             and not command_only & set(p.opts)]
     assert not extra, f"{name}: command options the pipeline does not have: {extra}"
     return command, {k: m[0] for k, m in matched.items()}
 
 
 def test_every_pass_is_a_command() -> None:
-    assert set(pl.registry().names) <= set(cli.commands)
+    """Every registered pass has a command, generated from its declarations."""
+    assert set(pl.registry().names) <= set(cli.list_commands(click.Context(cli)))
+    for name in pl.registry().names:
+        assert _command(name).name == name
 
 
 @pytest.mark.parametrize("name", pl.registry().names)
-def test_pipeline_options_are_the_commands_options(name: str) -> None:
-    """Same names (dashes as underscores), defaults, choices and ranges as the pass's command."""
-    command, params = _matched(name)
+def test_every_option_of_the_command_is_declared(name: str) -> None:
+    """The command's options are the pass's declared options plus the per-run ones, and a
+    pass option left out on the command line leaves the dataclass default (the declaration's
+    default is that default)."""
+    _, params = _matched(name)
     spec = pl.registry().get(name)
-    # the values the command gets when no option is given (click's conversion applied)
-    values = command.make_context(name, [str(SAMPLE), "-o", "x.glb", *REQUIRED.get(name, [])]
-                                  ).params
+    defaults = spec.options_class()
     for o in spec.options:
-        param = params[o.key]
         assert o.help, o.key
-        if param.required:
-            assert o.default is None and o.default_text == "required", o.key
+        if o.key not in params:  # a positional argument (retarget's TARGET)
+            assert o.cli_argument, o.key
             continue
-        want = None if o.default is None else o.convert(o.default)
-        assert values[param.name] == want, (o.key, values[param.name], want)
-        if isinstance(param.type, click.Choice) or o.kind == "choice":
-            assert isinstance(param.type, click.Choice), o.key
-            assert tuple(param.type.choices) == o.choices, o.key
-        if param.is_flag:
-            assert o.kind == "bool", o.key
-        limits = _range(param.type)
-        if limits is not None:
-            assert (o.minimum, o.min_open, o.maximum) == limits, o.key
-        if isinstance(param.type, NumbersType):
-            assert o.kind == "numbers" and o.size == param.type.count, o.key
+        if params[o.key].required:
+            assert o.default_text == "required", o.key
+        elif o.default is not None:
+            assert o.field_value(o.convert(o.default)) == getattr(defaults, o.field), o.key
 
 
 # per pass, a pipeline setting (nearly) every option away from its default; the same values
 # on the command line must build the same options
 PIPELINE_VALUES: dict[str, dict[str, object]] = {
+    "ragdoll": {"clip": "Walk", "at": 0.5, "duration": 1.0, "as": "Fall",
+                "impulse": "Head:0,0,-5", "mass": 80.0, "blend_back": "Idle", "seed": 3,
+                "rate": 30.0},
     "transition": {"from": "Walk", "to": "Run", "at": "auto", "duration": 0.4,
                    "method": "inertialize", "curve": "linear", "decay": "damped",
                    "half_life": 0.1, "target_start": "auto", "root": "none", "hips": "Hips",
@@ -255,7 +253,13 @@ def _cli_args(params: dict[str, click.Option], values: dict[str, object],
     return args
 
 
-@pytest.mark.parametrize("name", pl.registry().names)
+# passes whose command takes another file as an argument (retarget SOURCE TARGET) load it
+# before the pass, a pipeline when it runs: their own CLI tests cover them
+WITH_FILE_ARGUMENTS = {n for n in pl.registry().names
+                       if any(o.cli_argument for o in pl.registry().get(n).options)}
+
+
+@pytest.mark.parametrize("name", sorted(set(pl.registry().names) - WITH_FILE_ARGUMENTS))
 def test_pipeline_values_give_the_commands_options(name: str, tmp_path: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     """A pipeline's values and the same values on the command line build equal options."""
@@ -264,10 +268,10 @@ def test_pipeline_values_give_the_commands_options(name: str, tmp_path: Path,
     assert set(values) <= set(params)
     piped = pl.from_passes([(name, values)]).steps[0].options
 
-    def capture(asset: object, options: object) -> None:
+    def capture(spec: object, asset: object, options: object, mode: object) -> None:
         raise _Captured(options)
 
-    monkeypatch.setattr(importlib.import_module(pl.registry().get(name).module), "run", capture)
+    monkeypatch.setattr(importlib.import_module("animtool.pipeline.run"), "run_step", capture)
     with pytest.raises(_Captured) as got:
         command.main([str(SAMPLE), "-o", str(tmp_path / "x.glb"),
                       *_cli_args(params, values, tmp_path)], standalone_mode=False)

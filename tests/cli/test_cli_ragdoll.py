@@ -1,7 +1,5 @@
 """``animtool ragdoll``: the command generated from the pass's declaration (issue 18).
 
-Skipped until the registry line for ``animtool.passes.ragdoll`` exists and the generic CLI
-(helper arch-pipeline) generates the command; these are the behaviours it must have.
 """
 
 from __future__ import annotations
@@ -13,12 +11,6 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("mujoco")
-
-from animtool.cli.main import cli
-
-if "ragdoll" not in cli.commands:
-    pytest.skip("animtool ragdoll is not registered yet (needs the registry line)",
-                allow_module_level=True)
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
 

@@ -308,9 +308,10 @@ def test_declared_options_and_hooks() -> None:
     assert specs["as"].field == "new_name" and specs["rate"].default == 60.0
     assert specs["impulse"].convert("Head:0,0,5") == rd.Impulse("Head", (0.0, 0.0, 5.0))
     assert specs["mass"].unit == "kg" and specs["at"].unit == "s"
-    assert rd.OUTPUT_FILES == {"write_model": "model_xml"}
-    assert rd.MESH_FIELD in {f.name for f in dataclasses.fields(rd.RagdollOptions)}
-    assert rd.MESH_FIELD not in specs  # internal: not a user option
+    assert specs["write_model"].kind == "output"
+    assert specs["write_model"].from_report == "model_xml"
+    assert "skin_meshes" in {f.name for f in dataclasses.fields(rd.RagdollOptions)}
+    assert "skin_meshes" not in {s.field for s in specs.values()}  # internal: no user option
     assert rd.PLOT == "animtool.before_after:ragdoll_png" and rd.COMMAND_HELP
     _, _, report = _run("humanoid", "Walk", 0.7)
     json.dumps(report)
@@ -333,7 +334,7 @@ def test_written_model_is_the_simulated_one() -> None:
 def test_through_the_pipeline() -> None:
     from animtool import pipeline as pl
 
-    reg = pl.Registry([*pl.ENTRIES, pl.PassEntry("ragdoll", "animtool.passes.ragdoll")])
+    reg = pl.registry()
     pipe = pl.from_passes([("ragdoll", {"clip": "Walk", "at": 0.7, "as": "Fall",
                                         "impulse": "Head:0,0,-10", "mass": 80.0})], reg)
     step = pipe.steps[0]

@@ -1,29 +1,15 @@
-"""``animtool run``, ``animtool passes`` and ``animtool batch``: pipelines of passes.
-
-``run PIPELINE.toml IN -o OUT`` runs a pipeline on one file; ``passes`` lists the passes with
-their options (``--reference`` prints a complete commented pipeline); ``batch PIPELINE.toml
-INPUTS... --out-dir DIR`` runs it over many files on a process pool or a Dask cluster.
-The pipeline is validated before any file is read (exit 2 with every problem and its TOML path).
-"""
+"""``animtool batch PIPELINE.toml INPUTS... --out-dir DIR``: a pipeline over many files, on a
+process pool or a Dask cluster."""
 
 from __future__ import annotations
 
-import json
-import textwrap
 from pathlib import Path
-from typing import Any
 
 import click
 
 from animtool import batch as batch_mod
 from animtool import pipeline as pl
-from animtool.cli.options import (
-    check_output_path,
-    echo_json,
-    format_option,
-    in_place_option,
-    input_argument,
-)
+from animtool.cli.run import pipeline_argument
 from animtool.errors import AnimtoolError
 from animtool.io.container import atomic_write
 
@@ -33,93 +19,6 @@ class Interrupted(AnimtoolError):
 
     exit_code = 130
 
-
-pipeline_argument = click.argument(
-    "pipeline_path", metavar="PIPELINE.toml",
-    type=click.Path(dir_okay=False, path_type=Path),
-)
-
-
-@click.command("run")
-@pipeline_argument
-@input_argument
-@click.option("-o", "--output", "output_path", required=True,
-              type=click.Path(dir_okay=False, path_type=Path), help="Output .glb or .gltf.")
-@click.option("--report", "report_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="Also write the JSON report (every pass's full report) to this file.")
-@in_place_option
-@format_option
-def run(pipeline_path: Path, input_path: Path, output_path: Path, report_path: Path | None,
-        in_place: bool, output_format: str) -> None:
-    """Run the passes of PIPELINE.toml on IN, in order, and write OUT.
-
-    The result is byte for byte what running the same passes one by one through their commands
-    gives (each pass sees what the previous one would have written). Exit 2 for a bad pipeline
-    (every problem, with its TOML path) or unreadable input, 1 when a pass fails; nothing is
-    written on error.
-    """
-    pipeline = pl.load_pipeline(pipeline_path)
-    check_output_path(input_path, output_path, in_place)
-    result = pl.run_file(pipeline, input_path, output_path, overwrite_input=in_place)
-    data = {
-        "input": str(input_path), "output": str(output_path),
-        "pipeline": str(pipeline_path), "passes": [s.as_dict() for s in result.steps],
-        "bytes_in": result.bytes_in, "bytes_out": result.bytes_out,
-        "seconds": result.seconds,
-    }
-    if report_path is not None:
-        atomic_write({report_path: (json.dumps(data, indent=2) + "\n").encode()})
-    if output_format == "json":
-        echo_json(data)
-        return
-    click.echo(f"{input_path} -> {output_path} ({pipeline_path}: "
-               f"{', '.join(s.name for s in pipeline.steps)})")
-    width = max(len(s.name) for s in pipeline.steps)
-    for step in result.steps:
-        click.echo(f"  pass[{step.index}] {step.name:<{width}}  {step.seconds:6.2f} s  "
-                   f"{step.describe()}")
-    click.echo(f"file bytes {result.bytes_in} -> {result.bytes_out} in {result.seconds:.2f} s")
-
-
-def _option_dict(o: pl.OptionSpec) -> dict[str, Any]:
-    return {"key": o.key, "cli": o.cli_name, "type": o.type_text, "default": o.default,
-            "default_text": o.default_description, "unit": o.unit, "range": o.range_text,
-            "choices": list(o.choices), "help": o.help}
-
-
-@click.command("passes")
-@click.option("--reference", is_flag=True,
-              help="Print a complete commented pipeline (TOML) with every option at its "
-                   "default.")
-@format_option
-def passes(reference: bool, output_format: str) -> None:
-    """List the passes a pipeline can use, with their options, defaults, units and ranges."""
-    reg = pl.registry()
-    if reference:
-        click.echo(pl.reference_toml(reg), nl=False)
-        return
-    if output_format == "json":
-        echo_json({"passes": [{"name": s.name, "summary": s.summary, "aliases": list(s.aliases),
-                               "options": [_option_dict(o) for o in s.options]} for s in reg],
-                   "absent": [e.name for e in reg.absent]})
-        return
-    wrap = textwrap.TextWrapper(width=96, initial_indent="      ", subsequent_indent="      ")
-    for spec in reg:
-        click.echo(f"{spec.name}: {spec.summary}")
-        for o in spec.options:
-            facts = [o.type_text]
-            if o.unit and o.unit != "length":
-                facts.append(o.unit)
-            if o.range_text:
-                facts.append(f"range {o.range_text}")
-            click.echo(f"  {o.key} = {o.default_description}  [{'; '.join(facts)}]")
-            if o.help:
-                click.echo(wrap.fill(o.help))
-        click.echo("")
-    if reg.absent:
-        click.echo("not in this version: " + ", ".join(e.name for e in reg.absent))
-    click.echo(f"Lengths: {pl.LENGTH_HELP}. 'animtool passes --reference' prints a pipeline "
-               "with every option.")
 
 
 @click.command("batch")
@@ -145,7 +44,6 @@ def passes(reference: bool, output_format: str) -> None:
 @click.option("--skip-existing", is_flag=True,
               help="Skip files whose output exists (resume an interrupted batch).")
 @click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
-# viewer (issue 19): --view-dir
 @click.option("--view-dir", "view_dir", type=click.Path(file_okay=False, path_type=Path),
               help="Also write one HTML page per output (output against input, see 'animtool "
                    "view') into this folder, e.g. next to the --report.")
@@ -175,7 +73,7 @@ def batch(pipeline_path: Path, inputs: tuple[str, ...], out_dir: str, jobs: int 
         raise Interrupted(f"batch interrupted: {done} of {len(report.files)} files done, every "
                           "output written is whole; rerun with --skip-existing to resume"
                           ) from None
-    if view_dir is not None:  # viewer (issue 19): a page per output
+    if view_dir is not None:  # a viewer page per output
         from animtool.viewer.batch_pages import write_batch_pages
 
         write_batch_pages(report.files, out_dir, view_dir,
@@ -192,6 +90,3 @@ def batch(pipeline_path: Path, inputs: tuple[str, ...], out_dir: str, jobs: int 
         raise batch_mod.BatchFailed(
             f"batch: {len(failed)} of {len(report.files)} files failed (first: {first.input}: "
             f"{batch_mod.error_text(first.error)})")
-
-
-COMMANDS = (run, passes, batch)
