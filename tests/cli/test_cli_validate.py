@@ -1,5 +1,5 @@
 """``animtool validate`` end to end: exit codes, the three report formats, config and filters,
-path expansion, and the broken corpus of ``tests/test_validate.py`` run through the CLI (one
+path expansion, and the broken corpus of ``tests/validate/corpus.py`` run through the CLI (one
 clear line, no traceback, nothing read outside the asset's folder, no socket), with verdicts
 compared to the Khronos glTF-Validator where it is installed."""
 
@@ -16,7 +16,7 @@ from typing import Any
 
 import khronos
 import pytest
-from test_validate import (
+from validate.corpus import (
     BROKEN_CASES,
     CASE_BY_NAME,
     CASES,
