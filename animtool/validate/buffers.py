@@ -8,9 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
-from urllib.parse import unquote
 
-from animtool.errors import InputError
 from animtool.io import container
 from animtool.validate.common import MESHOPT, is_int, show
 from animtool.validate.container import read_regular
@@ -28,34 +26,12 @@ def check(st: State) -> None:
 
 
 def _resolve_uri(st: State, uri: str, pointer: str) -> Path | None:
-    """The local file a URI names, or None (and an issue) when it may not be opened."""
-    decoded = unquote(uri)
-    if "\x00" in decoded:
-        st.add("URI_INVALID", f"Refusing URI {show(uri)}: it contains a NUL byte",
-               pointer)
-        return None
-    scheme = decoded.split(":", 1)[0].lower() if ":" in decoded else ""
-    has_scheme = bool(scheme) and "/" not in scheme and len(scheme) > 1
-    if has_scheme and scheme == "file":
-        st.add("URI_OUTSIDE_FOLDER", f"Refusing URI {show(uri)}: file: URIs are not "
-                                     "read; use a path relative to the asset", pointer)
-        return None
-    if has_scheme or decoded.startswith(("//", "\\\\")):
-        st.add("URI_REMOTE", f"Refusing URI {show(uri)}: animtool never fetches "
-                             f"{scheme or 'network'} resources", pointer)
-        return None
-    if decoded.startswith(("/", "\\")):
-        st.add("URI_OUTSIDE_FOLDER", f"Refusing URI {show(uri)}: absolute paths are not "
-                                     "read", pointer)
-        return None
-    if st.base_dir is None:
-        st.add("BUFFER_FILE_MISSING", f"Cannot resolve external URI {show(uri)} for "
-                                      "in-memory data", pointer)
-        return None
+    """The local file a URI names (io's confinement policy), or None and an issue saying why it
+    may not be opened."""
     try:
         return container.resolve_local_uri(uri, st.base_dir, pointer)
-    except InputError as exc:
-        st.add("URI_OUTSIDE_FOLDER", exc.message, pointer)
+    except container.ContainerError as exc:
+        st.add(exc.kind, exc.message, pointer)
         return None
 
 
@@ -97,8 +73,8 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
         if uri.startswith("data:"):
             try:
                 out[i] = container.decode_data_uri(uri, f"{ptr}/uri")
-            except InputError as exc:
-                st.add("URI_INVALID", exc.message, f"{ptr}/uri")
+            except container.ContainerError as exc:
+                st.add(exc.kind, exc.message, f"{ptr}/uri")
             continue
         target = _resolve_uri(st, uri, f"{ptr}/uri")
         if target is None:

@@ -69,11 +69,6 @@ def plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
-def reject_constant(name: str) -> float:
-    """``json.loads`` hook: NaN and Infinity are not JSON."""
-    raise ValueError(f"{name} is not a JSON number")
-
-
 def vec(values: Any, limit: int = 4) -> str:
     """Up to ``limit`` numbers of a vector, for messages."""
     items = [fmt(float(v)) for v in list(values)[:limit]]

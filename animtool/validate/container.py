@@ -6,15 +6,12 @@ Never raises on bad input: each problem is an issue, and an unusable file sets `
 
 from __future__ import annotations
 
-import json
 import os
 import stat
-import struct
 from pathlib import Path
 from typing import Any
 
 from animtool.io import container
-from animtool.validate.common import reject_constant, show
 from animtool.validate.state import State
 
 
@@ -94,84 +91,26 @@ def read_regular(path: Path, limit: int) -> bytes | None:
 
 
 def _parse_glb(st: State, data: bytes) -> tuple[dict[str, Any], memoryview | None] | None:
-    if len(data) < 20:
-        st.add("GLB_INVALID", f"Expected at least 20 bytes (header and a chunk), got "
-                              f"{len(data)}")
+    """The document and BIN chunk of a GLB (io's parser); every framing fault is an issue."""
+    try:
+        chunks = container.split_glb(data)
+    except container.ContainerError as exc:
+        st.add(exc.kind, _sentence(exc.message))
         return None
-    _, version, length = struct.unpack_from("<4sII", data, 0)
-    if version != 2:
-        st.add("GLB_INVALID", f"Expected GLB version 2, got {version}")
-        return None
-    if length > len(data):
-        st.add("GLB_INVALID", f"Truncated: the header declares {length} bytes, the file "
-                              f"has {len(data)}")
-        return None
-    if length % 4 or length < len(data):
-        st.add("GLB_INVALID", f"The header declares {length} bytes, the file has "
-                              f"{len(data)}{' (not a multiple of 4)' if length % 4 else ''}")
-        if length < 20:
-            return None
-    mem = memoryview(data)
-    offset, index = 12, 0
-    json_chunk: memoryview | None = None
-    bin_chunk: memoryview | None = None
-    while offset < length:
-        if offset + 8 > length:
-            st.add("GLB_INVALID", f"Truncated chunk {index} header at byte {offset}")
-            return None
-        chunk_len, chunk_type = struct.unpack_from("<II", data, offset)
-        start = offset + 8
-        if start + chunk_len > length:
-            st.add("GLB_INVALID", f"Chunk {index} declares {chunk_len} bytes at byte "
-                                  f"{start}, only {length - start} remain")
-            return None
-        if index == 0:
-            if chunk_type != container.CHUNK_JSON:
-                st.add("GLB_INVALID", f"Expected the first chunk to be JSON, got "
-                                      f"0x{chunk_type:08X}")
-                return None
-            json_chunk = mem[start:start + chunk_len]
-        elif chunk_type == container.CHUNK_BIN:
-            if index != 1:
-                st.add("GLB_INVALID", f"Expected the BIN chunk second, found it as chunk "
-                                      f"{index}")
-            elif bin_chunk is None:
-                bin_chunk = mem[start:start + chunk_len]
-        offset = start + ((chunk_len + 3) & ~3)
-        index += 1
-    if json_chunk is None:
-        st.add("GLB_INVALID", "The GLB has no JSON chunk")
-        return None
-    document = _parse_json(st, bytes(json_chunk))
-    if document is None:
-        return None
-    return document, bin_chunk
+    for note in chunks.notes:
+        st.add("GLB_INVALID", _sentence(note))
+    document = _parse_json(st, bytes(chunks.json))
+    return None if document is None else (document, chunks.bin)
 
 
 def _parse_json(st: State, text: bytes) -> dict[str, Any] | None:
-    values = text.count(b",") + text.count(b"[") + text.count(b"{")
-    if values > st.limits.max_json_values:
-        st.add("JSON_TOO_COMPLEX", f"Expected at most {st.limits.max_json_values} JSON "
-                                   f"values, the text holds about {values}")
-        return None
+    """The glTF JSON object (io's parser, within the JSON value limit), or None and an issue."""
     try:
-        doc = json.loads(text.decode("utf-8-sig"), parse_constant=reject_constant)
-    except UnicodeDecodeError as exc:
-        st.add("JSON_INVALID", f"Expected UTF-8 text: invalid byte at position {exc.start}")
+        return container.decode_json(text, st.limits.max_json_values)
+    except container.ContainerError as exc:
+        st.add(exc.kind, _sentence(exc.message))
         return None
-    except json.JSONDecodeError as exc:
-        st.add("JSON_INVALID", f"Expected glTF JSON or a GLB: {exc.msg} at line "
-                               f"{exc.lineno} column {exc.colno}")
-        return None
-    except ValueError as exc:  # NaN/Infinity literals, integers of over 4300 digits
-        st.add("JSON_INVALID", f"Expected standard JSON: {show(str(exc), 120)}")
-        return None
-    except RecursionError:
-        st.add("JSON_TOO_COMPLEX", "Expected JSON nested less than the parser's depth "
-                                   "limit (about 1000 levels)")
-        return None
-    if not isinstance(doc, dict):
-        st.add("JSON_INVALID", f"Expected a JSON object at the top level, got "
-                               f"{type(doc).__name__}")
-        return None
-    return doc
+
+
+def _sentence(text: str) -> str:
+    return text[:1].upper() + text[1:]

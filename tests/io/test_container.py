@@ -62,6 +62,40 @@ def test_parse_glb_header_only():
         container.parse_glb(struct.pack("<4sII", b"glTF", 2, 12) + bytes(8), "x.glb")
 
 
+def test_split_glb_gives_views_and_notes_faults_that_do_not_stop_reading():
+    data = glb((JSON_CHUNK, DOC_TEXT), (BIN_CHUNK, bytes(8)))
+    chunks = container.split_glb(data)
+    assert bytes(chunks.json) == DOC_TEXT and bytes(chunks.bin) == bytes(8)
+    assert chunks.notes == ()
+    padded = container.split_glb(data + bytes(4))  # the length field no longer covers the file
+    assert padded.notes and "declares" in padded.notes[0]
+    late = container.split_glb(glb((JSON_CHUNK, DOC_TEXT), (0x12345678, b"abcd"),
+                                   (BIN_CHUNK, bytes(4))))
+    assert late.bin is None and "BIN chunk second" in late.notes[0]
+
+
+def test_container_errors_carry_their_kind():
+    with pytest.raises(container.ContainerError) as info:
+        container.split_glb(b"glTF" + bytes(8))
+    assert info.value.kind == "GLB_INVALID" and info.value.message.startswith("truncated GLB")
+    with pytest.raises(container.ContainerError) as info:
+        container.parse_glb(glb((JSON_CHUNK, b"[1]")), "x.glb")
+    assert info.value.kind == "JSON_INVALID" and info.value.message.startswith("x.glb: ")
+    with pytest.raises(container.ContainerError) as info:
+        container.decode_json(b'{"a": [1, 2, 3, 4]}', max_values=2)
+    assert info.value.kind == "JSON_TOO_COMPLEX"
+    with pytest.raises(container.ContainerError) as info:
+        container.decode_json(b"[" * 100_000 + b"]" * 100_000)
+    assert info.value.kind == "JSON_TOO_COMPLEX"
+
+
+@pytest.mark.parametrize("text", [b'{"a": NaN}', b'{"a": -Infinity}'])
+def test_decode_json_is_standard_json(text):
+    with pytest.raises(container.ContainerError, match="not a glTF file") as info:
+        container.decode_json(text)
+    assert info.value.kind == "JSON_INVALID"
+
+
 def test_glb_bytes_layout_and_round_trip():
     data = container.glb_bytes(DOC, b"\1\2\3\4\5")
     magic, version, length = struct.unpack_from("<4sII", data, 0)
@@ -112,6 +146,16 @@ def test_decode_data_uri_rejects(uri):
     assert info.value.pointer == "/buffers/2/uri"
 
 
+def test_split_data_uri_gives_the_media_type():
+    assert container.split_data_uri("data:Text/Plain;charset=x;base64,AAEC", "/p") == (
+        "text/plain", b"\0\1\2")
+    assert container.split_data_uri("data:;base64,AAEC", "/p")[0] == ""
+    assert "application/octet-stream" in container.BUFFER_MEDIA_TYPES
+    with pytest.raises(container.ContainerError) as info:
+        container.split_data_uri("data:application/octet-stream,AAAA", "/p")
+    assert info.value.kind == "URI_INVALID"
+
+
 # ---------------------------------------------------------------------------- local URIs
 def test_resolve_local_uri_inside(tmp_path):
     (tmp_path / "sub dir").mkdir()
@@ -132,6 +176,18 @@ def test_resolve_local_uri_refuses(tmp_path, uri, match):
     with pytest.raises(InputError, match=match) as info:
         container.resolve_local_uri(uri, tmp_path, "/images/0/uri")
     assert info.value.pointer == "/images/0/uri"
+
+
+@pytest.mark.parametrize(("uri", "kind"), [
+    ("../x.bin", "URI_OUTSIDE_FOLDER"), ("/etc/passwd", "URI_OUTSIDE_FOLDER"),
+    ("file:///etc/passwd", "URI_OUTSIDE_FOLDER"), ("FILE:x.bin", "URI_OUTSIDE_FOLDER"),
+    ("http://example.com/x.bin", "URI_REMOTE"), ("//server/x.bin", "URI_REMOTE"),
+    ("\\\\server\\x.bin", "URI_REMOTE"), ("x.bin%00.png", "URI_INVALID"),
+])
+def test_resolve_local_uri_says_why(tmp_path, uri, kind):
+    with pytest.raises(container.ContainerError) as info:
+        container.resolve_local_uri(uri, tmp_path, "/buffers/0/uri")
+    assert info.value.kind == kind
 
 
 def test_resolve_local_uri_refuses_a_symlink_out(tmp_path):
