@@ -107,6 +107,8 @@ def decode_json(text: bytes, max_values: int | None = None) -> dict[str, Any]:
     """The glTF JSON object in ``text`` (UTF-8, a BOM tolerated; standard JSON only: no NaN or
     Infinity literals).
 
+    Integer-valued numbers in the properties the glTF schema types as integers (``1.0`` for
+    ``1``: JSON Schema counts both as integers) become Python ints (:func:`normalize_integers`).
     Raises :class:`ContainerError` (kind ``JSON_INVALID`` or ``JSON_TOO_COMPLEX``, message
     without the file name); ``max_values`` bounds the number of JSON values (about).
     """
@@ -130,6 +132,7 @@ def decode_json(text: bytes, max_values: int | None = None) -> dict[str, Any]:
     if not isinstance(doc, dict):
         raise ContainerError(f"not a glTF file: expected a JSON object at the top level, got "
                              f"{type(doc).__name__}", kind="JSON_INVALID")
+    normalize_integers(doc)
     return doc
 
 

@@ -13,6 +13,7 @@ unknown fields and rewrites ``asset`` (DESIGN.md section 9), which a lossless wr
 from __future__ import annotations
 
 import copy
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,6 +45,8 @@ ALLOWED_OUTPUT = {
                 (UNSIGNED_SHORT, True)},
 }
 OUTPUT_TYPE = {"translation": "VEC3", "rotation": "VEC4", "scale": "VEC3", "weights": "SCALAR"}
+
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -385,8 +388,13 @@ def _read_clips(document: dict[str, Any], reader: AccessorReader, node_count: in
             if path not in PATHS:
                 if path == "pointer" or "extensions" in target:
                     continue  # KHR_animation_pointer and friends: kept in the file, not sampled
-                raise InputError(f"Expected target.path in {list(PATHS)}, got {path!r}",
-                                 f"{cptr}/target/path")
+                if not isinstance(path, str):
+                    raise InputError(f"Expected target.path in {list(PATHS)}, got {path!r}",
+                                     f"{cptr}/target/path")
+                # any string is valid glTF (paths may grow); players ignore such a channel
+                _log.warning("ignoring %s: target.path %r is not one of %s", cptr, path[:60],
+                             ", ".join(PATHS))
+                continue
             node = target.get("node")
             if node is None:
                 continue  # the spec allows a target without node (extensions supply it)

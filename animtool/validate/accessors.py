@@ -51,10 +51,6 @@ def _check_accessors(st: State) -> list[bool]:
                                        f"{show(type_)}", f"{ptr}/type")
             good = False
         count = int_prop(st, acc, "count", ptr, "ACCESSOR_INVALID", minimum=1)
-        if count is not None and count > MAX_ACCESSOR_COUNT:
-            st.add("ACCESSOR_INVALID", f"Expected count <= {MAX_ACCESSOR_COUNT}, got "
-                                       f"{count}", f"{ptr}/count")
-            count = None
         normalized = acc.get("normalized", False)
         if not isinstance(normalized, bool):
             st.add("TYPE_MISMATCH", f"Expected normalized to be a boolean, got "
@@ -127,6 +123,41 @@ def _sparse_ok(st: State, sparse: Any, count: int, ptr: str) -> bool:
         return False
     return True
 
+def check_unused(st: State) -> None:
+    """Stage: UNUSED_OBJECT (info) for accessors no mesh, skin, animation sampler or GPU
+    instancing attribute references (the Khronos validator reports them the same way)."""
+    refs: list[Any] = []
+    for mesh in st.col["meshes"]:
+        prims = mesh.get("primitives") if mesh is not None else None
+        for prim in prims if isinstance(prims, list) else ():
+            if not isinstance(prim, dict):
+                continue
+            refs += [*_values(prim.get("attributes")), prim.get("indices")]
+            targets = prim.get("targets")
+            for target in targets if isinstance(targets, list) else ():
+                refs += _values(target)
+    refs += [skin.get("inverseBindMatrices") for skin in st.col["skins"] if skin is not None]
+    for anim in st.col["animations"]:
+        samplers = anim.get("samplers") if anim is not None else None
+        for sampler in samplers if isinstance(samplers, list) else ():
+            if isinstance(sampler, dict):
+                refs += [sampler.get("input"), sampler.get("output")]
+    for node in st.col["nodes"]:
+        ext = node.get("extensions") if node is not None else None
+        inst = ext.get("EXT_mesh_gpu_instancing") if isinstance(ext, dict) else None
+        refs += _values(inst.get("attributes") if isinstance(inst, dict) else None)
+    used = {r for r in refs if is_int(r)}
+    for i, acc in enumerate(st.col["accessors"]):
+        if acc is not None and i not in used:
+            st.add("UNUSED_OBJECT", f"Accessor {i} is not used by any mesh, skin or animation",
+                   f"/accessors/{i}")
+
+
+def _values(mapping: Any) -> list[Any]:
+    """The values of a JSON object (attribute name -> accessor), or none."""
+    return list(mapping.values()) if isinstance(mapping, dict) else []
+
+
 # ---------------------------------------------------------------------------- decoding
 def decode(st: State, index: int, purpose: str) -> np.ndarray | None:
     """Accessor ``index`` as float64 ``(count, components)``, or None (and an issue)."""
@@ -142,6 +173,11 @@ def decode(st: State, index: int, purpose: str) -> np.ndarray | None:
 
 def _decode_within_budget(st: State, index: int, acc: dict[str, Any],
                           purpose: str) -> np.ndarray | None:
+    if acc["count"] > MAX_ACCESSOR_COUNT:  # valid glTF, but more than the loader reads
+        st.add("ACCESSOR_INVALID", f"Expected count <= {MAX_ACCESSOR_COUNT} (what animtool "
+                                   f"reads) for the {purpose}, got {acc['count']}",
+               f"/accessors/{index}/count")
+        return None
     ncomp = element_layout(acc["componentType"], acc["type"]).components
     size = acc["count"] * ncomp * 8
     views = {acc.get("bufferView")}

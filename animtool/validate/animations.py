@@ -76,11 +76,18 @@ def _check_channel(st: State, cptr: str, ci: int, channel: Any, infos: list[Samp
         st.add("TYPE_MISMATCH", "Expected a 'target' object", f"{cptr}/target")
         return
     path = target.get("path")
-    if not isinstance(path, str) or path not in ALLOWED_OUTPUT:
+    if not isinstance(path, str):
+        st.add("TYPE_MISMATCH", f"Expected target.path to be a string, got {show(path)}"
+               if path is not None else "Expected required property 'path'",
+               f"{cptr}/target/path" if path is not None else f"{cptr}/target")
+        return
+    if path not in ALLOWED_OUTPUT:
         if path == "pointer" or "extensions" in target:
             return  # KHR_animation_pointer and friends: not checked here
+        # the schema admits any string (paths may grow): players ignore the channel
         st.add("ANIMATION_PATH_INVALID", f"Expected target.path in {list(ALLOWED_OUTPUT)}, got "
-                                         f"{show(path)}", f"{cptr}/target/path")
+                                         f"{show(path)}; the channel is ignored",
+               f"{cptr}/target/path")
         return
     node = target.get("node")
     if node is None:

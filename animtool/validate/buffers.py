@@ -72,9 +72,15 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
             continue
         if uri.startswith("data:"):
             try:
-                out[i] = container.decode_data_uri(uri, f"{ptr}/uri")
+                media, out[i] = container.split_data_uri(uri, f"{ptr}/uri")
             except container.ContainerError as exc:
                 st.add(exc.kind, exc.message, f"{ptr}/uri")
+                continue
+            if media not in container.BUFFER_MEDIA_TYPES:
+                st.add("BUFFER_DATA_URI_MIME_TYPE_INVALID",
+                       f"Expected the data URI's media type to be "
+                       f"{' or '.join(container.BUFFER_MEDIA_TYPES)}, got {show(media)}",
+                       f"{ptr}/uri")
             continue
         target = _resolve_uri(st, uri, f"{ptr}/uri")
         if target is None:

@@ -89,6 +89,10 @@ _RULE_LIST = (
     # -- buffers and URIs
     _r("BUFFER_MISSING_DATA", ERROR, "A buffer has no uri and is not the GLB's BIN chunk.",
        "Give the buffer a uri, or embed it as the first buffer of a GLB."),
+    _r("BUFFER_DATA_URI_MIME_TYPE_INVALID", ERROR,
+       "A buffer's data URI has a media type other than application/octet-stream or "
+       "application/gltf-buffer.",
+       "Write the buffer as 'data:application/octet-stream;base64,...'."),
     _r("BUFFER_FILE_MISSING", ERROR, "A buffer's external file does not exist.",
        "Ship the .bin beside the .gltf, or pack the asset as .glb."),
     _r("BUFFER_BYTE_LENGTH_MISMATCH", ERROR, "A buffer holds fewer bytes than its byteLength.",
@@ -108,6 +112,8 @@ _RULE_LIST = (
        "byteStride is not a multiple of 4 in 4..252.", "Use a byteStride of 4..252, step 4."),
     _r("ACCESSOR_INVALID", ERROR, "componentType, type, count or byteOffset is invalid.",
        "Use the glTF enums and a count of at least 1."),
+    _r("UNUSED_OBJECT", INFO, "An accessor is not used by any mesh, skin or animation.",
+       "Remove the accessor, or reference it where it was meant to be used."),
     _r("ACCESSOR_TOO_LONG", ERROR, "An accessor's data does not fit in its bufferView.",
        "Fix count/byteOffset/byteStride, or re-export the buffer."),
     _r("ACCESSOR_TOTAL_OFFSET_ALIGNMENT", ERROR,
@@ -124,8 +130,9 @@ _RULE_LIST = (
     _r("ANIMATION_INTERPOLATION_INVALID", ERROR,
        "A sampler's interpolation is not STEP, LINEAR or CUBICSPLINE.",
        "Use STEP, LINEAR or CUBICSPLINE."),
-    _r("ANIMATION_PATH_INVALID", ERROR,
-       "A channel's target.path is not translation, rotation, scale or weights.",
+    _r("ANIMATION_PATH_INVALID", WARNING,
+       "A channel's target.path is not translation, rotation, scale or weights; the channel is "
+       "ignored (Khronos: VALUE_NOT_IN_LIST).",
        "Use a glTF path, or KHR_animation_pointer with path 'pointer'."),
     _r("ANIMATION_CHANNEL_NO_NODE", INFO, "A channel has no target node; players ignore it.",
        "Give the channel a target node, or remove it."),

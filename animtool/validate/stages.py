@@ -42,6 +42,7 @@ STAGES: tuple[Stage, ...] = (
     nodes.check_scenes,  # scene roots
     skins.check,  # joints, skeleton, inverse bind matrices, joint indices
     animations.check,  # samplers (key times decoded) and channels
+    accessors.check_unused,  # accessors nothing references (info)
     # 3. data and animation semantics, on what decoded
     outputs.check,  # output formats and counts, rotations, constant tracks
     poses.check,  # zero-length clips, bind poses and clip poses that explode

@@ -125,6 +125,34 @@ def test_parse_json_rejects(text):
         container.parse_json(text, "x.gltf")
 
 
+def test_decode_json_reads_integer_valued_floats_as_integers():
+    """JSON Schema (draft 2020-12) counts 1.0 as an integer; glTF's integer properties get
+    ints, numbers elsewhere and extras stay as written."""
+    text = (b'{"asset": {"version": "2.0"}, "scene": 0.0, "nodes": [{"children": [1.0, 2], '
+            b'"mesh": 0.0, "translation": [1.0, 0.0, 0.0], "extras": {"count": 1.0}}], '
+            b'"meshes": [{"primitives": [{"attributes": {"POSITION": 3.0}, '
+            b'"targets": [{"POSITION": 4.0}]}]}], '
+            b'"accessors": [{"count": 3.0, "min": [1.0], "byteOffset": 1e300}], '
+            b'"animations": [{"channels": [{"sampler": 0.0, "target": {"node": 1.0, '
+            b'"path": "rotation"}}]}]}')
+    doc = container.decode_json(text)
+    node = doc["nodes"][0]
+    assert doc["scene"] == 0 and type(doc["scene"]) is int
+    assert [type(c) for c in node["children"]] == [int, int] and type(node["mesh"]) is int
+    assert [type(v) for v in node["translation"]] == [float] * 3
+    assert type(node["extras"]["count"]) is float
+    prim = doc["meshes"][0]["primitives"][0]
+    assert type(prim["attributes"]["POSITION"]) is int
+    assert type(prim["targets"][0]["POSITION"]) is int
+    acc = doc["accessors"][0]
+    assert type(acc["count"]) is int and type(acc["min"][0]) is float
+    assert type(acc["byteOffset"]) is float  # beyond 2^53: no exact integer, left alone
+    channel = doc["animations"][0]["channels"][0]
+    assert type(channel["sampler"]) is int and type(channel["target"]["node"]) is int
+    deep = b'{"extensions": {"x": ' + b'{"a": ' * 900 + b"1.0" + b"}" * 900 + b"}}"
+    assert container.decode_json(deep)["extensions"]["x"]["a"]  # no recursion on the walk
+
+
 def test_parse_json_tolerates_a_bom():
     assert container.parse_json(b"\xef\xbb\xbf" + DOC_TEXT, "x.gltf") == DOC
 

@@ -423,6 +423,30 @@ def _pointer_channel(rig: Rig) -> None:
             "pointer": "/nodes/2/scale"}}}})
 
 
+def _unused_huge_accessor(rig: Rig) -> None:
+    """An accessor of count 2^31 without bufferView (all zeros) that nothing uses: valid."""
+    rig.doc["accessors"].append({"componentType": FLOAT, "type": "SCALAR", "count": 1 << 31})
+
+
+def _float_indices(rig: Rig) -> None:
+    """Indices and counts written 1.0: JSON Schema integers (draft 2020-12), like 1."""
+    rig.doc["nodes"][0]["children"] = [float(c) for c in rig.doc["nodes"][0]["children"]]
+    rig.doc["scenes"][0]["nodes"] = [float(n) for n in rig.doc["scenes"][0]["nodes"]]
+    rig.doc["scene"] = 0.0
+    channel = _anim(rig, 0)["channels"][0]
+    channel["sampler"] = float(channel["sampler"])
+    channel["target"]["node"] = float(channel["target"]["node"])
+    sampler = _anim(rig, 0)["samplers"][0]
+    sampler["input"] = float(sampler["input"])
+    rig.doc["skins"][0]["joints"] = [float(j) for j in rig.doc["skins"][0]["joints"]]
+    acc = rig.accessor("wave_times")
+    acc["count"] = float(acc["count"])
+    acc["componentType"] = float(acc["componentType"])
+    rig.view_of("wave_times")["byteLength"] = float(rig.view_of("wave_times")["byteLength"])
+    attrs = rig.doc["meshes"][0]["primitives"][0]["attributes"]
+    attrs["POSITION"] = float(attrs["POSITION"])
+
+
 def _json_deep(_rig: Rig) -> bytes:
     return (b'{"asset":{"version":"2.0"},"extras":' + b"[" * 100_000 + b"]" * 100_000 + b"}")
 
@@ -474,6 +498,15 @@ CASES: list[Case] = [
          _edit(_ibm_values(lambda m: m.__setitem__(slice(None), m @ np.diag([100, 100, 100, 1])))),
          broken=False),
     Case("meshopt_view", "valid", None, _edit(_meshopt(corrupt=False)), broken=False),
+    # -- issue 21 item 4: verdicts that follow the spec and the Khronos validator
+    Case("accessor_unused_count_2_31", "valid", "UNUSED_OBJECT", _edit(_unused_huge_accessor),
+         broken=False),
+    Case("path_position", "animation", "ANIMATION_PATH_INVALID",
+         _edit(_set(f"{A}/1/channels/0/target/path", "position")), broken=False),
+    Case("indices_written_as_floats", "valid", None, _edit(_float_indices), broken=False),
+    Case("data_uri_text_plain", "buffers", "BUFFER_DATA_URI_MIME_TYPE_INVALID",
+         _raw(lambda r: r.gltf_embedded().replace(b"data:application/octet-stream;",
+                                                  b"data:text/plain;")), suffix=".gltf"),
     # -- container
     Case("glb_truncated", "container", "GLB_INVALID", _raw(lambda r: r.glb()[:-40])),
     Case("glb_version_1", "container", "GLB_INVALID",
@@ -580,9 +613,7 @@ CASES: list[Case] = [
          khronos_differs="Khronos only warns (VALUE_NOT_IN_LIST: enums may grow); no player "
                          "can sample an unknown interpolation, and the loader refuses it"),
     Case("path_unknown", "animation", "ANIMATION_PATH_INVALID",
-         _edit(_set(f"{A}/1/channels/0/target/path", "color")),
-         khronos_differs="Khronos only warns (VALUE_NOT_IN_LIST); the channel cannot be "
-                         "applied, and the loader refuses it"),
+         _edit(_set(f"{A}/1/channels/0/target/path", "color")), broken=False),
     Case("channel_sampler_oob", "references", "UNRESOLVED_REFERENCE",
          _edit(_set(f"{A}/1/channels/0/sampler", 3))),
     Case("channel_node_oob", "references", "UNRESOLVED_REFERENCE",
