@@ -155,37 +155,44 @@ _INTEGER_KEYS = frozenset((
 ))
 _MAP_KEYS = frozenset(("attributes",))  # objects whose values are integers
 _MAP_LIST_KEYS = frozenset(("targets",))  # arrays of such objects (morph targets)
+_CONVERTED_KEYS = _INTEGER_KEYS | _MAP_KEYS | _MAP_LIST_KEYS
 
 
 def normalize_integers(document: dict[str, Any]) -> None:
     """Turn integer-valued floats (``1.0``) into ints, in place, in the properties the glTF
     schema types as integers. JSON Schema (draft 2020-12, glTF's) counts ``1.0`` as an
     integer, and so does the Khronos validator; Python's ``json`` reads it as a float.
-    ``extras`` are left as written. Iterative: any nesting depth the parser accepted."""
+    ``extras`` are left as written. Iterative (any nesting depth the parser accepted); costs
+    about as much as the JSON parse."""
     stack: list[Any] = [document]
     while stack:
         node = stack.pop()
-        if isinstance(node, list):
-            stack.extend(item for item in node if isinstance(item, dict | list))
+        if type(node) is list:
+            stack.extend(item for item in node if type(item) is dict or type(item) is list)
             continue
+        for key in _CONVERTED_KEYS.intersection(node):
+            node[key] = _integers(key, node[key])
         for key, value in node.items():
-            if key == "extras":
-                continue
-            if key in _INTEGER_KEYS:
-                if isinstance(value, float):
-                    node[key] = value = _as_int(value)
-                elif isinstance(value, list):
-                    node[key] = value = [_as_int(v) if isinstance(v, float) else v
-                                         for v in value]
-            elif key in _MAP_KEYS and isinstance(value, dict):
-                node[key] = value = {k: _as_int(v) if isinstance(v, float) else v
-                                     for k, v in value.items()}
-            elif key in _MAP_LIST_KEYS and isinstance(value, list):
-                node[key] = value = [
-                    {k: _as_int(v) if isinstance(v, float) else v for k, v in item.items()}
-                    if isinstance(item, dict) else item for item in value]
-            if isinstance(value, dict | list):
-                stack.append(value)
+            if type(value) is dict:
+                if key != "extras":
+                    stack.append(value)
+            elif type(value) is list and value and type(value[0]) in (dict, list):
+                stack.append(value)  # arrays of numbers (min, matrix, weights) hold no index
+
+
+def _integers(key: str, value: Any) -> Any:
+    """``value`` of property ``key`` with its integer-valued floats as ints."""
+    if key in _INTEGER_KEYS:
+        if type(value) is float:
+            return _as_int(value)
+        if type(value) is list:
+            return [_as_int(v) if type(v) is float else v for v in value]
+    elif type(value) is dict:  # attributes
+        return {k: _as_int(v) if type(v) is float else v for k, v in value.items()}
+    elif type(value) is list:  # targets
+        return [{k: _as_int(v) if type(v) is float else v for k, v in item.items()}
+                if type(item) is dict else item for item in value]
+    return value
 
 
 def _as_int(value: float) -> int | float:
