@@ -248,8 +248,13 @@ def split_data_uri(uri: str, pointer: str) -> tuple[str, bytes]:
         data = base64.b64decode(payload, validate=True)
     except (binascii.Error, ValueError):
         raise ContainerError("Data URI is not valid base64", pointer, kind="URI_INVALID") from None
-    media = header[len("data:"):-len(";base64")].split(";", 1)[0].strip().lower()
-    return media, data
+    return data_uri_media_type(uri), data
+
+
+def data_uri_media_type(uri: str) -> str:
+    """The media type of a ``data:`` URI, lower-cased, without parameters (``""`` if none)."""
+    header = uri.partition(",")[0]
+    return header[len("data:"):].split(";", 1)[0].strip().lower()
 
 
 def _quote(uri: str, limit: int = 120) -> str:

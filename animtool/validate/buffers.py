@@ -21,6 +21,7 @@ def check(st: State) -> None:
         st.buffers = list(st.preloaded)
     else:
         st.buffers = _check_buffers(st, st.bin_chunk)
+    _check_media_types(st)
     _check_images(st)
     st.view_ok, st.view_compressed = _check_buffer_views(st)
 
@@ -72,15 +73,9 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
             continue
         if uri.startswith("data:"):
             try:
-                media, out[i] = container.split_data_uri(uri, f"{ptr}/uri")
+                out[i] = container.decode_data_uri(uri, f"{ptr}/uri")
             except container.ContainerError as exc:
                 st.add(exc.kind, exc.message, f"{ptr}/uri")
-                continue
-            if media not in container.BUFFER_MEDIA_TYPES:
-                st.add("BUFFER_DATA_URI_MIME_TYPE_INVALID",
-                       f"Expected the data URI's media type to be "
-                       f"{' or '.join(container.BUFFER_MEDIA_TYPES)}, got {show(media)}",
-                       f"{ptr}/uri")
             continue
         target = _resolve_uri(st, uri, f"{ptr}/uri")
         if target is None:
@@ -111,6 +106,21 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
                    f"/buffers/{i}")
             out[i] = None
     return out
+
+
+def _check_media_types(st: State) -> None:
+    """A buffer's data URI says application/octet-stream or application/gltf-buffer (the
+    loader reads any; Khronos and the spec do not)."""
+    for i, buf in enumerate(st.col["buffers"]):
+        uri = buf.get("uri") if buf is not None else None
+        if not isinstance(uri, str) or not uri.startswith("data:"):
+            continue
+        media = container.data_uri_media_type(uri)
+        if media not in container.BUFFER_MEDIA_TYPES:
+            st.add("BUFFER_DATA_URI_MIME_TYPE_INVALID",
+                   f"Expected the data URI's media type to be "
+                   f"{' or '.join(container.BUFFER_MEDIA_TYPES)}, got {show(media)}",
+                   f"/buffers/{i}/uri")
 
 
 def _check_images(st: State) -> None:

@@ -20,7 +20,15 @@ from validate.corpus import CASE_BY_NAME, build_case, make_rig
 
 from animtool.errors import InputError
 from animtool.io import load, load_bytes
-from animtool.validate import ERROR, INFO, WARNING, Issue, validate_bytes, validate_file
+from animtool.validate import (
+    ERROR,
+    INFO,
+    WARNING,
+    Issue,
+    validate_asset,
+    validate_bytes,
+    validate_file,
+)
 
 # case -> (code, severity, pointer) animtool must report; None: no issue at all
 VERDICTS = {
@@ -54,6 +62,12 @@ def test_severities_match_khronos(name: str, tmp_path: Path):
     theirs = (report["numErrors"], report["numWarnings"], report["numInfos"])
     assert _severities(validate_file(path)) == theirs, khronos.format_issues(
         report, severities=(0, 1, 2))
+
+
+@pytest.mark.parametrize("name", VERDICTS)
+def test_validate_asset_agrees_on_the_files_the_loader_reads(name: str, tmp_path: Path):
+    path = build_case(CASE_BY_NAME[name], tmp_path)
+    assert validate_asset(load(path)) == validate_file(path)
 
 
 def test_a_used_accessor_beyond_the_read_limit_is_still_an_error():

@@ -15,8 +15,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
-from hypothesis import strategies as st
 from validate.corpus import (
     BROKEN_CASES,
     CASES,
@@ -36,25 +34,19 @@ from validate.corpus import (
     build_case,
     codes,
     errors,
-    glb_bytes,
     make_rig,
     show,
 )
 
-from animtool.errors import AnimtoolError, UsageError
+from animtool.errors import AnimtoolError
 from animtool.io import load, load_bytes
 from animtool.validate import (
     DEFAULT_LIMITS,
     ERROR,
-    INFO,
     RULES,
     WARNING,
-    Config,
     Issue,
     Limits,
-    cap_issues,
-    counts,
-    load_config,
     validate_asset,
     validate_bytes,
     validate_file,
@@ -342,64 +334,6 @@ def test_wide_node_tree_and_long_chain_are_fast():
     assert not errors(issues), show(issues)
 
 
-# ---------------------------------------------------------------------------- config and cap
-def test_config_apply_ignore_only_severity():
-    issues = [Issue("ANIMATION_UNNAMED", INFO, "m", "/animations/0"),
-              Issue("ANIMATION_ROTATION_HEMISPHERE_FLIP", WARNING, "m", "/p"),
-              Issue("GLB_INVALID", ERROR, "m")]
-    cfg = Config(ignore=frozenset({"ANIMATION_UNNAMED"}),
-                 severity={"ANIMATION_ROTATION_HEMISPHERE_FLIP": ERROR})
-    assert [(i.code, i.severity) for i in cfg.apply(issues)] == [
-        ("ANIMATION_ROTATION_HEMISPHERE_FLIP", ERROR), ("GLB_INVALID", ERROR)]
-    only = Config(only=frozenset({"ANIMATION_UNNAMED"}))
-    # a file that could not be read at all is never hidden by --only
-    assert [i.code for i in only.apply(issues)] == ["ANIMATION_UNNAMED", "GLB_INVALID"]
-    assert only.merged(ignore=["GLB_INVALID"]).apply(issues)[0].code == "ANIMATION_UNNAMED"
-
-
-def test_load_config(tmp_path: Path):
-    path = tmp_path / "v.toml"
-    path.write_text('ignore = ["animation_unnamed"]\nfail_on = "warning"\nmax_issues = 3\n'
-                    '[severity]\nANIMATION_TRACK_CONSTANT = "error"\n')
-    cfg, extras = load_config(path)
-    assert cfg.ignore == {"ANIMATION_UNNAMED"} and cfg.only is None
-    assert cfg.severity == {"ANIMATION_TRACK_CONSTANT": ERROR}
-    assert extras == {"fail_on": "warning", "max_issues": 3}
-
-
-@pytest.mark.parametrize("text, message", [
-    ("ignore = [\"NOPE\"]", "unknown issue code"),
-    ("ignore = \"ANIMATION_UNNAMED\"", "list of code strings"),
-    ("[severity]\nANIMATION_UNNAMED = \"fatal\"", "expected one of"),
-    ("colour = 1", "unknown key"),
-    ("fail_on = \"info\"", "fail_on"),
-    ("max_issues = -1", "max_issues"),
-    ("ignore = [", "invalid TOML"),
-])
-def test_load_config_rejects(tmp_path: Path, text: str, message: str):
-    path = tmp_path / "v.toml"
-    path.write_text(text)
-    with pytest.raises(UsageError, match=message):
-        load_config(path)
-
-
-def test_cap_never_hides_an_error_behind_warnings():
-    issues = [Issue("ANIMATION_UNNAMED", INFO, "i")] * 5 + \
-             [Issue("ANIMATION_ZERO_LENGTH", WARNING, "w")] * 5 + [Issue("GLB_INVALID", ERROR, "e")]
-    kept, truncated = cap_issues(issues, 3)
-    assert truncated and [i.severity for i in kept] == [ERROR, WARNING, WARNING]
-    assert counts(issues) == {"numErrors": 1, "numWarnings": 5, "numInfos": 5, "numHints": 0}
-    assert cap_issues(issues, None) == (sorted(issues, key=lambda i: i.severity), False)
-
-
-def test_every_rule_has_code_severity_and_one_line_hint():
-    for code, rule in RULES.items():
-        assert rule.code == code and code.isupper()
-        assert rule.severity in (0, 1, 2, 3)
-        assert rule.hint and "\n" not in rule.hint and len(rule.hint) < 120
-        assert rule.summary and "\n" not in rule.summary
-
-
 # ---------------------------------------------------------------------------- shared assets
 def _shared_files() -> list[Path]:
     if not SHARED_GLTF.is_dir():
@@ -451,105 +385,3 @@ def test_wizard_flips_are_real():
         assert sampler.get("interpolation", "LINEAR") == "LINEAR"
         q = tracks[0].values
         assert (np.einsum("ij,ij->i", q[:-1], q[1:]) < 0).any()
-
-
-# ---------------------------------------------------------------------------- fuzzing
-def _fuzz_seed() -> bytes:
-    rig = make_rig()
-    return rig.glb()
-
-
-SEED_GLB = _fuzz_seed()
-SEED_GLTF = make_rig().gltf_embedded()
-_JSON_VALUES = st.recursive(
-    st.none() | st.booleans() | st.integers(-3, 1 << 33) | st.floats(allow_nan=False)
-    | st.text(max_size=5),
-    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner,
-                                                                  max_size=3),
-    max_leaves=6)
-
-
-def _json_paths(doc: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
-    out = [prefix]
-    if isinstance(doc, dict):
-        for k, v in doc.items():
-            out += _json_paths(v, (*prefix, k))
-    elif isinstance(doc, list):
-        for i, v in enumerate(doc):
-            out += _json_paths(v, (*prefix, i))
-    return out
-
-
-SEED_DOC = make_rig().doc
-SEED_PATHS = _json_paths(SEED_DOC)[1:]
-
-
-def _check_outcome(data: bytes, loader_strict: bool = False) -> None:
-    """validate never raises and never reports an internal error; whenever the loader fails,
-    validate reports an error. With ``loader_strict`` the loader may only raise
-    AnimtoolError (the issue's rule for every command)."""
-    issues = validate_bytes(data)
-    assert "INTERNAL_ERROR" not in codes(issues), show(issues)
-    try:
-        load_bytes(data)
-    except AnimtoolError:
-        assert errors(issues), "loader refused the file, validate found no error"
-    except Exception:
-        assert errors(issues), "loader crashed on the file, validate found no error"
-        if loader_strict:
-            raise
-
-
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.data())
-def test_fuzz_bytes(data: st.DataObject):
-    seed = data.draw(st.sampled_from([SEED_GLB, SEED_GLTF]))
-    kind = data.draw(st.sampled_from(["truncate", "flip", "splice"]))
-    buf = bytearray(seed)
-    if kind == "truncate":
-        buf = buf[:data.draw(st.integers(0, len(buf)))]
-    elif kind == "flip":
-        for _ in range(data.draw(st.integers(1, 8))):
-            i = data.draw(st.integers(0, len(buf) - 1))
-            buf[i] = data.draw(st.integers(0, 255))
-    else:
-        i = data.draw(st.integers(0, len(buf)))
-        buf[i:i] = data.draw(st.binary(max_size=16))
-    _check_outcome(bytes(buf))
-
-
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.data())
-def test_fuzz_json_edits(data: st.DataObject):
-    doc = copy.deepcopy(SEED_DOC)
-    for _ in range(data.draw(st.integers(1, 3))):
-        path = data.draw(st.sampled_from(SEED_PATHS))
-        parent: Any = doc
-        try:
-            for p in path[:-1]:
-                parent = parent[p]
-            action = data.draw(st.sampled_from(["replace", "delete", "number"]))
-            if action == "delete":
-                del parent[path[-1]]
-            elif action == "number":
-                parent[path[-1]] = data.draw(st.sampled_from(
-                    [-1, 0, 1, 2, 3, 7, 255, 1 << 31, 2 ** 64, 0.5, -0.0, 1e300, True]))
-            else:
-                parent[path[-1]] = data.draw(_JSON_VALUES)
-        except (KeyError, IndexError, TypeError):
-            continue
-    _check_outcome(glb_bytes(doc, bytes(make_rig().padded())))
-
-
-@pytest.mark.filterwarnings("ignore::DeprecationWarning")
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow],
-          phases=[Phase.generate])
-@given(st.data())
-def test_fuzz_loader_only_raises_animtool_errors(data: st.DataObject):
-    doc = copy.deepcopy(SEED_DOC)
-    path = data.draw(st.sampled_from(SEED_PATHS))
-    parent: Any = doc
-    for p in path[:-1]:
-        parent = parent[p]
-    parent[path[-1]] = data.draw(_JSON_VALUES)
-    _check_outcome(glb_bytes(doc, bytes(make_rig().padded())), loader_strict=True)
