@@ -2,6 +2,12 @@
 
 Reading is bounded and local: declared lengths are checked against the real bytes, and URIs are
 resolved only inside the asset's own folder. Nothing is fetched from the network.
+
+This is the one GLB parser (:func:`split_glb`), JSON parser (:func:`decode_json`) and URI policy
+(:func:`resolve_local_uri`, :func:`split_data_uri`) of animtool: the loader calls them through
+:func:`parse_glb`/:func:`parse_json` and stops at the first :class:`ContainerError`;
+:mod:`animtool.validate` calls them directly and reports each error under its ``kind`` (a rule
+code) with its JSON pointer, and the non-fatal :attr:`GlbChunks.notes` as well.
 """
 
 from __future__ import annotations
@@ -26,12 +32,16 @@ MAX_FILE_BYTES = 2 << 30  # 2 GiB: the GLB length field is 32-bit anyway
 BUFFER_MEDIA_TYPES = ("application/octet-stream", "application/gltf-buffer")  # glTF 2.0, 3.6.1.1
 
 
+# what a ContainerError can be: the animtool.validate rule codes it is reported under
+ERROR_KINDS = ("GLB_INVALID", "JSON_INVALID", "JSON_TOO_COMPLEX", "URI_INVALID", "URI_REMOTE",
+               "URI_OUTSIDE_FOLDER", "BUFFER_FILE_MISSING")
+
+
 class ContainerError(InputError):
     """A problem of the container (GLB framing, JSON text) or of a URI.
 
-    ``kind`` names it with the code :mod:`animtool.validate` reports it under: ``GLB_INVALID``,
-    ``JSON_INVALID``, ``JSON_TOO_COMPLEX``, ``URI_INVALID``, ``URI_REMOTE``,
-    ``URI_OUTSIDE_FOLDER`` or ``BUFFER_FILE_MISSING``. The loader raises it as any InputError;
+    ``kind`` (one of :data:`ERROR_KINDS`) names it with the code :mod:`animtool.validate`
+    reports it under. The loader raises it as any InputError;
     the validator turns it into an issue and goes on.
     """
 

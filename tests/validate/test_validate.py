@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 import tracemalloc
 from collections.abc import Callable
 from pathlib import Path
@@ -107,6 +108,14 @@ def test_every_rule_has_a_test():
     covered = {c.code for c in CASES if c.code}
     covered |= set(TESTED_ELSEWHERE)
     assert set(RULES) - covered == set()
+
+
+def test_every_container_error_kind_is_a_rule():
+    """The validator reports io's container errors under their kind: each must be a rule."""
+    from animtool.io import container
+
+    used = set(re.findall(r'kind="([A-Z_]+)"', Path(container.__file__).read_text()))
+    assert used <= set(container.ERROR_KINDS) <= set(RULES)
 
 
 # rules tested by dedicated tests below (or in tests/cli/test_cli_validate.py)
