@@ -13,6 +13,7 @@ unknown fields and rewrites ``asset`` (DESIGN.md section 9), which a lossless wr
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,8 @@ from animtool.errors import InputError
 from animtool.io import container
 from animtool.io.accessors import FLOAT, AccessorReader
 from animtool.io.source import ALLOWED_OUTPUT, OUTPUT_TYPE, GltfSource
+
+_log = logging.getLogger(__name__)
 
 
 def load(path: str | Path) -> Asset:
@@ -351,8 +354,13 @@ def _read_clips(document: dict[str, Any], reader: AccessorReader, node_count: in
             if path not in PATHS:
                 if path == "pointer" or "extensions" in target:
                     continue  # KHR_animation_pointer and friends: kept in the file, not sampled
-                raise InputError(f"Expected target.path in {list(PATHS)}, got {path!r}",
-                                 f"{cptr}/target/path")
+                if not isinstance(path, str):
+                    raise InputError(f"Expected target.path in {list(PATHS)}, got {path!r}",
+                                     f"{cptr}/target/path")
+                # any string is valid glTF (paths may grow); players ignore such a channel
+                _log.warning("ignoring %s: target.path %r is not one of %s", cptr, path[:60],
+                             ", ".join(PATHS))
+                continue
             node = target.get("node")
             if node is None:
                 continue  # the spec allows a target without node (extensions supply it)

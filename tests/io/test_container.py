@@ -62,6 +62,40 @@ def test_parse_glb_header_only():
         container.parse_glb(struct.pack("<4sII", b"glTF", 2, 12) + bytes(8), "x.glb")
 
 
+def test_split_glb_gives_views_and_notes_faults_that_do_not_stop_reading():
+    data = glb((JSON_CHUNK, DOC_TEXT), (BIN_CHUNK, bytes(8)))
+    chunks = container.split_glb(data)
+    assert bytes(chunks.json) == DOC_TEXT and bytes(chunks.bin) == bytes(8)
+    assert chunks.notes == ()
+    padded = container.split_glb(data + bytes(4))  # the length field no longer covers the file
+    assert padded.notes and "declares" in padded.notes[0]
+    late = container.split_glb(glb((JSON_CHUNK, DOC_TEXT), (0x12345678, b"abcd"),
+                                   (BIN_CHUNK, bytes(4))))
+    assert late.bin is None and "BIN chunk second" in late.notes[0]
+
+
+def test_container_errors_carry_their_kind():
+    with pytest.raises(container.ContainerError) as info:
+        container.split_glb(b"glTF" + bytes(8))
+    assert info.value.kind == "GLB_INVALID" and info.value.message.startswith("truncated GLB")
+    with pytest.raises(container.ContainerError) as info:
+        container.parse_glb(glb((JSON_CHUNK, b"[1]")), "x.glb")
+    assert info.value.kind == "JSON_INVALID" and info.value.message.startswith("x.glb: ")
+    with pytest.raises(container.ContainerError) as info:
+        container.decode_json(b'{"a": [1, 2, 3, 4]}', max_values=2)
+    assert info.value.kind == "JSON_TOO_COMPLEX"
+    with pytest.raises(container.ContainerError) as info:
+        container.decode_json(b"[" * 100_000 + b"]" * 100_000)
+    assert info.value.kind == "JSON_TOO_COMPLEX"
+
+
+@pytest.mark.parametrize("text", [b'{"a": NaN}', b'{"a": -Infinity}'])
+def test_decode_json_is_standard_json(text):
+    with pytest.raises(container.ContainerError, match="not a glTF file") as info:
+        container.decode_json(text)
+    assert info.value.kind == "JSON_INVALID"
+
+
 def test_glb_bytes_layout_and_round_trip():
     data = container.glb_bytes(DOC, b"\1\2\3\4\5")
     magic, version, length = struct.unpack_from("<4sII", data, 0)
@@ -91,6 +125,34 @@ def test_parse_json_rejects(text):
         container.parse_json(text, "x.gltf")
 
 
+def test_decode_json_reads_integer_valued_floats_as_integers():
+    """JSON Schema (draft 2020-12) counts 1.0 as an integer; glTF's integer properties get
+    ints, numbers elsewhere and extras stay as written."""
+    text = (b'{"asset": {"version": "2.0"}, "scene": 0.0, "nodes": [{"children": [1.0, 2], '
+            b'"mesh": 0.0, "translation": [1.0, 0.0, 0.0], "extras": {"count": 1.0}}], '
+            b'"meshes": [{"primitives": [{"attributes": {"POSITION": 3.0}, '
+            b'"targets": [{"POSITION": 4.0}]}]}], '
+            b'"accessors": [{"count": 3.0, "min": [1.0], "byteOffset": 1e300}], '
+            b'"animations": [{"channels": [{"sampler": 0.0, "target": {"node": 1.0, '
+            b'"path": "rotation"}}]}]}')
+    doc = container.decode_json(text)
+    node = doc["nodes"][0]
+    assert doc["scene"] == 0 and type(doc["scene"]) is int
+    assert [type(c) for c in node["children"]] == [int, int] and type(node["mesh"]) is int
+    assert [type(v) for v in node["translation"]] == [float] * 3
+    assert type(node["extras"]["count"]) is float
+    prim = doc["meshes"][0]["primitives"][0]
+    assert type(prim["attributes"]["POSITION"]) is int
+    assert type(prim["targets"][0]["POSITION"]) is int
+    acc = doc["accessors"][0]
+    assert type(acc["count"]) is int and type(acc["min"][0]) is float
+    assert type(acc["byteOffset"]) is float  # beyond 2^53: no exact integer, left alone
+    channel = doc["animations"][0]["channels"][0]
+    assert type(channel["sampler"]) is int and type(channel["target"]["node"]) is int
+    deep = b'{"extensions": {"x": ' + b'{"a": ' * 900 + b"1.0" + b"}" * 900 + b"}}"
+    assert container.decode_json(deep)["extensions"]["x"]["a"]  # no recursion on the walk
+
+
 def test_parse_json_tolerates_a_bom():
     assert container.parse_json(b"\xef\xbb\xbf" + DOC_TEXT, "x.gltf") == DOC
 
@@ -110,6 +172,16 @@ def test_decode_data_uri_rejects(uri):
     with pytest.raises(InputError, match=r"(data URI|base64)") as info:
         container.decode_data_uri(uri, "/buffers/2/uri")
     assert info.value.pointer == "/buffers/2/uri"
+
+
+def test_split_data_uri_gives_the_media_type():
+    assert container.split_data_uri("data:Text/Plain;charset=x;base64,AAEC", "/p") == (
+        "text/plain", b"\0\1\2")
+    assert container.split_data_uri("data:;base64,AAEC", "/p")[0] == ""
+    assert "application/octet-stream" in container.BUFFER_MEDIA_TYPES
+    with pytest.raises(container.ContainerError) as info:
+        container.split_data_uri("data:application/octet-stream,AAAA", "/p")
+    assert info.value.kind == "URI_INVALID"
 
 
 # ---------------------------------------------------------------------------- local URIs
@@ -132,6 +204,18 @@ def test_resolve_local_uri_refuses(tmp_path, uri, match):
     with pytest.raises(InputError, match=match) as info:
         container.resolve_local_uri(uri, tmp_path, "/images/0/uri")
     assert info.value.pointer == "/images/0/uri"
+
+
+@pytest.mark.parametrize(("uri", "kind"), [
+    ("../x.bin", "URI_OUTSIDE_FOLDER"), ("/etc/passwd", "URI_OUTSIDE_FOLDER"),
+    ("file:///etc/passwd", "URI_OUTSIDE_FOLDER"), ("FILE:x.bin", "URI_OUTSIDE_FOLDER"),
+    ("http://example.com/x.bin", "URI_REMOTE"), ("//server/x.bin", "URI_REMOTE"),
+    ("\\\\server\\x.bin", "URI_REMOTE"), ("x.bin%00.png", "URI_INVALID"),
+])
+def test_resolve_local_uri_says_why(tmp_path, uri, kind):
+    with pytest.raises(container.ContainerError) as info:
+        container.resolve_local_uri(uri, tmp_path, "/buffers/0/uri")
+    assert info.value.kind == kind
 
 
 def test_resolve_local_uri_refuses_a_symlink_out(tmp_path):
