@@ -11,6 +11,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from animtool.core.clip import Clip
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
@@ -58,6 +61,13 @@ class Asset:
             if sk.bone_of_node(node) is not None:
                 return sk
         return None
+
+    def rest_weights(self, node: int, width: int, count: int) -> NDArray[np.float64]:
+        """``(count, width)`` morph weights of ``node`` where no track animates them: the
+        mesh's default weights, else zeros."""
+        default = self.default_weights[node] if node < len(self.default_weights) else None
+        base = np.zeros(width) if default is None else np.asarray(default, float)
+        return np.repeat(base[None], count, axis=0)
 
     def with_clips(self, clips: Iterable[Clip]) -> Asset:
         """A new Asset with ``clips`` in place of the current clips."""

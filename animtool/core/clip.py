@@ -30,6 +30,10 @@ FloatArray = NDArray[np.float64]
 PATHS = ("translation", "rotation", "scale", "weights")
 INTERPOLATIONS = ("STEP", "LINEAR", "CUBICSPLINE")
 PATH_WIDTH = {"translation": 3, "rotation": 4, "scale": 3}
+TRS = ("translation", "rotation", "scale")
+MIN_KEY_RATE = 10.0  # Hz: keys sparser than this are hand-set, not a sampling rate
+MAX_KEY_RATE = 1000.0  # Hz: key rates above this are not taken as a sampling rate
+DISTINCT_GAP = 1e-6  # s, or this fraction of the time: closer times collapse in float32
 
 
 def _frozen(a: ArrayLike) -> FloatArray:
@@ -319,3 +323,94 @@ def bake_tracks(
                 vals = quat.make_continuous(vals)
             tracks.append(Track(node=node, path=path, times=t, values=vals))
     return tracks
+
+
+def key_rate(clips: Sequence[Clip]) -> float | None:
+    """The key rate (Hz) of ``clips``: the finest median key interval over their tracks
+    (rounded to a whole Hz within 0.1%), or ``None`` when outside
+    [:data:`MIN_KEY_RATE`, :data:`MAX_KEY_RATE`] (sparse hand-set keys are no sampling rate)."""
+    rates = []
+    for c in clips:
+        steps = [np.diff(tr.times) for tr in c.tracks if tr.key_count > 1]
+        steps = [s[s > 0] for s in steps]
+        flat = np.concatenate(steps) if steps else np.zeros(0)
+        if len(flat):
+            rates.append(1.0 / float(np.median(flat)))
+    if not rates:
+        return None
+    rate = max(rates)
+    if abs(rate - round(rate)) < 1e-3 * rate:
+        rate = float(round(rate))
+    return rate if MIN_KEY_RATE <= rate <= MAX_KEY_RATE else None
+
+
+def sample_bones(sk: Skeleton, clip: Clip, bones: Sequence[int], times: FloatArray
+                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Local TRS ``(F, n, 3|4|3)`` of ``bones`` only at ``times`` ``(F,)`` (rest where the
+    clip does not animate them): cheaper than :meth:`Clip.sample` for a few bones."""
+    f = len(times)
+    b = np.asarray(bones, dtype=np.int64)
+    out = {
+        "translation": np.repeat(sk.rest_translation[b][None], f, axis=0),
+        "rotation": np.repeat(sk.rest_rotation[b][None], f, axis=0),
+        "scale": np.repeat(sk.rest_scale[b][None], f, axis=0),
+    }
+    where = {int(sk.nodes[bone]): i for i, bone in enumerate(bones)}
+    for tr in clip.tracks:
+        i = where.get(tr.node)
+        if i is not None and tr.path in out:
+            out[tr.path][:, i] = tr.sample(times)
+    return out["translation"], out["rotation"], out["scale"]
+
+
+def dense_tracks(sk: Skeleton, paths: Mapping[int, set[str]], times: FloatArray,
+                 t: FloatArray, r: FloatArray, s: FloatArray) -> list[Track]:
+    """LINEAR tracks of dense local TRS ``(F, B, 3|4|3)`` at ``times`` ``(F,)``: per bone (in
+    bone order) the paths ``paths[bone]`` names; bones without a glTF node are skipped and
+    rotations made hemisphere-continuous."""
+    arrays = {"translation": t, "rotation": r, "scale": s}
+    out = []
+    for b in sorted(paths):
+        node = int(sk.nodes[b])
+        if node < 0:
+            continue
+        for path in TRS:
+            if path not in paths[b]:
+                continue
+            values = arrays[path][:, b]
+            if path == "rotation":
+                values = quat.make_continuous(values)
+            out.append(Track(node=node, path=path, times=times, values=values))
+    return out
+
+
+def replace_tracks(clip: Clip, tracks: Sequence[Track]) -> Clip:
+    """``clip`` with ``tracks`` in place of its tracks on the same (node, path), in order; new
+    (node, path) pairs appended."""
+    new = {(t.node, t.path): t for t in tracks}
+    out = [new.pop((tr.node, tr.path), tr) for tr in clip.tracks]
+    out += [t for t in tracks if (t.node, t.path) in new]
+    return clip.with_tracks(out)
+
+
+def distinct_times(t: FloatArray) -> FloatArray:
+    """Sorted ``t`` without near-duplicates (see :func:`distinct_mask`)."""
+    t = np.unique(t)
+    return t[distinct_mask(t)]
+
+
+def distinct_mask(t: FloatArray) -> NDArray[np.bool_]:
+    """For sorted times ``t`` ``(F,)``: False for each time within :data:`DISTINCT_GAP` s (or
+    that fraction of itself) of the previous time kept, so float32 storage stays strictly
+    increasing."""
+    keep = np.ones(len(t), dtype=bool)
+    if len(t) < 2:
+        return keep
+    gap = np.maximum(DISTINCT_GAP, DISTINCT_GAP * np.abs(t))
+    for i in np.flatnonzero(np.diff(t) <= gap[1:]) + 1:  # only the few close pairs
+        j = i - 1
+        while not keep[j]:
+            j -= 1
+        if t[i] - t[j] <= gap[i]:
+            keep[i] = False
+    return keep

@@ -16,6 +16,9 @@ IDENTITY: FloatArray = np.array([0.0, 0.0, 0.0, 1.0])
 IDENTITY.flags.writeable = False
 
 _TWIST_UNDEFINED = 1e-12  # twist quaternion length below which the twist is undefined
+_TWIST_SERIES_UNDEFINED = 1e-9  # twist length below which a series frame takes its neighbour's
+UP: FloatArray = np.array([0.0, 1.0, 0.0])  # glTF +Y up: the axis of yaw
+UP.flags.writeable = False
 _SLERP_LINEAR_COS = 1.0 - 1e-12  # below ~1.4e-6 rad the sine ratio is 0/0; lerp is exact there
 
 
@@ -266,3 +269,72 @@ def clamp_angle(q: ArrayLike, max_angle: ArrayLike) -> FloatArray:
     xyz = q[..., :3] * scale[..., None]
     w = np.where(over, np.cos(0.5 * limit), q[..., 3])
     return np.concatenate([xyz, w[..., None]], axis=-1)
+
+
+def twist_angle(q: ArrayLike, axis: ArrayLike = UP) -> FloatArray:
+    """Signed angle (rad, ``[-pi, pi]``) of the twist of ``q`` ``(..., 4)`` about unit ``axis``.
+
+    The one twist (yaw, about the default +Y) angle of the package. ``q`` is taken in its
+    ``w >= 0`` hemisphere, so ``q`` and ``-q`` give the same angle and ``2 atan2(x . axis, w)``
+    lands in ``[-pi, pi]`` without a wrapping step (a wrap by ``(a + pi) % 2 pi - pi`` rounds
+    small angles to about 4e-16 rad). A swing of 180 degrees leaves the twist undefined: the
+    result there is 0 (or ``pi``); :func:`twist_series` fills such frames from their neighbours.
+    """
+    q = ensure_positive_w(normalize(q))
+    return 2.0 * np.arctan2(q[..., :3] @ np.asarray(axis, dtype=np.float64), q[..., 3])
+
+
+def twist_series(q: ArrayLike, axis: ArrayLike = UP) -> FloatArray:
+    """Continuous twist angle (rad) over frames of rotations ``q`` ``(F, 4)`` about ``axis``.
+
+    :func:`twist_angle` per frame, then unwrapped over frames (``numpy.unwrap``), so a turn
+    through 180 degrees or several full turns is continuous (steps under 180 degrees per frame
+    are followed). Frames whose twist is undefined (a swing of exactly 180 degrees) take the
+    angle of the nearest earlier frame (or of the first defined one); all zero when none is.
+    """
+    q = normalize(q)
+    proj = q[..., :3] @ np.asarray(axis, dtype=np.float64)
+    valid = np.hypot(proj, q[..., 3]) > _TWIST_SERIES_UNDEFINED
+    angles = twist_angle(q, axis)
+    if not valid.any():
+        return np.zeros_like(angles)
+    if not valid.all():
+        idx = np.where(valid, np.arange(len(q)), -1)
+        idx = np.maximum.accumulate(idx)
+        idx = np.where(idx < 0, int(np.flatnonzero(valid)[0]), idx)
+        angles = angles[idx]
+    return np.unwrap(angles)
+
+
+def rotation_log(q: ArrayLike) -> FloatArray:
+    """Rotation vectors ``(..., 3)`` (axis x angle, radians, angle <= pi) of quaternions."""
+    q = ensure_positive_w(normalize(q))
+    v = q[..., :3]
+    n = np.linalg.norm(v, axis=-1)
+    ang = 2.0 * np.arctan2(n, q[..., 3])
+    scale = np.where(n > 1e-12, ang / np.where(n > 1e-12, n, 1.0), 2.0)
+    return v * scale[..., None]
+
+
+def rotation_exp(r: ArrayLike) -> FloatArray:
+    """Unit quaternions ``(..., 4)`` of rotation vectors ``(..., 3)`` (radians)."""
+    r = np.asarray(r, dtype=np.float64)
+    ang = np.linalg.norm(r, axis=-1)
+    k = np.where(ang > 1e-12, np.sin(0.5 * ang) / np.where(ang > 1e-12, ang, 1.0), 0.5)
+    return np.concatenate([r * k[..., None], np.cos(0.5 * ang)[..., None]], axis=-1)
+
+
+def rotation_log_near(q: ArrayLike, ref: ArrayLike) -> FloatArray:
+    """Rotation vectors ``(..., 3)`` of ``q`` on the branch nearest ``ref`` (``|x - ref|``
+    smallest among ``x`` and ``x - 2 pi x / |x|``), so offsets stay continuous past pi."""
+    x = rotation_log(q)
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    alt = x - 2.0 * np.pi * x / np.where(n > 0, n, 1.0)
+    far = np.linalg.norm(x - ref, axis=-1) > np.linalg.norm(alt - ref, axis=-1)
+    return np.where(far[..., None], alt, x)
+
+
+def yaw_rotation(yaw: ArrayLike) -> FloatArray:
+    """Rotations ``(..., 4)`` about +Y by ``yaw`` ``(...)`` radians."""
+    yaw = np.asarray(yaw, dtype=np.float64)
+    return from_axis_angle(np.broadcast_to(UP, (*yaw.shape, 3)), yaw)

@@ -82,6 +82,26 @@ def invert_affine(m: ArrayLike) -> FloatArray:
     return np.linalg.inv(np.asarray(m, dtype=np.float64))
 
 
+def invert_rigid(m: ArrayLike) -> FloatArray:
+    """Inverse of rigid matrices ``(..., 4, 4)`` (rotation and translation only): ``R^T``,
+    ``-R^T t``; exact, and cheaper than a general inverse."""
+    m = np.asarray(m, dtype=np.float64)
+    out = np.zeros_like(m)
+    rt = np.swapaxes(m[..., :3, :3], -1, -2)
+    out[..., :3, :3] = rt
+    out[..., :3, 3] = -np.einsum("...ij,...j->...i", rt, m[..., :3, 3])
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def rotation_of(m: ArrayLike) -> FloatArray:
+    """Unit quaternions ``(..., 4)`` of the rotation part of matrices ``(..., 4, 4)`` (each
+    basis column divided by its length, so uniform or per-axis scales drop out)."""
+    lin = np.asarray(m, dtype=np.float64)[..., :3, :3]
+    n = np.linalg.norm(lin, axis=-2, keepdims=True)
+    return quat.from_matrix(lin / np.where(n > 0, n, 1.0))
+
+
 def depth_levels(parents: ArrayLike) -> list[IntArray]:
     """Group bone indices by depth: ``levels[d]`` holds the bones ``d`` steps below a root.
 

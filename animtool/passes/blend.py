@@ -48,17 +48,33 @@ from numpy.typing import NDArray
 
 from animtool.core import quat
 from animtool.core.asset import Asset
-from animtool.core.clip import Clip, Track, uniform_times
+from animtool.core.clip import Clip, Track, dense_tracks, key_rate, uniform_times
+from animtool.core.locomotion import (
+    CONTACT_HEIGHT,
+    TRAVEL_TURN,
+    clip_phase,
+    motion_rig,
+    smooth_angle,
+    trajectory,
+)
+from animtool.core.rig import Rig, animated_paths, common_skeleton
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
-from animtool.passes import transition as tx
+from animtool.metrics import foot_skate, velocity_jumps
 
 NAME = "blend"
 FACING_WINDOW = 0.5  # s: the hips' yaw averaged over about a step is the facing
+FALLBACK_RATE = 30.0  # Hz: the bake rate when the clips have no regular key rate
+RATE_RANGE = (1.0, 1000.0)  # Hz, accepted bake rates
 
 FloatArray = NDArray[np.float64]
 
 SYNCS = ("none", "phase")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and \
+        math.isfinite(float(value))
 
 
 @dataclass(frozen=True)
@@ -99,7 +115,7 @@ class BlendOptions:
         elif len(set(clips)) != len(clips):
             out.append(f"clips: expected distinct clips, got {', '.join(clips)}")
         weights = self.weights
-        if not isinstance(weights, tuple) or not all(tx._is_number(w) for w in weights):
+        if not isinstance(weights, tuple) or not all(_is_number(w) for w in weights):
             out.append(f"weights: expected finite numbers, got {weights!r}")
         else:
             if isinstance(clips, tuple) and len(weights) != len(clips):
@@ -115,9 +131,9 @@ class BlendOptions:
             out.append(f"mask: expected bone names, got {self.mask!r}")
         if self.name is not None and not (isinstance(self.name, str) and self.name.strip()):
             out.append(f"name: expected a clip name, got {self.name!r}")
-        if self.rate is not None and (not tx._is_number(self.rate)
-                                      or not tx.RATE_RANGE[0] <= self.rate <= tx.RATE_RANGE[1]):
-            out.append(f"rate: expected {tx.RATE_RANGE[0]:g}-{tx.RATE_RANGE[1]:g} Hz, got "
+        if self.rate is not None and (not _is_number(self.rate)
+                                      or not RATE_RANGE[0] <= self.rate <= RATE_RANGE[1]):
+            out.append(f"rate: expected {RATE_RANGE[0]:g}-{RATE_RANGE[1]:g} Hz, got "
                        f"{self.rate!r}")
         if self.sync not in SYNCS:
             out.append(f"sync: expected one of {', '.join(SYNCS)}, got {self.sync!r}")
@@ -191,8 +207,56 @@ def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
 
     Raises UsageError (unknown clip or bone, bad weights or options, a name already taken),
     listing every reason, or PassError (the clips animate different skeletons).
+
+    Stages: check; time-warp every clip onto the leader's grid; mix local channels and the
+    root's ground velocity (lossy); keep the base outside the mask; bake; measure.
     """
     started = time.perf_counter()
+    sk, clips = _checked(asset, options)
+    weights = np.asarray(options.weights, dtype=np.float64)
+    weights = weights / weights.sum()
+    leader = clips[int(np.argmax(weights))]
+    rate = float(options.rate or key_rate(clips) or FALLBACK_RATE)
+    times = uniform_times(leader.start, leader.end, rate)
+    rig = motion_rig(asset, clips, None, "align", NAME)
+    u = (times - leader.start) / leader.duration if leader.duration > 0 \
+        else np.zeros_like(times)
+    notes: list[str] = []
+    local_times = [c.start + u * c.duration for c in clips]
+    if options.sync == "phase":
+        local_times, note = _phase_times(rig, clips, leader, times, rate)
+        if note:
+            notes.append(note)
+    inside = np.zeros(sk.bone_count, dtype=bool)
+    for m in options.mask:
+        inside[sk.subtree(sk.find(m))] = True
+    if not options.mask:
+        inside[:] = True
+    (t, r, s), root_notes = _mix(rig, clips, weights, local_times, inside, 1.0 / rate)
+    notes += root_notes
+    tracks = _tracks(asset, sk, clips, weights, inside, times, local_times, t, r, s)
+    extras = {"animtool_blend": {"clips": list(options.clips),
+                                 "weights": [float(w) for w in weights],
+                                 "mask": list(options.mask)}}
+    clip = Clip(options.clip_name, tuple(tracks), extras)
+    out = asset.add_clip(clip)
+    report = BlendReport(
+        name=clip.name, clips=list(options.clips), weights=[float(w) for w in weights],
+        leader=leader.name, sync=options.sync, start=float(times[0]),
+        duration=float(times[-1] - times[0]), rate=rate,
+        time_scales=[float(c.duration / leader.duration) if leader.duration > 0 else 1.0
+                     for c in clips],
+        mask=list(options.mask), masked_bones=int(inside.sum()),
+        keys=sum(tr.key_count for tr in tracks), tracks=len(tracks),
+        rig_height=float(rig.height), notes=notes)
+    if options.verify:
+        _measure(rig, clips, clip, times, rate, report)
+    report.seconds = time.perf_counter() - started
+    return out, report
+
+
+def _checked(asset: Asset, options: BlendOptions) -> tuple[Skeleton, list[Clip]]:
+    """The skeleton and the clips to mix; UsageError listing every reason they cannot be."""
     usage = list(options.problems())
     names = [c.name for c in asset.clips]
     have = ", ".join(repr(n) for n in names) or "none"
@@ -209,7 +273,7 @@ def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
     empty = [c.name for c in known if not c.tracks]
     if empty:
         usage.append(f"clips: {', '.join(repr(e) for e in empty)} have no tracks")
-    sk = tx.common_skeleton(asset, known, NAME) if known else asset.scene
+    sk = common_skeleton(asset, known, NAME) if known else asset.scene
     if isinstance(options.mask, tuple):
         unknown = [m for m in options.mask if isinstance(m, str) and sk.get(m) is None]
         if unknown:
@@ -220,80 +284,43 @@ def run(asset: Asset, options: BlendOptions) -> tuple[Asset, BlendReport]:
             usage.append(f"mask: no bone named {', '.join(hints)}")
     if usage:
         raise UsageError(f"{NAME}: " + "; ".join(usage))
-    clips = known
+    return sk, known
 
-    weights = np.asarray(options.weights, dtype=np.float64)
-    weights = weights / weights.sum()
-    leader = clips[int(np.argmax(weights))]
-    rate = float(options.rate or tx.source_rate(clips) or tx.DEFAULT_RATE)
-    times = uniform_times(leader.start, leader.end, rate)
-    u = (times - leader.start) / leader.duration if leader.duration > 0 \
-        else np.zeros_like(times)
-    notes: list[str] = []
-    local_times = [c.start + u * c.duration for c in clips]
-    if options.sync == "phase":
-        local_times, note = _phase_times(asset, clips, leader, times, rate)
-        if note:
-            notes.append(note)
 
+def _mix(rig: Rig, clips: list[Clip], weights: FloatArray, local_times: list[FloatArray],
+         inside: NDArray[np.bool_], dt: float
+         ) -> tuple[tuple[FloatArray, FloatArray, FloatArray], list[str]]:
+    """Local TRS ``(F, B, 3|4|3)``: the weighted mix inside the mask (the root by its ground
+    velocity), the first clip outside it; and the notes of the root mix."""
+    sk = rig.skeleton
     poses = [c.sample(sk, t) for c, t in zip(clips, local_times, strict=True)]
     mixed_t = sum(w * p.translation for w, p in zip(weights, poses, strict=True))
     mixed_s = sum(w * p.scale for w, p in zip(weights, poses, strict=True))
     mixed_r = mix_rotations([p.rotation for p in poses], weights)
     assert isinstance(mixed_t, np.ndarray) and isinstance(mixed_s, np.ndarray)
-    inside = np.zeros(sk.bone_count, dtype=bool)
-    for m in options.mask:
-        inside[sk.subtree(sk.find(m))] = True
-    if not options.mask:
-        inside[:] = True
-    notes_root = _mix_root_velocity(asset, sk, clips, weights, local_times, mixed_t, mixed_r,
-                                    mixed_s, inside, 1.0 / rate)
-    notes += notes_root
+    notes = _mix_root_velocity(rig, clips, weights, local_times, mixed_t, mixed_r, mixed_s,
+                               inside, dt)
     base = poses[0]
-    t = np.where(inside[None, :, None], mixed_t, base.translation)
-    r = np.where(inside[None, :, None], mixed_r, base.rotation)
-    s = np.where(inside[None, :, None], mixed_s, base.scale)
+    keep = inside[None, :, None]
+    return (np.where(keep, mixed_t, base.translation), np.where(keep, mixed_r, base.rotation),
+            np.where(keep, mixed_s, base.scale)), notes
 
-    animated = {}
+
+def _tracks(asset: Asset, sk: Skeleton, clips: list[Clip], weights: FloatArray,
+            inside: NDArray[np.bool_], times: FloatArray, local_times: list[FloatArray],
+            t: FloatArray, r: FloatArray, s: FloatArray) -> list[Track]:
+    """LINEAR tracks for every node and path a mixed clip animates inside the mask or the
+    base clip animates outside it, and the mixed morph weights."""
+    animated: dict[int, set[str]] = {}
     for k, c in enumerate(clips):
-        for b, paths in tx._animated(sk, (c,)).items():
+        for b, paths in animated_paths(sk, (c,)).items():
             if inside[b] or k == 0:
                 animated.setdefault(b, set()).update(paths)
-    tracks = []
-    arrays = {"translation": t, "rotation": r, "scale": s}
-    for b in sorted(animated):
-        node = int(sk.nodes[b])
-        if node < 0:
-            continue
-        for path in ("translation", "rotation", "scale"):
-            if path in animated[b]:
-                values = arrays[path][:, b]
-                if path == "rotation":
-                    values = quat.make_continuous(values)
-                tracks.append(Track(node=node, path=path, times=times, values=values))
-    tracks += _weight_tracks(asset, clips, weights, times, local_times)
-    extras = {"animtool_blend": {"clips": list(options.clips),
-                                 "weights": [float(w) for w in weights],
-                                 "mask": list(options.mask)}}
-    clip = Clip(options.clip_name, tuple(tracks), extras)
-    out = asset.add_clip(clip)
-    height = sk.rig_height() or 1.0
-    report = BlendReport(
-        name=clip.name, clips=list(options.clips), weights=[float(w) for w in weights],
-        leader=leader.name, sync=options.sync, start=float(times[0]),
-        duration=float(times[-1] - times[0]), rate=rate,
-        time_scales=[float(c.duration / leader.duration) if leader.duration > 0 else 1.0
-                     for c in clips],
-        mask=list(options.mask), masked_bones=int(inside.sum()),
-        keys=sum(tr.key_count for tr in tracks), tracks=len(tracks), rig_height=float(height),
-        notes=notes)
-    if options.verify:
-        _measure(asset, sk, clips, clip, times, rate, report)
-    report.seconds = time.perf_counter() - started
-    return out, report
+    return dense_tracks(sk, animated, times, t, r, s) + _weight_tracks(
+        asset, clips, weights, times, local_times)
 
 
-def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: FloatArray,
+def _mix_root_velocity(rig: Rig, clips: list[Clip], weights: FloatArray,
                        local_times: list[FloatArray], mixed_t: FloatArray, mixed_r: FloatArray,
                        mixed_s: FloatArray, inside: NDArray[np.bool_], dt: float) -> list[str]:
     """Mix the character's ground velocity, in its own facing frame, instead of the root's
@@ -307,7 +334,7 @@ def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: F
     moved to follow that path; heights stay the weighted mix. So a walk blended with a turn
     walks a curve where it faces, and phase-synced cycles that wrap never snap back.
     """
-    rig = tx._build_rig(asset, clips, None, "align", NAME)
+    sk = rig.skeleton
     k = rig.carrier
     if k is None or not inside[k] or len(mixed_t) < 2 or rig.hips is None:
         return []
@@ -317,9 +344,9 @@ def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: F
     wrapped = False
     # facing frames only when some clip turns: straight clips mix their steps as they are
     # (exactly the position mix when they play straight through)
-    yaws = [np.unwrap(tx._trajectory(rig, sk.world_matrices(*_pose(c, sk, lt)))[1])
+    yaws = [np.unwrap(trajectory(rig, sk.world_matrices(*_pose(c, sk, lt)))[1])
             for c, lt in zip(clips, local_times, strict=True)]
-    turning = any(w > 0 and abs(y[-1] - y[0]) > tx.TRAVEL_TURN
+    turning = any(w > 0 and abs(y[-1] - y[0]) > TRAVEL_TURN
                   for w, y in zip(weights, yaws, strict=True))
     for c, w, lt, yaw in zip(clips, weights, local_times, yaws, strict=True):
         if w <= 0:
@@ -333,17 +360,18 @@ def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: F
         late = t1 > c.end + 1e-9  # the step runs past the clip's end: take it before the next
         t0[late], t1[late] = lt[1:][late] - step[late], lt[1:][late]
         t0 = np.clip(t0, c.start, c.end)
-        c0, _ = tx._trajectory(rig, sk.world_matrices(*_pose(c, sk, t0)))
-        c1, _ = tx._trajectory(rig, sk.world_matrices(*_pose(c, sk, t1)))
+        c0, _ = trajectory(rig, sk.world_matrices(*_pose(c, sk, t0)))
+        c1, _ = trajectory(rig, sk.world_matrices(*_pose(c, sk, t1)))
         if turning:
-            facing_c = _smooth(yaw, FACING_WINDOW / max(float(np.median(np.abs(d))), 1e-9))
-            local_step += w * quat.rotate(tx._yaw_quat(-facing_c[:-1]), c1 - c0)
+            facing_c = smooth_angle(yaw, FACING_WINDOW / max(float(np.median(np.abs(d))), 1e-9))
+            local_step += w * quat.rotate(quat.yaw_rotation(-facing_c[:-1]), c1 - c0)
         else:
             local_step += w * (c1 - c0)
     # the blended pose's own ground position and facing (the carrier's translation aside)
-    here, yaw = tx._trajectory(rig, sk.world_matrices(mixed_t, mixed_r, mixed_s))
+    here, yaw = trajectory(rig, sk.world_matrices(mixed_t, mixed_r, mixed_s))
     if turning:
-        steps = quat.rotate(tx._yaw_quat(_smooth(yaw, FACING_WINDOW / dt)[:-1]), local_step)
+        facing = smooth_angle(yaw, FACING_WINDOW / dt)
+        steps = quat.rotate(quat.yaw_rotation(facing[:-1]), local_step)
     else:
         steps = local_step
     path = here[0] + np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
@@ -356,36 +384,23 @@ def _mix_root_velocity(asset: Asset, sk: Skeleton, clips: list[Clip], weights: F
     return notes
 
 
-def _smooth(yaw: FloatArray, frames: float) -> FloatArray:
-    """``yaw`` ``(F,)`` (radians, unwrapped) averaged over a centred window of about
-    ``frames`` frames (edges use what there is): the facing without the hips' sway."""
-    yaw = np.unwrap(yaw)
-    n = round(frames) // 2
-    if n < 1 or len(yaw) < 3:
-        return yaw
-    pad = np.pad(yaw, n, mode="edge")
-    cum = np.concatenate([[0.0], np.cumsum(pad)])
-    return (cum[2 * n + 1:] - cum[:-2 * n - 1]) / (2 * n + 1)
-
-
 def _pose(clip: Clip, sk: Skeleton, times: FloatArray) -> tuple[FloatArray, FloatArray,
                                                                   FloatArray]:
     pose = clip.sample(sk, times)
     return pose.translation, pose.rotation, pose.scale
 
 
-def _phase_times(asset: Asset, clips: list[Clip], leader: Clip, times: FloatArray,
+def _phase_times(rig: Rig, clips: list[Clip], leader: Clip, times: FloatArray,
                  rate: float) -> tuple[list[FloatArray], str]:
     """Per clip, the times whose locomotion phase follows the leader's at ``times``."""
-    rig = tx._build_rig(asset, clips, None, "align", NAME)
-    lead = tx._phase(rig, leader, rate)
+    lead = clip_phase(rig, leader, rate)
     out = []
     methods = {lead.method}
     for c in clips:
         if c is leader:
             out.append(times.copy())
             continue
-        ph = tx._phase(rig, c, rate)
+        ph = clip_phase(rig, c, rate)
         methods.add(ph.method)
         # the first time with the leader's phase, then on at the ratio of the periods
         first = c.start + np.mod(lead.at(times[0]) - ph.at(c.start), 1.0) * ph.period
@@ -419,8 +434,10 @@ def _weight_tracks(asset: Asset, clips: list[Clip], weights: FloatArray, times: 
     return out
 
 
-def _measure(asset: Asset, sk: Skeleton, clips: list[Clip], clip: Clip, times: FloatArray,
-             rate: float, report: BlendReport) -> None:
+def _measure(rig: Rig, clips: list[Clip], clip: Clip, times: FloatArray, rate: float,
+             report: BlendReport) -> None:
+    """The largest velocity jump of the result and the sources, and their foot skate."""
+    sk = rig.skeleton
     joints = sk.joint_bones()
 
     def world(c: Clip, t: FloatArray) -> FloatArray:
@@ -428,13 +445,12 @@ def _measure(asset: Asset, sk: Skeleton, clips: list[Clip], clip: Clip, times: F
         return sk.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
 
     out = world(clip, times)
-    report.max_jump = float(tx.velocity_jumps(out[:, joints], times).max(initial=0.0))
-    rig = tx._build_rig(asset, clips, None, "none", NAME)
+    report.max_jump = float(velocity_jumps(out[:, joints], times).max(initial=0.0))
     feet = rig.feet
 
     def skate(points: FloatArray, ground: FloatArray) -> float:
         p = points[:, feet]
-        return tx.foot_skate(p[..., 1], p[..., [0, 2]], ground + tx.CONTACT_HEIGHT * rig.height)
+        return foot_skate(p[..., 1], p[..., [0, 2]], ground + CONTACT_HEIGHT * rig.height)
 
     sources = []
     for c in clips:
@@ -442,7 +458,7 @@ def _measure(asset: Asset, sk: Skeleton, clips: list[Clip], clip: Clip, times: F
         pts = world(c, t)
         sources.append(pts)
         report.source_max_jump = max(report.source_max_jump, float(
-            tx.velocity_jumps(pts[:, joints], t).max(initial=0.0)))
+            velocity_jumps(pts[:, joints], t).max(initial=0.0)))
     if len(feet):
         ground = np.min([p[:, feet, 1].min(axis=0) for p in sources], axis=0)
         report.foot_skate = skate(out, ground)
