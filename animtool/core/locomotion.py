@@ -111,7 +111,7 @@ def motion_rig(asset: Asset, clips: Sequence[Clip], hips_name: str | None, root:
     """
     sk = common_skeleton(asset, clips, name)
     hips = named_bone(sk, hips_name, "hips", name) if hips_name is not None else find_hips(sk)
-    base = Rig.of(asset, sk, hips)
+    base = Rig.of(sk, hips, asset.scene)
     animated = animated_paths(sk, clips)
     carrier = None
     moving = False

@@ -14,13 +14,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from animtool.core.clip import Clip
-from animtool.core.locomotion import frame_matrices, trajectory
+from animtool.core.locomotion import clip_phase, frame_matrices, trajectory
 from animtool.core.rig import Rig
 from animtool.core.transform import invert_rigid
+from animtool.errors import UsageError
 
 FloatArray = NDArray[np.float64]
 
 SEARCH_ROWS = 512  # A frames per block of the cost matrix (bounds memory to rows x B x 8 bytes)
+REFINE_STEPS = 10  # sub-steps per frame when refining the grid's best pair
+SLACK = 1e-9  # s: slack on the time ranges
 
 
 def pose_features(rig: Rig, clip: Clip, times: FloatArray, dt: float, tau: float
@@ -70,4 +73,100 @@ def best_pair(fa: FloatArray, fb: FloatArray, joints: int) -> tuple[int, int, fl
     return best[0], best[1], max(best[2], 0.0) / joints
 
 
-__all__ = ["SEARCH_ROWS", "best_pair", "pair_cost", "pose_features"]
+class WindowSearch:
+    """The best start of a window from clip A into clip B by motion matching.
+
+    Candidates are A's times in ``a_range`` and B's in ``b_range`` (s) on a grid at ``rate``
+    Hz; with ``phase``, B's time follows A's locomotion phase instead of being searched
+    (:func:`animtool.core.locomotion.clip_phase`). ``duration`` (s) and ``name`` (the pass)
+    only word the errors (UsageError when no B time with A's phase leaves room for the
+    window).
+    """
+
+    def __init__(self, rig: Rig, a: Clip, b: Clip, rate: float, tau: float,
+                 a_range: tuple[float, float], b_range: tuple[float, float], phase: bool,
+                 duration: float, name: str) -> None:
+        self.rig, self.a, self.b, self.rate, self.tau = rig, a, b, rate, tau
+        self.dt = 1.0 / rate
+        (self.a_lo, self.a_hi), (self.b_lo, self.b_hi) = a_range, b_range
+        self.phase, self.duration, self.name = phase, duration, name
+        self.phase_a = self.phase_b = None
+        if phase:
+            self.phase_a, self.phase_b = clip_phase(rig, a, rate), clip_phase(rig, b, rate)
+
+    def features(self, clip: Clip, times: FloatArray) -> FloatArray:
+        return pose_features(self.rig, clip, times, self.dt, self.tau)
+
+    def cost(self, ta: FloatArray, tb: FloatArray) -> FloatArray:
+        """The cost of A at ``ta`` against B at ``tb`` (broadcasting)."""
+        return pair_cost(self.features(self.a, ta), self.features(self.b, tb),
+                         len(self.rig.joints))
+
+    def best(self, ta: FloatArray, tb: FloatArray) -> tuple[float, float]:
+        """The best pair of ``ta`` x ``tb``."""
+        i, j, _ = best_pair(self.features(self.a, ta), self.features(self.b, tb),
+                            len(self.rig.joints))
+        return float(ta[i]), float(tb[j])
+
+    def phase_ts(self, times: FloatArray) -> FloatArray:
+        """B's first times (from its range's start) with A's phase at ``times``."""
+        assert self.phase_a is not None and self.phase_b is not None
+        want = self.phase_a.at(times)
+        return self.b_lo + np.mod(want - self.phase_b.at(self.b_lo), 1.0) * self.phase_b.period
+
+    def grid(self, lo: float, hi: float) -> FloatArray:
+        n = math.floor((hi - lo) * self.rate + 1e-9)
+        return lo + np.arange(n + 1) / self.rate
+
+    def phase_best(self, ta: FloatArray) -> tuple[float, float]:
+        """The best of ``ta`` with B at A's phase (infinite cost where no window fits)."""
+        tb = self.phase_ts(ta)
+        ok = tb <= self.b_hi + SLACK
+        if not ok.any():
+            raise UsageError(f"{self.name}: sync phase: no time in clip {self.b.name!r} with "
+                             f"A's phase leaves room for a {self.duration:g} s window")
+        cost = np.where(ok, self.cost(ta, tb), np.inf)
+        k = int(np.argmin(cost))
+        return float(ta[k]), float(tb[k])
+
+    def search(self, at: float | None, ts: float | None, at_auto: bool,
+               ts_auto: bool) -> tuple[float, float]:
+        """``(at, ts)`` on the grid: searched where automatic, by phase with ``phase``;
+        given times are kept."""
+        if at_auto:
+            cand_a = self.grid(self.a_lo, self.a_hi)
+            if self.phase:
+                return self.phase_best(cand_a)
+            if ts_auto:
+                return self.best(cand_a, self.grid(self.b_lo, self.b_hi))
+            assert ts is not None
+            return float(cand_a[int(np.argmin(self.cost(cand_a, np.array([ts]))))]), ts
+        assert at is not None
+        if ts_auto:
+            cand_b = self.grid(self.b_lo, self.b_hi)
+            return at, float(cand_b[int(np.argmin(self.cost(np.array([at]), cand_b)))])
+        if self.phase:
+            ts = float(self.phase_ts(np.array([at]))[0])
+            if ts > self.b_hi + SLACK:
+                raise UsageError(
+                    f"{self.name}: sync phase: B's time with A's phase at {at:g} s is {ts:g} "
+                    f"s, which leaves no room for a {self.duration:g} s window in clip "
+                    f"{self.b.name!r} (ends {self.b.end:g} s)")
+        assert ts is not None
+        return at, ts
+
+    def refine(self, at: float, ts: float, at_auto: bool, ts_auto: bool
+               ) -> tuple[float, float]:
+        """The grid's best pair refined to a tenth of a frame around it."""
+        steps = np.linspace(-self.dt, self.dt, 2 * REFINE_STEPS + 1)
+        ca = np.clip(at + steps, self.a_lo, self.a_hi) if at_auto else np.array([at])
+        if self.phase:
+            cb = self.phase_ts(ca)
+            cost = np.where(cb <= self.b_hi + SLACK, self.cost(ca, cb), np.inf)
+            k = int(np.argmin(cost))
+            return float(ca[k]), float(cb[k])
+        cb = np.clip(ts + steps, self.b_lo, self.b_hi) if ts_auto else np.array([ts])
+        return self.best(ca, cb)
+
+
+__all__ = ["SEARCH_ROWS", "WindowSearch", "best_pair", "pair_cost", "pose_features"]

@@ -34,10 +34,15 @@ def rig_height(asset: Asset, skeletons: Iterable[Skeleton] | None = None) -> flo
     :meth:`Skeleton.rig_height`); when that is 0 (no joints, or all at one point), the height of
     the whole node tree; when that is 0 too, 1.0.
     """
-    chosen = asset.skeletons if skeletons is None else tuple(skeletons)
-    height = max((sk.rig_height() for sk in chosen), default=0.0)
-    if height <= 0:
-        height = asset.scene.rig_height()
+    return tallest(asset.skeletons if skeletons is None else tuple(skeletons), asset.scene)
+
+
+def tallest(skeletons: Iterable[Skeleton], scene: Skeleton | None = None) -> float:
+    """The largest :meth:`Skeleton.rig_height` of ``skeletons``, else ``scene``'s (the node
+    tree), else 1.0: the rule of :func:`rig_height` without an asset."""
+    height = max((sk.rig_height() for sk in skeletons), default=0.0)
+    if height <= 0 and scene is not None:
+        height = scene.rig_height()
     return height if height > 0 else 1.0
 
 
@@ -144,12 +149,13 @@ class Rig:
     travels: bool = False
 
     @classmethod
-    def of(cls, asset: Asset, skeleton: Skeleton, hips: int | None) -> Rig:
+    def of(cls, skeleton: Skeleton, hips: int | None, scene: Skeleton | None = None) -> Rig:
         """The rig of ``skeleton`` with ``hips`` (no root carrier; see
-        :func:`animtool.core.locomotion.motion_rig` for one)."""
+        :func:`animtool.core.locomotion.motion_rig` for one); its height falls back on the
+        node tree ``scene`` (the asset's) as :func:`rig_height` does."""
         rest = rotation_of(skeleton.rest_world_matrices()[hips]) if hips is not None \
             else quat.IDENTITY.copy()
-        return cls(skeleton, float(rig_height(asset, (skeleton,))), hips, rest,
+        return cls(skeleton, float(tallest((skeleton,), scene)), hips, rest,
                    skeleton.joint_bones(), humanoid_feet(skeleton, hips))
 
     @property
@@ -175,4 +181,5 @@ __all__ = [
     "rig_height",
     "similar_names",
     "skeleton_height",
+    "tallest",
 ]

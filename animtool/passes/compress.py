@@ -46,6 +46,7 @@ from animtool.core import keyreduce, quat
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, OutputFormat, Track, sample_track, uniform_times
 from animtool.core.quantize import quantize_rotations, quantize_unit_range
+from animtool.core.rig import rig_height as _rig_height
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.io import meshopt
@@ -171,12 +172,9 @@ class CompressReport:
 
 
 def rig_height(asset: Asset) -> float:
-    """The length compress scales its defaults by: the tallest skeleton, else the node tree."""
-    heights = [sk.rig_height() for sk in asset.skeletons]
-    height = max(heights, default=0.0)
-    if height <= 0:
-        height = asset.scene.rig_height()
-    return height if height > 0 else 1.0
+    """The length compress scales its defaults by: the tallest skeleton, else the node tree
+    (:func:`animtool.core.rig.rig_height`)."""
+    return _rig_height(asset)
 
 
 def compress(asset: Asset, options: CompressOptions | None = None) -> Asset:

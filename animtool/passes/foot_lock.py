@@ -47,7 +47,6 @@ IK residuals.
 
 from __future__ import annotations
 
-import difflib
 import math
 import time
 from dataclasses import dataclass, field
@@ -58,22 +57,22 @@ from numpy.typing import NDArray
 
 from animtool.core import ik, quat
 from animtool.core.asset import Asset
-from animtool.core.clip import Clip, Track, uniform_times
-from animtool.core.humanoid import find_humanoid, is_leg_name, side_of
+from animtool.core.chain import chain_frames, keep_world_rotation, scale_problem
+from animtool.core.clip import (
+    Clip,
+    Pose,
+    Track,
+    distinct_mask,
+    distinct_times,
+    replace_tracks,
+    uniform_times,
+)
+from animtool.core.humanoid import find_humanoid
+from animtool.core.legs import Leg, controller_frames, find_legs
+from animtool.core.rig import skeleton_height
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.metrics import foot_skate
-from animtool.passes.ik import (
-    Chain,
-    ChainFrames,
-    chain_frames,
-    distinct_mask,
-    distinct_times,
-    keep_world_rotation,
-    replace_tracks,
-    rig_height_of,
-    scale_problem,
-)
 from animtool.units import Length
 
 NAME = "foot_lock"
@@ -255,162 +254,6 @@ def foot_lock(asset: Asset, options: FootLockOptions | None = None) -> Asset:
     return run(asset, options)[0]
 
 
-# ---------------------------------------------------------------------------- legs
-@dataclass(frozen=True)
-class _Leg:
-    foot: int  # the foot bone (held in world space)
-    chain: Chain  # thigh, shin; effector: the foot, or the shin's tip (controller rigs)
-    tip: FloatArray | None  # controller rigs: the effector point in the shin's frame
-    side: str | None
-
-    @property
-    def controller(self) -> bool:
-        return self.tip is not None
-
-    def describe(self, sk: Skeleton) -> dict[str, Any]:
-        return {"foot": sk.names[self.foot], "leg": self.chain.names,
-                "controller": self.controller}
-
-
-def _nearby(sk: Skeleton, name: str, above: int | None) -> str:
-    """The bones a mistyped ``name`` may have meant, for an error message: the children of
-    ``above`` (the bone it should hang from) and bones of similar names; with neither, the
-    bones below the one the legs hang from."""
-    def listed(names: list[str]) -> str:
-        return ", ".join(names[:8]) + (" ..." if len(names) > 8 else "") if names else "none"
-
-    parts = []
-    if above is not None:
-        kids = [sk.names[int(k)] for k in sk.children(above)]
-        parts.append(f"children of {sk.names[above]!r}: {listed(kids)}")
-    low = name.lower()
-    close = [n for n in sk.names if low in n.lower() or n.lower() in low]
-    close += [n for n in difflib.get_close_matches(name, sk.names, n=5, cutoff=0.6)
-              if n not in close]
-    if close:
-        parts.append(f"similar: {', '.join(close[:5])}")
-    if not parts:
-        try:
-            root: int | None = find_humanoid(sk).legs_root
-        except LookupError:
-            root = None
-        if root is not None:
-            parts.append(f"bones below {sk.names[root]!r}: "
-                         f"{listed([sk.names[int(k)] for k in sk.children(root)])}")
-        else:
-            parts.append(f"bones: {listed(list(sk.names))}")
-    return "; " + "; ".join(parts)
-
-
-def _named_leg(sk: Skeleton, leg: tuple[str, str, str]) -> _Leg | str:
-    """The leg ``(thigh, shin, foot)`` as named, or why it is not one (naming the bone)."""
-    where = f"leg {','.join(leg)!r}"
-    bones: list[int] = []
-    for n in leg:
-        b = sk.get(n)
-        if b is None:
-            return f"{where}: no bone named {n!r}{_nearby(sk, n, bones[-1] if bones else None)}"
-        bones.append(b)
-    thigh, shin, foot = bones
-    if int(sk.parents[shin]) != thigh:
-        kids = [sk.names[int(k)] for k in sk.children(thigh)]
-        return (f"{where}: {leg[1]!r} is not a child of {leg[0]!r} (a leg is a parent line "
-                f"thigh -> shin -> foot; children of {leg[0]!r}: "
-                f"{', '.join(kids[:8]) or 'none'})")
-    if int(sk.parents[foot]) == shin:
-        return _Leg(foot, Chain(sk, np.asarray([thigh, shin], dtype=np.int64), foot), None,
-                    side_of(leg[2]))
-    below_shin = sk.subtree(shin)
-    if below_shin.start <= foot < below_shin.stop or foot in sk.chain(thigh):
-        kids = [sk.names[int(k)] for k in sk.children(shin)]
-        return (f"{where}: {leg[2]!r} is not a child of {leg[1]!r} nor a foot controller "
-                f"beside the leg (children of {leg[1]!r}: {', '.join(kids[:8]) or 'none'})")
-    # a foot controller beside the leg (Wizard's Foot.L): the shin's tip sits on it at rest
-    rest = sk.rest_world_matrices()
-    tip = (np.linalg.inv(rest[shin]) @ np.append(rest[foot, :3, 3], 1.0))[:3]
-    chain = Chain(sk, np.asarray([thigh, shin], dtype=np.int64), shin)
-    return _Leg(foot, chain, tip, side_of(leg[2]))
-
-
-def _find_legs(sk: Skeleton, names: tuple[str, ...],
-               named: tuple[tuple[str, str, str], ...] = ()) -> tuple[list[_Leg], list[str]]:
-    if named:
-        found = [_named_leg(sk, leg) for leg in named]
-        return [g for g in found if isinstance(g, _Leg)], [g for g in found if isinstance(g, str)]
-    problems: list[str] = []
-    feet: list[int] = []
-    legs_root: int | None = None
-    if names:
-        for n in names:
-            b = sk.get(n)
-            if b is None:
-                close = [x for x in sk.names if n.lower() in x.lower()][:5]
-                problems.append(f"no bone named {n!r}"
-                                + (f"; similar: {', '.join(close)}" if close else ""))
-            else:
-                feet.append(b)
-        if problems:
-            return [], problems
-    try:
-        h = find_humanoid(sk)
-    except LookupError:
-        h = None
-    if h is not None:
-        legs_root = h.legs_root
-        if not names:
-            feet = [f for f in (h.left_foot, h.right_foot) if f is not None]
-    if not feet:
-        return [], ["no feet found (no humanoid hips and feet by name or shape); name them "
-                    "with --feet, or the legs with --leg THIGH,SHIN,FOOT"]
-    legs = []
-    for f in feet:
-        leg = _leg_of(sk, f, legs_root)
-        if isinstance(leg, str):
-            problems.append(leg)
-        else:
-            legs.append(leg)
-    return legs, problems
-
-
-def _leg_of(sk: Skeleton, foot: int, legs_root: int | None) -> _Leg | str:
-    name = sk.names[foot]
-    side = side_of(name)
-    anc = [int(b) for b in sk.chain(foot)[1:]]
-    in_leg = legs_root is not None and legs_root in anc and anc.index(legs_root) >= 2
-    if legs_root is None and len(anc) >= 2:
-        in_leg = True
-    if in_leg:
-        chain = Chain(sk, np.asarray([anc[1], anc[0]], dtype=np.int64), foot)
-        return _Leg(foot, chain, None, side)
-    # a controller beside the leg: the leg-named child of the legs' root on the same side
-    if legs_root is None:
-        return f"foot {name!r}: no leg found for it (it has fewer than two bones above it)"
-    kids = [int(k) for k in sk.children(legs_root) if is_leg_name(sk.names[k])
-            and side_of(sk.names[k]) == side]
-    if not kids:
-        return (f"foot {name!r} is not at the end of a leg and no {side or 'unsided'} leg "
-                f"hangs from {sk.names[legs_root]!r}")
-    path = [kids[0]]
-    while len(sk.children(path[-1])):
-        path.append(int(sk.children(path[-1])[0]))
-    if len(path) < 2:
-        return f"foot {name!r}: the leg {sk.names[kids[0]]!r} has one bone, two are needed"
-    thigh, shin = path[-2], path[-1]
-    rest = sk.rest_world_matrices()
-    tip = (np.linalg.inv(rest[shin]) @ np.append(rest[foot, :3, 3], 1.0))[:3]
-    chain = Chain(sk, np.asarray([thigh, shin], dtype=np.int64), shin)
-    return _Leg(foot, chain, tip, side)
-
-
-def _controller_frames(tip: FloatArray, frames: ChainFrames, scale: FloatArray) -> ChainFrames:
-    """The chain with the shin's tip ``tip`` (shin-local) as effector, in place of a child;
-    ``scale`` ``(F,)``: the thigh's and shin's scales multiplied (folded in as for a child)."""
-    offsets = frames.offsets.copy()
-    offsets[:, 1] = tip[None] * scale[:, None]
-    return ChainFrames(frames.parent_world, frames.parent_inverse, frames.rotations, offsets,
-                       frames.root, frames.effector_rotation)
-
-
 # ---------------------------------------------------------------------------- the pass
 def run(asset: Asset, options: FootLockOptions | None = None
         ) -> tuple[Asset, FootLockReport]:
@@ -427,9 +270,9 @@ def run(asset: Asset, options: FootLockOptions | None = None
         have = ", ".join(repr(n) for n in names) or "none"
         usage.append(f"no clip named {', '.join(repr(n) for n in missing)}; the asset has {have}")
     sk = asset.scene
-    legs: list[_Leg] = []
+    legs: list[Leg] = []
     if not usage:
-        legs, why = _find_legs(sk, options.feet, options.legs)
+        legs, why = find_legs(sk, options.feet, options.legs)
         if why and options.legs:
             usage += why  # legs named by hand: a usage error, each naming its bone
         elif why and options.feet and any(w.startswith("no bone named") for w in why):
@@ -438,7 +281,7 @@ def run(asset: Asset, options: FootLockOptions | None = None
             raise PassError(f"{NAME}: " + "; ".join(why))
     if usage:
         raise UsageError(f"{NAME}: " + "; ".join(usage))
-    height = rig_height_of(asset, int(sk.nodes[legs[0].foot]))
+    height = skeleton_height(asset, int(sk.nodes[legs[0].foot]))
     low = options.height.resolve(height)
     slow = options.slow.resolve(height)
     reports = []
@@ -457,7 +300,7 @@ def run(asset: Asset, options: FootLockOptions | None = None
 
 
 class _Lock:
-    def __init__(self, asset: Asset, clip: Clip, legs: list[_Leg], options: FootLockOptions,
+    def __init__(self, asset: Asset, clip: Clip, legs: list[Leg], options: FootLockOptions,
                  height: float, low: float, slow: float) -> None:
         self.asset, self.clip, self.legs, self.options = asset, clip, legs, options
         self.height, self.low, self.slow = height, low, slow
@@ -607,7 +450,7 @@ class _Lock:
         return foot_skate(inside, xz, np.full(feet.shape[1], 0.5))
 
     # ------------------------------------------------------------------ solving
-    def _solve_leg(self, leg: _Leg, times: FloatArray, pose: Any, world: FloatArray,
+    def _solve_leg(self, leg: Leg, times: FloatArray, pose: Any, world: FloatArray,
                    weight: FloatArray, target: FloatArray
                    ) -> tuple[list[Track], FloatArray, list[str], list[str]]:
         sk = self.sk
@@ -618,7 +461,7 @@ class _Lock:
         hold = target[idx]
         if leg.tip is not None:
             scale = np.prod(sub_pose.scale[:, leg.chain.joints].mean(axis=-1), axis=1)
-            frames = _controller_frames(leg.tip, frames, scale)
+            frames = controller_frames(leg.tip, frames, scale)
             tip = frames.effector_world(frames.rotations)
             # the shin's tip keeps its offset from the controller: it goes where the foot goes
             goal = hold + (tip - world[idx, leg.foot, :3, 3])
@@ -671,8 +514,6 @@ class _Lock:
 
 
 def _take(pose: Any, idx: IntArray) -> Any:
-    from animtool.core.clip import Pose
-
     return Pose(pose.translation[idx], pose.rotation[idx], pose.scale[idx])
 
 

@@ -48,10 +48,27 @@ from numpy.typing import NDArray
 
 from animtool.core import ik, quat
 from animtool.core.asset import Asset
-from animtool.core.clip import Clip, Pose, Track, uniform_times
+from animtool.core.chain import (
+    Chain,
+    ChainFrames,
+    chain_frames,
+    chain_problems,
+    keep_world_rotation,
+    scale_problem,
+    similar_hint,
+)
+from animtool.core.clip import (
+    Clip,
+    Track,
+    distinct_mask,
+    distinct_times,
+    replace_tracks,
+    uniform_times,
+)
+from animtool.core.rig import skeleton_height
 from animtool.core.skeleton import Skeleton
+from animtool.core.target import TargetTrack, target_points
 from animtool.errors import PassError, UsageError
-from animtool.passes.look_at import TargetTrack
 from animtool.units import Length
 
 NAME = "ik"
@@ -65,9 +82,6 @@ LIMIT_REFERENCES = ("input", "rest")
 DEFAULT_CHAIN_LENGTH = 2  # bones turned above the effector (upper arm + forearm, thigh + shin)
 DEFAULT_TOLERANCE = Length(1e-5, relative=True)  # 1e-5 x rig height: 18 um on a 1.8 m rig
 DEFAULT_RATE = 30.0  # Hz, the grid solved inside the window besides the clip's keys
-UNIFORM_SCALE = 1e-3  # relative spread of a bone's scale components still called uniform
-# (files store scales as float32 products: 1e-5 spreads are common and shear nothing visible)
-STRAIGHT = math.radians(2.0)  # a knee bent less than this has no bend plane of its own
 
 
 # ---------------------------------------------------------------------------- options
@@ -269,146 +283,6 @@ def ik_pass(asset: Asset, options: IKOptions) -> Asset:
 
 
 # ---------------------------------------------------------------------------- shared helpers
-@dataclass(frozen=True)
-class Chain:
-    """A parent line of bones in ``skeleton``: ``joints`` root first, then the ``effector``."""
-
-    skeleton: Skeleton
-    joints: IntArray
-    effector: int
-
-    @property
-    def parent(self) -> int:
-        return int(self.skeleton.parents[self.joints[0]])
-
-    @property
-    def names(self) -> list[str]:
-        return [self.skeleton.names[int(b)] for b in self.joints]
-
-    def rest_length(self) -> float:
-        """The chain's reach at rest: the sum of its bones' world-space lengths."""
-        world = self.skeleton.rest_world_matrices()[:, :3, 3]
-        pts = world[[*self.joints.tolist(), self.effector]]
-        return float(np.linalg.norm(np.diff(pts, axis=0), axis=-1).sum())
-
-
-def chain_problems(sk: Skeleton, effector: str, root: str | None, length: int | None,
-                   what: str = "effector") -> tuple[Chain | None, list[str]]:
-    """The chain ending at ``effector``, or the reasons it cannot be built."""
-    e = sk.get(effector)
-    if e is None:
-        return None, [f"no bone named {effector!r}{_similar(sk, effector)}"]
-    ancestors = [int(b) for b in sk.chain(e)[1:]]  # parent first, up to the scene root
-    if not ancestors:
-        return None, [f"{what} {effector!r} is a root: it has no parent bone to turn"]
-    if root is not None:
-        r = sk.get(root)
-        if r is None:
-            return None, [f"no bone named {root!r}{_similar(sk, root)}"]
-        if r == e:
-            return None, [f"root {root!r} is the {what} itself: the {what} must be below it"]
-        if r not in ancestors:
-            return None, [f"{what} {effector!r} is not below root {root!r}: the chain must be "
-                          f"a parent line (the {what}'s ancestors are "
-                          f"{', '.join(sk.names[b] for b in ancestors[:6])}"
-                          f"{' ...' if len(ancestors) > 6 else ''})"]
-        joints = ancestors[:ancestors.index(r) + 1]
-    else:
-        n = DEFAULT_CHAIN_LENGTH if length is None else int(length)
-        if n > len(ancestors):
-            return None, [f"chain_length {n}: {what} {effector!r} has only {len(ancestors)} "
-                          f"bone(s) above it ({', '.join(sk.names[b] for b in ancestors)})"]
-        joints = ancestors[:n]
-    return Chain(sk, np.asarray(joints[::-1], dtype=np.int64), int(e)), []
-
-
-def _similar(sk: Skeleton, name: str) -> str:
-    low = name.lower()
-    close = [n for n in sk.names if low in n.lower() or n.lower() in low][:5]
-    return f"; similar: {', '.join(close)}" if close else ""
-
-
-def scale_problem(chain: Chain, pose: Pose) -> str | None:
-    """Why the chain's bones cannot be turned by IK (a non-uniform scale), or None."""
-    s = pose.scale[:, chain.joints]  # (F, n, 3)
-    spread = np.abs(s - s[..., :1]).max(axis=-1) / np.maximum(np.abs(s).max(axis=-1), 1e-300)
-    bad = spread > UNIFORM_SCALE
-    if bad.any():
-        f, k = np.unravel_index(int(np.argmax(spread)), spread.shape)
-        return (f"bone {chain.skeleton.names[chain.joints[k]]!r} has a non-uniform scale "
-                f"{np.round(s[f, k], 6).tolist()}: IK needs uniform scales on the chain")
-    return None
-
-
-@dataclass(frozen=True, eq=False)
-class ChainFrames:
-    """A chain at sampled frames, in the chain root's parent space (see core/ik.py).
-
-    ``parent_world`` ``(F, 4, 4)`` maps that space to world; ``rotations`` ``(F, n, 4)``;
-    ``offsets`` ``(F, n, 3)``; ``root`` ``(F, 3)``; ``effector_rotation`` ``(F, 4)`` local.
-    """
-
-    parent_world: FloatArray
-    parent_inverse: FloatArray
-    rotations: FloatArray
-    offsets: FloatArray
-    root: FloatArray
-    effector_rotation: FloatArray
-
-    def to_local(self, points: FloatArray) -> FloatArray:
-        return _apply(self.parent_inverse, points)
-
-    def direction_to_local(self, d: FloatArray) -> FloatArray:
-        return np.einsum("fij,fj->fi", self.parent_inverse[:, :3, :3],
-                         np.broadcast_to(d, (len(self.root), 3)))
-
-    def effector_world(self, rotations: FloatArray) -> FloatArray:
-        pos = ik.forward(rotations, self.offsets, self.root)[0][:, -1]
-        return _apply(self.parent_world, pos)
-
-    def bend_axes(self) -> FloatArray | None:
-        """Per frame, the middle joint's bend axis in its local frame (two-bone chains): the
-        normal of its animated bend plane, or where the input is straight, the clip's mean
-        axis (None when it never bends). Oriented so a positive turn bends the joint more."""
-        pos, rot = ik.forward(self.rotations, self.offsets, self.root)
-        w = pos[:, 1] - pos[:, 0]
-        v = pos[:, 2] - pos[:, 1]
-        n = np.cross(w, v)
-        sin = np.linalg.norm(n, axis=-1) / np.maximum(
-            np.linalg.norm(w, axis=-1) * np.linalg.norm(v, axis=-1), 1e-300)
-        bent = sin > math.sin(STRAIGHT)
-        if not bent.any():
-            return None
-        local = quat.rotate(quat.conj(rot[:, 1]), n)
-        local /= np.maximum(np.linalg.norm(local, axis=-1, keepdims=True), 1e-300)
-        mean = local[bent].sum(axis=0)
-        if not np.linalg.norm(mean) > 0:
-            return None
-        mean /= np.linalg.norm(mean)
-        return np.where(bent[:, None], local, mean)
-
-
-def _apply(m: FloatArray, p: FloatArray) -> FloatArray:
-    return np.einsum("fij,fj->fi", m[:, :3, :3], p) + m[:, :3, 3]
-
-
-def chain_frames(chain: Chain, pose: Pose, world: FloatArray) -> ChainFrames:
-    """The chain's solver inputs at every frame of ``pose`` (world matrices ``world``)."""
-    f = pose.frame_count
-    par = chain.parent
-    pw = world[:, par] if par >= 0 else np.broadcast_to(np.eye(4), (f, 4, 4))
-    inv = np.linalg.inv(pw)
-    joints = chain.joints
-    nxt = np.append(joints[1:], chain.effector)
-    scale = np.cumprod(pose.scale[:, joints].mean(axis=-1), axis=1)  # uniform (checked)
-    offsets = pose.translation[:, nxt] * scale[..., None]
-    return ChainFrames(
-        parent_world=np.ascontiguousarray(pw), parent_inverse=inv,
-        rotations=quat.normalize(pose.rotation[:, joints]), offsets=offsets,
-        root=pose.translation[:, joints[0]].copy(),
-        effector_rotation=quat.normalize(pose.rotation[:, chain.effector]))
-
-
 def smooth_window(times: FloatArray, start: float, end: float, blend: float) -> FloatArray:
     """``(F,)`` weights: 0 outside ``[start, end]``, smoothstep up over the first ``blend``
     seconds and down over the last, 1 between."""
@@ -417,15 +291,6 @@ def smooth_window(times: FloatArray, start: float, end: float, blend: float) -> 
         return inside.astype(np.float64)
     x = np.clip(np.minimum(times - start, end - times) / blend, 0.0, 1.0)
     return np.where(inside, x * x * (3.0 - 2.0 * x), 0.0)
-
-
-def keep_world_rotation(frames: ChainFrames, solved: FloatArray) -> FloatArray:
-    """``(F, 4)`` effector local rotations that keep its animated world rotation after the
-    chain turned from ``frames.rotations`` to ``solved``."""
-    before = ik.forward(frames.rotations, frames.offsets, frames.root)[1][:, -1]
-    after = ik.forward(solved, frames.offsets, frames.root)[1][:, -1]
-    return quat.normalize(quat.mul(quat.conj(after), quat.mul(before,
-                                                              frames.effector_rotation)))
 
 
 def splice_rotation_track(clip: Clip, sk: Skeleton, bone: int, times: FloatArray,
@@ -480,31 +345,60 @@ def _interp_rotations(times: FloatArray, values: FloatArray, at: FloatArray) -> 
     return quat.slerp(values[i], values[i + 1], u)
 
 
-def replace_tracks(clip: Clip, tracks: list[Track]) -> Clip:
-    """``clip`` with ``tracks`` in place of its tracks on the same (node, path), in order."""
-    new = {(t.node, t.path): t for t in tracks}
-    out = [new.pop((tr.node, tr.path), tr) for tr in clip.tracks]
-    out += [t for t in tracks if (t.node, t.path) in new]
-    return clip.with_tracks(out)
-
-
-def rig_height_of(asset: Asset, node: int) -> float:
-    """The rig height of the skeleton holding ``node`` (else of the whole scene), never 0."""
-    sk = asset.skeleton_of_node(node)
-    h = sk.rig_height() if sk is not None else 0.0
-    if h <= 0:
-        h = asset.scene.rig_height()
-    return h if h > 0 else 1.0
-
-
 # ---------------------------------------------------------------------------- the pass
 def run(asset: Asset, options: IKOptions) -> tuple[Asset, IKReport]:
     """Bake the reach of ``options`` into its clip; returns the new asset and the report.
 
     Raises UsageError listing every reason when options, clip, bones or chain are unusable,
     and PassError when the chain cannot be turned (a non-uniform scale on it).
+
+    Stages: check; the window and its frames; the chain's solver inputs and the target per
+    frame; solve and blend (lossy inside the window); splice the tracks (lossless outside).
     """
     began = time.perf_counter()
+    clip, chain, target_bone = _checked(asset, options)
+    sk = asset.scene
+    start, end, blend = _window(clip, options)
+    times = _solve_times(clip, options, start, end, blend)
+    pose = clip.sample(sk, times)
+    problem = scale_problem(chain, pose)
+    if problem is not None:
+        raise PassError(f"{NAME}: {problem}")
+    world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
+    frames = chain_frames(chain, pose, world)
+    target_world = target_points(
+        times, options.target, None if target_bone is None else world[:, target_bone, :3, 3],
+        options.target_track)
+    height = skeleton_height(asset, int(sk.nodes[chain.effector]))
+    tol_world = options.tolerance.resolve(height)
+    n = len(chain.joints)
+    solver = options.solver if options.solver != "auto" else ("two-bone" if n == 2 else "ccd")
+    weights = options.weight * smooth_window(times, start, end, blend)
+    tick = time.perf_counter()
+    reference = None
+    if options.limit_reference == "rest":
+        reference = chain.skeleton.rest_rotation[chain.joints]
+    result = solve(frames, target_world, solver, options, tol_world, reference)
+    solve_seconds = time.perf_counter() - tick
+    rotations = ik.blend(frames.rotations, result.rotations, weights)
+    new_clip, changed, resampled = _splice(clip, chain, options, frames, times, rotations)
+    report = IKReport(
+        clip=clip.name, effector=sk.names[chain.effector], chain=chain.names, solver=solver,
+        target=_target_label(options), window=[start, end], blend=blend,
+        weight=float(options.weight), rig_height=height, tolerance=tol_world,
+        chain_length=chain.rest_length(), frames=len(times), solve_seconds=solve_seconds,
+        frames_per_second=len(times) / solve_seconds if solve_seconds > 0 else 0.0,
+        keys_before=sum(t.key_count for t in clip.tracks),
+        keys_after=sum(t.key_count for t in new_clip.tracks),
+        changed=changed, resampled=resampled)
+    _residuals(report, options, frames, result, target_world, weights)
+    out = asset.replace_clip(clip.name, new_clip)
+    report.seconds = time.perf_counter() - began
+    return out, report
+
+
+def _checked(asset: Asset, options: IKOptions) -> tuple[Clip, Chain, int | None]:
+    """The clip, the chain and the target node's bone; UsageError listing every reason."""
     usage = options.problems()
     sk = asset.scene
     clip = None
@@ -517,7 +411,8 @@ def run(asset: Asset, options: IKOptions) -> tuple[Asset, IKReport]:
     if isinstance(options.effector, str) and options.effector and \
             (options.root is None or isinstance(options.root, str)):
         length = options.chain_length if isinstance(options.chain_length, int) else None
-        chain, why = chain_problems(sk, options.effector, options.root, length)
+        chain, why = chain_problems(sk, options.effector, options.root,
+                                    DEFAULT_CHAIN_LENGTH if length is None else length)
         usage += why
     if chain is not None:
         n = len(chain.joints)
@@ -529,7 +424,7 @@ def run(asset: Asset, options: IKOptions) -> tuple[Asset, IKReport]:
         target_bone = sk.get(options.target_node)
         if target_bone is None:
             usage.append(f"no node named {options.target_node!r}"
-                         f"{_similar(sk, options.target_node)}")
+                         f"{similar_hint(sk, options.target_node)}")
         elif chain is not None and _below(sk, target_bone, int(chain.joints[0])):
             usage.append(f"target node {options.target_node!r} moves with the chain (it is "
                          f"below {sk.names[chain.joints[0]]!r}): pick a node outside it")
@@ -541,89 +436,66 @@ def run(asset: Asset, options: IKOptions) -> tuple[Asset, IKReport]:
                              f"[{clip.start:g}, {clip.end:g}] s")
     if usage or clip is None or chain is None:
         raise UsageError(f"{NAME}: " + "; ".join(usage))
+    return clip, chain, target_bone
 
+
+def _window(clip: Clip, options: IKOptions) -> tuple[float, float, float]:
+    """``(start, end, blend)`` seconds; UsageError when the blends do not fit the window."""
     start = clip.start if options.start is None else float(options.start)
     end = clip.end if options.end is None else float(options.end)
     blend = float(options.blend)
     if 2.0 * blend > end - start + 1e-12:
         raise UsageError(f"{NAME}: blend {blend:g} s is longer than half the window "
                          f"[{start:g}, {end:g}] s (it eases in after start and out before end)")
-    times = _solve_times(clip, options, start, end, blend)
-    pose = clip.sample(sk, times)
-    problem = scale_problem(chain, pose)
-    if problem is not None:
-        raise PassError(f"{NAME}: {problem}")
-    world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
-    frames = chain_frames(chain, pose, world)
+    return start, end, blend
+
+
+def _target_label(options: IKOptions) -> str:
     if options.target is not None:
-        target_world = np.broadcast_to(np.asarray(options.target, np.float64), (len(times), 3))
-        kind = f"point {list(map(float, options.target))}"
-    elif target_bone is not None:
-        target_world = world[:, target_bone, :3, 3]
-        kind = f"node {options.target_node!r}"
-    elif options.target_track is not None:
-        target_world = options.target_track.sample(times)
-        kind = f"track of {len(options.target_track.times)} points"
-    else:  # problems() guarantees one of the three
-        raise UsageError(f"{NAME}: expected a target")
-    height = rig_height_of(asset, int(sk.nodes[chain.effector]))
-    tol_world = options.tolerance.resolve(height)
+        return f"point {list(map(float, options.target))}"
+    if options.target_node is not None:
+        return f"node {options.target_node!r}"
+    assert options.target_track is not None  # problems() guarantees one of the three
+    return f"track of {len(options.target_track.times)} points"
 
-    n = len(chain.joints)
-    solver = options.solver if options.solver != "auto" else ("two-bone" if n == 2 else "ccd")
-    weights = options.weight * smooth_window(times, start, end, blend)
-    tick = time.perf_counter()
-    reference = None
-    if options.limit_reference == "rest":
-        reference = chain.skeleton.rest_rotation[chain.joints]
-    result = solve(frames, target_world, solver, options, tol_world, reference)
-    solve_seconds = time.perf_counter() - tick
-    rotations = ik.blend(frames.rotations, result.rotations, weights)
 
+def _splice(clip: Clip, chain: Chain, options: IKOptions, frames: ChainFrames,
+            times: FloatArray, rotations: FloatArray) -> tuple[Clip, list[str], list[str]]:
+    """The clip with the chain's (and with ``world``, the effector's) rotation tracks holding
+    ``rotations`` ``(F, n, 4)`` over ``times``; the bones changed and those resampled."""
+    sk = chain.skeleton
     new_tracks: list[Track] = []
     resampled: list[str] = []
     span = (float(times[0]), float(times[-1]))
-    for k, bone in enumerate(chain.joints):
-        track, res = splice_rotation_track(clip, sk, int(bone), times, rotations[:, k], span,
-                                           options.rate)
+    bones = [(int(b), rotations[:, k]) for k, b in enumerate(chain.joints)]
+    if options.effector_rotation == "world":
+        bones.append((chain.effector, keep_world_rotation(frames, rotations)))
+    for bone, values in bones:
+        track, res = splice_rotation_track(clip, sk, bone, times, values, span, options.rate)
         new_tracks.append(track)
         if res:
             resampled.append(sk.names[bone])
-    changed = chain.names
-    if options.effector_rotation == "world":
-        kept = keep_world_rotation(frames, rotations)
-        track, res = splice_rotation_track(clip, sk, chain.effector, times, kept, span,
-                                           options.rate)
-        new_tracks.append(track)
-        changed = [*changed, sk.names[chain.effector]]
-        if res:
-            resampled.append(sk.names[chain.effector])
-    new_clip = replace_tracks(clip, new_tracks)
+    return replace_tracks(clip, new_tracks), [sk.names[b] for b, _ in bones], resampled
 
+
+def _residuals(report: IKReport, options: IKOptions, frames: ChainFrames,
+               result: ik.IKResult, target_world: FloatArray, weights: FloatArray) -> None:
+    """Fill the report's reach figures: residuals (world, where the reach holds fully),
+    frames reached and unreachable, CCD sweeps."""
     residual = np.linalg.norm(frames.effector_world(result.rotations) - target_world, axis=-1)
     full = weights >= options.weight - 1e-12 if options.weight > 0 else weights >= 0
     held = residual[full] if full.any() else residual
-    chain_len = chain.rest_length()
     reach_now = ik.chain_length(frames.offsets)
     dist = np.linalg.norm(frames.to_local(target_world) - frames.root, axis=-1)
-    report = IKReport(
-        clip=clip.name, effector=sk.names[chain.effector], chain=chain.names, solver=solver,
-        target=kind, window=[start, end], blend=blend, weight=float(options.weight),
-        rig_height=height, tolerance=tol_world, chain_length=chain_len,
-        frames=len(times), reached=int((residual <= tol_world).sum()),
-        unreachable=int((dist > reach_now * (1.0 + 1e-9)).sum()),
-        residual_max=float(held.max()), residual_mean=float(held.mean()),
-        residual_p99=float(np.percentile(held, 99)),
-        residual_max_relative=float(held.max() / chain_len) if chain_len > 0 else 0.0,
-        iterations_mean=float(result.iterations.mean()),
-        iterations_max=int(result.iterations.max()), solve_seconds=solve_seconds,
-        frames_per_second=len(times) / solve_seconds if solve_seconds > 0 else 0.0,
-        keys_before=sum(t.key_count for t in clip.tracks),
-        keys_after=sum(t.key_count for t in new_clip.tracks),
-        changed=changed, resampled=resampled)
-    out = asset.replace_clip(clip.name, new_clip)
-    report.seconds = time.perf_counter() - began
-    return out, report
+    report.reached = int((residual <= report.tolerance).sum())
+    report.unreachable = int((dist > reach_now * (1.0 + 1e-9)).sum())
+    report.residual_max = float(held.max())
+    report.residual_mean = float(held.mean())
+    report.residual_p99 = float(np.percentile(held, 99))
+    report.residual_max_relative = float(held.max() / report.chain_length) \
+        if report.chain_length > 0 else 0.0
+    report.iterations_mean = float(result.iterations.mean())
+    report.iterations_max = int(result.iterations.max())
 
 
 def _below(sk: Skeleton, bone: int, top: int) -> bool:
@@ -647,28 +519,6 @@ def _solve_times(clip: Clip, options: IKOptions, lo: float, hi: float,
         near = np.minimum(np.abs(grid - fixed[i]), np.abs(grid - fixed[np.maximum(i - 1, 0)]))
         grid = grid[near > 0.25 / options.rate]
     return distinct_times(np.concatenate([fixed, grid]))
-
-
-def distinct_times(t: FloatArray) -> FloatArray:
-    """Sorted ``t`` without near-duplicates (see :func:`distinct_mask`)."""
-    t = np.unique(t)
-    return t[distinct_mask(t)]
-
-
-def distinct_mask(t: FloatArray) -> NDArray[np.bool_]:
-    """For sorted times ``t``: False for each time within 1e-6 s (or 1e-6 x itself) of the
-    previous time kept, so float32 storage stays strictly increasing."""
-    keep = np.ones(len(t), dtype=bool)
-    if len(t) < 2:
-        return keep
-    gap = np.maximum(1e-6, 1e-6 * np.abs(t))
-    for i in np.flatnonzero(np.diff(t) <= gap[1:]) + 1:  # only the few close pairs
-        j = i - 1
-        while not keep[j]:
-            j -= 1
-        if t[i] - t[j] <= gap[i]:
-            keep[i] = False
-    return keep
 
 
 def solve(frames: ChainFrames, target_world: FloatArray, solver: str, options: IKOptions,
@@ -707,7 +557,7 @@ __all__ = [
     "Chain",
     "IKOptions",
     "IKReport",
-    "TargetTrack",  # re-exported from look_at: one target-track type for both passes
+    "TargetTrack",  # re-exported from core.target: one target-track type for ik and look_at
     "ik_pass",
     "run",
 ]

@@ -62,10 +62,23 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from animtool.core import quat, transform
+from animtool.core.aim import AXES, aim_rotation
+from animtool.core.aim import EPS as _EPS
+from animtool.core.aim import angle_between as _angle_between
+from animtool.core.aim import facing_axis as detect_forward
+from animtool.core.aim import parse_direction as parse_forward
+from animtool.core.aim import snap_to_axis as _snap
+from animtool.core.aim import unit as _unit
 from animtool.core.asset import Asset
-from animtool.core.clip import Clip, Track, uniform_times
-from animtool.core.humanoid import find_humanoid, name_tokens
+from animtool.core.chain import head_chain
+from animtool.core.chain import head_chain_candidates as chain_candidates
+from animtool.core.clip import Clip, Track, sample_bones, uniform_times
+from animtool.core.curves import smoothstep
+from animtool.core.curves import window_weights as blend_weights
+from animtool.core.rig import Rig
 from animtool.core.skeleton import Skeleton
+from animtool.core.target import TargetTrack
+from animtool.core.target import target_track_from_json as _track_from_json
 from animtool.errors import PassError, UsageError
 
 NAME = "look_at"
@@ -86,117 +99,17 @@ LIMIT_MARGIN = 1e-6  # rad (0.00006 deg): limits are applied this much inside th
 SHARE_ITERATIONS = 8  # secant steps at most for the turn that makes the shares exact
 SHARE_TOLERANCE = 1e-10  # rad: the tip's turn within this of its share ends the iteration
 SHARE_MIN_TURN = math.radians(0.01)  # rad: frames turning less are left out of share_error
-SNAP_AXIS = math.radians(1.0)  # rad: an auto forward axis this close to a signed axis snaps to it
 GRID_GAP = 0.25  # of a grid step: grid points closer than this to a clip key are dropped
 MIN_GAP = 1e-4  # s: added bake times closer than this to a key or to each other are dropped
-FACING = np.array([0.0, 0.0, 1.0])  # glTF characters face +Z
-FACING.flags.writeable = False
-_EPS = 1e-12  # lengths (scene units) and sines below this are treated as zero
-AXES = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
-        "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
-_CHAIN_WORDS = frozenset({"head", "neck", "spine", "chest", "torso", "abdomen", "thorax",
-                          "upperchest", "back"})
-_END_WORDS = frozenset({"end", "top", "nub", "tip", "null", "site"})
-
-
-def parse_forward(value: Any, vector_form: str = "X,Y,Z") -> str | tuple[float, ...]:
-    """A forward axis as the CLI and pipelines take it: ``"auto"``, a signed axis (``"+z"``;
-    ``"z"`` is ``"+z"``), or a non-zero vector (``"X,Y,Z"`` text or 3 numbers). ValueError
-    otherwise, naming the vector as ``vector_form``."""
-    given = value
-    if isinstance(value, str):
-        text = value.strip().lower()
-        if text == "auto" or text in AXES:
-            return text
-        if text in ("x", "y", "z"):
-            return "+" + text
-        parts = text.split(",") if "," in text else None
-        if parts is not None:
-            try:
-                value = [float(p) for p in parts]
-            except ValueError:
-                value = None
-    if isinstance(value, list | tuple) and len(value) == 3 and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value):
-        if any(value):
-            return tuple(float(v) for v in value)
-        raise ValueError("expected a non-zero vector, got [0, 0, 0]")
-    raise ValueError(f"expected auto, {', '.join(AXES)} or {vector_form}, got {given!r}")
 
 
 # ---------------------------------------------------------------------------- options
-@dataclass(frozen=True, eq=False)
-class TargetTrack:
-    """A target moving along points: ``times`` ``(K,)`` seconds, ``points`` ``(K, 3)`` world
-    positions (scene units); linearly interpolated, clamped before the first and after the last
-    time (the glTF sampling rule)."""
-
-    times: FloatArray
-    points: FloatArray
-
-    def __post_init__(self) -> None:
-        times = np.array(self.times, dtype=np.float64).reshape(-1)
-        points = np.array(self.points, dtype=np.float64)
-        times.flags.writeable = False
-        points.flags.writeable = False
-        object.__setattr__(self, "times", times)
-        object.__setattr__(self, "points", points)
-
-    def problems(self) -> list[str]:
-        t, p = self.times, self.points
-        out = []
-        if len(t) == 0:
-            out.append("target track: expected at least one time, got none")
-        if p.ndim != 2 or p.shape[-1:] != (3,) or len(p) != len(t):
-            out.append(f"target track: expected points of shape ({len(t)}, 3), got {p.shape}")
-        if not np.all(np.isfinite(t)) or not np.all(np.isfinite(p)):
-            out.append("target track: expected finite times and points")
-        elif len(t) > 1 and np.any(np.diff(t) < 0):
-            i = int(np.flatnonzero(np.diff(t) < 0)[0])
-            out.append(f"target track: expected non-decreasing times, got {t[i]:g} then "
-                       f"{t[i + 1]:g}")
-        return out
-
-    def sample(self, times: ArrayLike) -> FloatArray:
-        """``(F, 3)`` positions at ``times`` ``(F,)`` seconds."""
-        t = np.asarray(times, dtype=np.float64).reshape(-1)
-        return np.stack([np.interp(t, self.times, self.points[:, c]) for c in range(3)], axis=-1)
-
-
 def target_track_from_json(data: Any) -> TargetTrack:
     """A :class:`TargetTrack` from ``{"times": [t, ...], "points": [[x, y, z], ...]}``.
 
-    Raises UsageError saying what was expected and what was found.
+    Raises UsageError (prefixed ``look_at:``) saying what was expected and what was found.
     """
-    if not isinstance(data, Mapping):
-        raise UsageError(f"{NAME}: target track: expected an object with 'times' and 'points', "
-                         f"got {type(data).__name__}")
-    missing = [k for k in ("times", "points") if k not in data]
-    if missing:
-        raise UsageError(f"{NAME}: target track: missing {', '.join(repr(k) for k in missing)} "
-                         "(expected {\"times\": [t, ...], \"points\": [[x, y, z], ...]})")
-    times, points = data["times"], data["points"]
-    if not isinstance(times, list) or not all(_is_number(v) for v in times):
-        raise UsageError(f"{NAME}: target track: 'times' must be a list of numbers (seconds)")
-    if not isinstance(points, list) or not all(
-            isinstance(p, list) and len(p) == 3 and all(_is_number(v) for v in p)
-            for p in points):
-        bad = next((i for i, p in enumerate(points) if not (
-            isinstance(p, list) and len(p) == 3 and all(_is_number(v) for v in p))), 0) \
-            if isinstance(points, list) else None
-        where = f" (point {bad} is {points[bad]!r})" if bad is not None else ""
-        raise UsageError(f"{NAME}: target track: 'points' must be a list of [x, y, z] numbers"
-                         f"{where}")
-    if len(times) != len(points):
-        raise UsageError(f"{NAME}: target track: expected as many points as times, got "
-                         f"{len(points)} points and {len(times)} times")
-    track = TargetTrack(np.asarray(times, dtype=np.float64),
-                        np.asarray(points, dtype=np.float64).reshape(-1, 3))
-    problems = track.problems()
-    if problems:
-        raise UsageError(f"{NAME}: " + "; ".join(problems))
-    return track
+    return _track_from_json(data, NAME)
 
 
 def _is_number(v: Any) -> bool:
@@ -475,13 +388,15 @@ def run(asset: Asset, options: LookAtOptions) -> tuple[Asset, LookAtReport]:
         "start": options.start, "end": options.end, "as": options.new_name,
         "rate": options.rate,
     }
-    return out, LookAtReport(rig.skeleton.rig_height(), opts, [report])
+    return out, LookAtReport(rig.rig.height, opts, [report])
 
 
 # ---------------------------------------------------------------------------- the rig
 @dataclass(frozen=True)
-class _Rig:
-    skeleton: Skeleton
+class _Gaze:
+    """The rig and the look-at chain on it, with the weights, limits and forward axis."""
+
+    rig: Rig
     chain: IntArray  # tip first (head, neck, spine2, spine1)
     weights: FloatArray  # tip first
     limits: FloatArray  # rad, tip first
@@ -490,63 +405,15 @@ class _Rig:
     forward_label: str
     target_bone: int | None  # bone of the target node in asset.scene
 
+    @property
+    def skeleton(self) -> Skeleton:
+        return self.rig.skeleton
+
 
 def find_chain(skeleton: Skeleton, length: int = AUTO_CHAIN_LENGTH) -> list[int] | None:
-    """The head chain, tip first: head, neck, then spine joints down to ``length`` bones.
-
-    Uses :func:`animtool.core.humanoid.find_humanoid` (Mixamo, Blender, Fox ``b_Head_05`` /
-    ``b_Neck_04`` / ``b_Spine02_03`` ...); when it finds a neck but no head, the neck's only
-    child joint is the head (CesiumMan's ``Skeleton_neck_joint_2``); without hips, the
-    shallowest bone named ``head`` and its ancestors up to ``length`` bones. ``None`` when no
-    head is found.
-    """
-    joints = {int(b) for b in skeleton.joint_bones()}
-    head = neck = None
-    spine: tuple[int, ...] = ()
-    try:
-        hum = find_humanoid(skeleton)
-    except LookupError:
-        hum = None
-    if hum is not None:
-        head, neck, spine = hum.head, hum.neck, hum.spine
-        if head is None and neck is not None:
-            kids = [int(k) for k in skeleton.children(neck) if int(k) in joints]
-            if len(kids) == 1:
-                head = kids[0]
-    if head is None:
-        named = [i for i, n in enumerate(skeleton.names)
-                 if "head" in (tok := set(name_tokens(n))) and not tok & _END_WORDS]
-        if not named:
-            return None
-        depth = {int(b): d for d, level in enumerate(skeleton.levels) for b in level}
-        head = min(named, key=lambda i: (i not in joints, depth[i], i))
-        neck, spine = None, ()
-    chain = [int(head)]
-    if hum is not None and neck is not None and neck != head and \
-            int(neck) in skeleton.chain(int(head)).tolist():
-        chain.append(int(neck))
-        for b in reversed(spine):
-            if len(chain) >= length:
-                break
-            if int(b) in skeleton.chain(chain[-1]).tolist():
-                chain.append(int(b))
-    stop = {hum.hips, hum.legs_root} if hum is not None else set()
-    while len(chain) < length:  # fill up with ancestors (joints only, never the hips)
-        p = int(skeleton.parents[chain[-1]])
-        if p < 0 or p in stop or p not in joints:
-            break
-        chain.append(p)
-    return chain
-
-
-def chain_candidates(skeleton: Skeleton, limit: int = 10) -> list[str]:
-    """Bones that could be in a head chain (head-, neck-, spine-like names), for messages."""
-    out = [n for n in skeleton.names if set(name_tokens(n)) & _CHAIN_WORDS]
-    if not out:
-        depth = {int(b): d for d, level in enumerate(skeleton.levels) for b in level}
-        out = [skeleton.names[i] for i in sorted(skeleton.joint_bones().tolist(),
-                                                 key=lambda i: -depth[i])]
-    return out[:limit]
+    """The head chain, tip first: head, neck, then spine joints down to ``length`` bones
+    (:func:`animtool.core.chain.head_chain`); ``None`` when no head is found."""
+    return head_chain(skeleton, length)
 
 
 def default_weights(n: int) -> tuple[float, ...]:
@@ -557,28 +424,7 @@ def default_weights(n: int) -> tuple[float, ...]:
     return tuple(out)
 
 
-def detect_forward(skeleton: Skeleton, head: int) -> tuple[FloatArray, str]:
-    """Head-local forward axis: the direction of world +Z (the character's facing) in the head's
-    rest frame, snapped to a signed axis when within 1 degree of it. Returns the unit vector and
-    a label (``+z``, or the vector's components)."""
-    world = skeleton.rest_world_matrices()[head]
-    lin = world[:3, :3]
-    local = np.linalg.solve(lin, FACING)  # exact for any world scale
-    local = local / np.linalg.norm(local)
-    return _snap(local)
-
-
-def _snap(v: FloatArray) -> tuple[FloatArray, str]:
-    v = np.asarray(v, dtype=np.float64)
-    v = v / np.linalg.norm(v)
-    for label, axis in AXES.items():
-        a = np.asarray(axis)
-        if float(np.arccos(np.clip(v @ a, -1.0, 1.0))) <= SNAP_AXIS:
-            return a.copy(), label
-    return v, "(" + ", ".join(f"{x:.4f}" for x in v) + ")"
-
-
-def _resolve_rig(asset: Asset, options: LookAtOptions) -> _Rig:
+def _resolve_rig(asset: Asset, options: LookAtOptions) -> _Gaze:
     rigs = tuple(asset.skeletons) or (asset.scene,)
     usage: list[str] = []
     sk: Skeleton | None = None
@@ -654,8 +500,8 @@ def _resolve_rig(asset: Asset, options: LookAtOptions) -> _Rig:
         fwd, label = _snap(np.asarray(options.forward, dtype=np.float64))
     weights = np.asarray(options.weights or default_weights(len(chain)), dtype=np.float64)
     degrees = tuple(float(options.limits.get(n, options.max_angle)) for n in names)
-    return _Rig(sk, np.asarray(chain, dtype=np.int64), weights, np.radians(degrees), degrees,
-                fwd, label, target_bone)
+    return _Gaze(Rig.of(sk, None, asset.scene), np.asarray(chain, dtype=np.int64), weights,
+                 np.radians(degrees), degrees, fwd, label, target_bone)
 
 
 def _close(sk: Skeleton, missing: Sequence[str]) -> list[str]:
@@ -702,89 +548,11 @@ def fade_angle(theta: ArrayLike, start: float) -> FloatArray:
     return np.where(theta <= start, theta, start * (math.pi - theta) / (math.pi - start))
 
 
-def smoothstep(x: ArrayLike) -> FloatArray:
-    """``3x^2 - 2x^3`` on ``x`` clipped to [0, 1]."""
-    x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
-def blend_weights(times: ArrayLike, start: float, end: float, blend_in: float,
-                  blend_out: float, weight: float = 1.0) -> FloatArray:
-    """``(F,)`` gaze weight at ``times``: ``weight`` inside [start, end], ramped by smoothstep
-    over ``blend_in`` s after start and ``blend_out`` s before end, 0 outside."""
-    t = np.asarray(times, dtype=np.float64)
-    w = np.full(t.shape, float(weight))
-    if blend_in > 0:
-        w = w * smoothstep((t - start) / blend_in)
-    if blend_out > 0:
-        w = w * smoothstep((end - t) / blend_out)
-    return np.where((t < start - 1e-12) | (t > end + 1e-12), 0.0, w)
-
-
-def _unit(v: FloatArray) -> tuple[FloatArray, FloatArray]:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v / np.where(n > _EPS, n, 1.0), n[..., 0]
-
-
-def aim_rotation(pivot: FloatArray, eye: FloatArray, forward: FloatArray,
-                 goal: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """World rotations ``(F, 4)`` about ``pivot`` that make the ray from ``eye`` along
-    ``forward`` pass through ``goal`` (all ``(F, 3)``, forward unit), and whether it exists.
-
-    ozz-animation's offsetted forward: the point ``u`` on the eye's ray at the goal's distance
-    from the pivot is found (``|o + t f| = |goal - pivot|``, the far root), and the shortest arc
-    takes ``u`` onto the goal. When the goal is closer to the pivot than the ray comes, there is
-    no such rotation (or only one that looks away from it); the ray's nearest point is used
-    instead and the frame is flagged.
-    """
-    o = eye - pivot
-    v = goal - pivot
-    lv2 = np.sum(v * v, axis=-1)
-    b = np.sum(o * forward, axis=-1)
-    disc = b * b - np.sum(o * o, axis=-1) + lv2
-    ok = (disc >= 0.0) & (lv2 > _EPS * _EPS)
-    t = -b + np.sqrt(np.maximum(disc, 0.0))
-    ok &= t >= 0.0  # else the goal lies on the line behind the eye
-    u = o + t[:, None] * forward
-    un, ul = _unit(u)
-    vn, vl = _unit(v)
-    degenerate = (ul <= _EPS) | (vl <= _EPS)
-    un = np.where(degenerate[:, None], forward, un)
-    vn = np.where(degenerate[:, None], forward, vn)
-    return quat.from_two_vectors(un, vn), ok & ~degenerate
-
-
-def _sample_bones(sk: Skeleton, clip: Clip, bones: Sequence[int], times: FloatArray
-                  ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Local TRS ``(F, n, 3|4|3)`` of ``bones`` at ``times`` (rest where the clip does not
-    animate them)."""
-    f = len(times)
-    b = np.asarray(bones, dtype=np.int64)
-    out = {
-        "translation": np.repeat(sk.rest_translation[b][None], f, axis=0),
-        "rotation": np.repeat(sk.rest_rotation[b][None], f, axis=0),
-        "scale": np.repeat(sk.rest_scale[b][None], f, axis=0),
-    }
-    where = {int(sk.nodes[bone]): i for i, bone in enumerate(bones)}
-    for tr in clip.tracks:
-        i = where.get(tr.node)
-        if i is not None and tr.path in out:
-            out[tr.path][:, i] = tr.sample(times)
-    return out["translation"], out["rotation"], out["scale"]
-
-
 def _path_world(t: FloatArray, r: FloatArray, s: FloatArray) -> FloatArray:
     """World matrices ``(F, P, 4, 4)`` of a path of bones, root first, each the parent of the
     next (numpy FK: a path is a few bones, no kernel compilation needed)."""
     parents = np.arange(t.shape[1], dtype=np.int64) - 1
     return transform.forward_kinematics_trs(parents, t, r, s, compiled=False)
-
-
-def _angle_between(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Angle (rad) between vectors ``(..., 3)`` (atan2 form, accurate near 0 and pi)."""
-    c = np.linalg.norm(np.cross(a, b), axis=-1)
-    d = np.sum(a * b, axis=-1)
-    return np.arctan2(c, d)
 
 
 def _distance_to(keys: FloatArray, times: FloatArray) -> FloatArray:
@@ -814,7 +582,7 @@ def _steps(q: FloatArray) -> FloatArray:
 
 # ---------------------------------------------------------------------------- the solve
 class _Solve:
-    def __init__(self, asset: Asset, clip: Clip, rig: _Rig, options: LookAtOptions,
+    def __init__(self, asset: Asset, clip: Clip, rig: _Gaze, options: LookAtOptions,
                  start: float, end: float) -> None:
         self.asset = asset
         self.clip = clip
@@ -864,7 +632,7 @@ class _Solve:
         scene = self.asset.scene
         bone = self.rig.target_bone if self.rig.target_bone is not None else 0
         path = scene.chain(bone)[::-1]
-        t, r, s = _sample_bones(scene, self.clip, path.tolist(), times)
+        t, r, s = sample_bones(scene, self.clip, path.tolist(), times)
         return _path_world(t, r, s)[:, -1, :3, 3]
 
     def head_frame(self, world: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -976,30 +744,47 @@ class _Solve:
 
     # -------------------------------------------------------------- the whole clip
     def run(self) -> tuple[Clip, ClipReport]:
-        rig, o, clip = self.rig, self.options, self.clip
-        sk = rig.skeleton
+        """Solve every frame, bake the chain's rotations and measure the baked clip."""
+        o, clip = self.options, self.clip
+        sk = self.rig.skeleton
         times = self.times()
         weight = blend_weights(times, self.start, self.end, o.blend_in, o.blend_out, o.weight)
         target = self.target(times)
-        t, r, s = _sample_bones(sk, clip, self.path.tolist(), times)
+        t, r, s = sample_bones(sk, clip, self.path.tolist(), times)
         began = time.perf_counter()
         out = self.solve(times, weight, target, t, r, s)
         solve_seconds = time.perf_counter() - began
+        new_clip = self._bake(times, out["local"])
+        report = self._measure(new_clip, times, weight, target, out)
+        nr = sample_bones(sk, new_clip, self.path.tolist(), times)[1]
+        self._joint_figures(report, out, weight > 0, nr[:, self.slots], r[:, self.slots])
+        report.solve_seconds = solve_seconds
+        report.solve_fps = len(times) / max(solve_seconds, 1e-9)
+        return new_clip, report
 
-        # bake: LINEAR rotation tracks for the chain joints at the solve times
+    def _bake(self, times: FloatArray, local: FloatArray) -> Clip:
+        """The clip with LINEAR rotation tracks of the chain joints (``local`` ``(F, n, 4)``,
+        root first) at the solve times, named ``new_name`` when given."""
+        sk, clip, o = self.rig.skeleton, self.clip, self.options
         new_tracks: dict[int, Track] = {}
         for k, slot in enumerate(self.slots):
             node = int(sk.nodes[self.path[slot]])
-            values = quat.make_continuous(out["local"][:, k])
+            values = quat.make_continuous(local[:, k])
             new_tracks[node] = Track(node, "rotation", times, values, "LINEAR")
         tracks = [new_tracks.pop(tr.node) if tr.path == "rotation" and tr.node in new_tracks
                   else tr for tr in clip.tracks]
         tracks += list(new_tracks.values())
         name = o.new_name if o.new_name is not None else clip.name
-        new_clip = clip.with_tracks(tracks, name=name)
+        return clip.with_tracks(tracks, name=name)
 
-        # measure the baked clip: keys, and midpoints between keys at full weight
-        nt, nr, ns = _sample_bones(sk, new_clip, self.path.tolist(), times)
+    def _measure(self, new_clip: Clip, times: FloatArray, weight: FloatArray,
+                 target: FloatArray, out: dict[str, Any]) -> ClipReport:
+        """The report, with the residuals measured on the baked clip: at its keys, and at
+        midpoints between keys at full weight."""
+        rig, o, clip = self.rig, self.options, self.clip
+        sk = rig.skeleton
+        path = self.path.tolist()
+        nt, nr, ns = sample_bones(sk, new_clip, path, times)
         res = self.residual(nt, nr, ns, target)
         goal_res = self.residual(nt, nr, ns, out["goal"])
         full = weight >= o.weight - 1e-12
@@ -1011,19 +796,13 @@ class _Solve:
         between = np.zeros(0)
         if mid_full.any():
             mt = mids[mid_full]
-            at, ar, as_ = _sample_bones(sk, new_clip, self.path.tolist(), mt)
+            at, ar, as_ = sample_bones(sk, new_clip, path, mt)
             between = self.residual(at, ar, as_, self.target(mt))
         names = [sk.names[self.path[slot]] for slot in self.slots]  # root first
-        tip_first = names[::-1]
-        added = np.degrees(out["added"])
-        bound = out["bound"]
-        active = weight > 0
-        new_q = nr[:, self.slots]
-        src_q = r[:, self.slots]
         shares = rig.weights / rig.weights.sum()
         report = ClipReport(
-            name=clip.name, output_name=name, skeleton_root=sk.names[0],
-            chain=tip_first, weights=[float(w) for w in rig.weights],
+            name=clip.name, output_name=new_clip.name, skeleton_root=sk.names[0],
+            chain=names[::-1], weights=[float(w) for w in rig.weights],
             shares=[float(v) for v in shares],
             limits=list(rig.limits_deg),
             forward=[float(v) for v in rig.forward], forward_label=rig.forward_label,
@@ -1041,8 +820,20 @@ class _Solve:
             report.worst_time = float(times[full][int(np.argmax(rf))])
         if len(between):
             report.residual_between_max = float(np.degrees(between).max())
+        active = weight > 0
         if active.any():
             report.goal_residual_max = float(np.degrees(goal_res[active]).max())
+        return report
+
+    def _joint_figures(self, report: ClipReport, out: dict[str, Any],
+                       active: NDArray[np.bool_], new_q: FloatArray, src_q: FloatArray) -> None:
+        """Per chain joint (tip first): limits bound, added rotation, share error, and the
+        largest step between keys of the baked (``new_q``) and source (``src_q``) rotations
+        ``(F, n, 4)``, root first."""
+        sk = self.rig.skeleton
+        names = [sk.names[self.path[slot]] for slot in self.slots]  # root first
+        added = np.degrees(out["added"])
+        bound = out["bound"]
         total = out["added"].sum(axis=1)
         free = active & ~bound.any(axis=1) & (total > SHARE_MIN_TURN)
         if free.any():
@@ -1055,18 +846,14 @@ class _Solve:
         report.limit_bound = dict(reversed(list(report.limit_bound.items())))
         report.limit_bound_fraction = {n: v / count for n, v in report.limit_bound.items()}
         report.frames_limited = int(bound[active].any(axis=1).sum())
-        report.max_added = {n: float(added[:, i].max(initial=0.0))
-                            for i, n in reversed(list(enumerate(names)))}
+        tip_first = list(reversed(list(enumerate(names))))
+        report.max_added = {n: float(added[:, i].max(initial=0.0)) for i, n in tip_first}
         report.mean_added = {n: float(added[active, i].mean()) if active.any() else 0.0
-                             for i, n in reversed(list(enumerate(names)))}
+                             for i, n in tip_first}
         step_new = np.degrees(_steps(new_q))
         step_src = np.degrees(_steps(src_q))
-        report.max_step = {n: float(step_new[i]) for i, n in reversed(list(enumerate(names)))}
-        report.source_max_step = {n: float(step_src[i])
-                                  for i, n in reversed(list(enumerate(names)))}
-        report.solve_seconds = solve_seconds
-        report.solve_fps = len(times) / max(solve_seconds, 1e-9)
-        return new_clip, report
+        report.max_step = {n: float(step_new[i]) for i, n in tip_first}
+        report.source_max_step = {n: float(step_src[i]) for i, n in tip_first}
 
     def _target_label(self) -> str:
         o = self.options
@@ -1079,6 +866,7 @@ class _Solve:
 
 
 __all__ = [
+    "AXES",
     "DEFAULT_MAX_ANGLE",
     "DEFAULT_RATE",
     "DEFAULT_WEIGHTS",
@@ -1095,6 +883,7 @@ __all__ = [
     "fade_angle",
     "find_chain",
     "look_at",
+    "parse_forward",
     "reach",
     "run",
     "smoothstep",

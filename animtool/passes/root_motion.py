@@ -58,8 +58,10 @@ from numpy.typing import NDArray
 
 from animtool.core import quat, transform
 from animtool.core.asset import Asset
-from animtool.core.clip import Clip, Track, uniform_times
+from animtool.core.clip import Clip, Track, sample_bones, uniform_times
 from animtool.core.humanoid import find_hips, hips_candidates
+from animtool.core.quat import twist_series as twist_angle
+from animtool.core.rig import Rig, rig_height
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.io.gltf import insert_parent
@@ -89,7 +91,6 @@ REACH_MARGIN = 1.1  # on the largest joint distance below a compensated node see
 DEFAULT_MAX_SUBDIVISIONS = 64  # sub-frames per source key interval, at most
 STILL_FRACTION = 1e-9  # of rig height: motion below this everywhere counts as "does not move"
 FULL_BLEND = (0.25, 0.5)  # determinant range where a tilting root blends to the pivot
-_TWIST_EPS = 1e-9  # twist undefined (swing of 180 degrees) below this quaternion length
 _BLOCK = 2048  # times per block when measuring whole skeletons
 
 
@@ -265,7 +266,7 @@ def run(asset: Asset, options: RootMotionOptions | None = None
                 asset = insert_parent(asset, int(r.skeleton.nodes[r.top]), NEW_ROOT_NAME)
         rigs = tuple(asset.skeletons) or (asset.scene,)
         found = _find_rigs(rigs, options.source)
-    height = _rig_height(asset, found)
+    height = rig_height(asset, [r.skeleton for r in found])
     tol = options.tolerance.resolve(height)
     selected = [c for c in asset.clips if not options.clips or c.name in options.clips]
     failures = [f"{r.skeleton.names[r.top]!r}: {why}" for r in found
@@ -315,30 +316,26 @@ def run(asset: Asset, options: RootMotionOptions | None = None
 
 
 # ---------------------------------------------------------------------------- the rig
-@dataclass(frozen=True)
-class _Rig:
-    skeleton: Skeleton
-    hips: int
-    top: int
-    chain: IntArray  # top first, hips last
-    children: tuple[int, ...]  # bones that get the compensation
-    carrier: bool  # True when the top node itself is compensated (top == hips)
-
-
-def _find_rigs(rigs: tuple[Skeleton, ...], source: str | None) -> list[_Rig]:
+def _find_rigs(rigs: tuple[Skeleton, ...], source: str | None) -> list[Rig]:
     out = []
     for sk in rigs:
         h = sk.get(source) if source is not None else find_hips(sk)
-        if h is None:
-            continue
-        chain = sk.chain(h)[::-1].copy()
-        top = int(chain[0])
-        if top == h:
-            children: tuple[int, ...] = (top,)
-        else:
-            children = tuple(int(k) for k in sk.children(top))
-        out.append(_Rig(sk, int(h), top, chain, children, top == h))
+        if h is not None:
+            out.append(Rig.of(sk, int(h)))
     return out
+
+
+def _top_is_hips(rig: Rig) -> bool:
+    """The hips are a root: they themselves carry (and are compensated for) the motion."""
+    return rig.top == rig.hips
+
+
+def _compensated(rig: Rig) -> tuple[int, ...]:
+    """The bones that get the compensation: the top node's children (the hips themselves
+    when they are the top)."""
+    if _top_is_hips(rig):
+        return (rig.top,)
+    return tuple(int(k) for k in rig.skeleton.children(rig.top))
 
 
 def _candidates(rigs: tuple[Skeleton, ...], name: str | None) -> str:
@@ -350,23 +347,15 @@ def _candidates(rigs: tuple[Skeleton, ...], name: str | None) -> str:
     return ", ".join(dict.fromkeys(out)) or "none"
 
 
-def _source_names(found: list[_Rig]) -> str:
+def _source_names(found: list[Rig]) -> str:
     return ", ".join(r.skeleton.names[r.hips] for r in found)
-
-
-def _rig_height(asset: Asset, found: list[_Rig]) -> float:
-    heights = [r.skeleton.rig_height() for r in found]
-    height = max(heights, default=0.0)
-    if height <= 0:
-        height = asset.scene.rig_height()
-    return height if height > 0 else 1.0
 
 
 def _is_joint(sk: Skeleton, bone: int) -> bool:
     return any(bone in set(s.joints.tolist()) for s in sk.skins)
 
 
-def _carrier_problem(rig: _Rig, options: RootMotionOptions) -> str | None:
+def _carrier_problem(rig: Rig, options: RootMotionOptions) -> str | None:
     if options.output != "node":
         return None
     if _needs_new_root(rig):
@@ -375,13 +364,13 @@ def _carrier_problem(rig: _Rig, options: RootMotionOptions) -> str | None:
     return None
 
 
-def _needs_new_root(rig: _Rig) -> bool:
+def _needs_new_root(rig: Rig) -> bool:
     """True when the rig's top node cannot carry the motion: it is the hips or a skin joint."""
-    return bool(rig.carrier) or _is_joint(rig.skeleton, rig.top)
+    return _top_is_hips(rig) or _is_joint(rig.skeleton, rig.top)
 
 
-def _moves_chain(clip: Clip, rig: _Rig) -> bool:
-    nodes = {int(rig.skeleton.nodes[b]) for b in rig.chain}
+def _moves_chain(clip: Clip, rig: Rig) -> bool:
+    nodes = {int(rig.skeleton.nodes[b]) for b in rig.hips_chain}
     return any(tr.node in nodes and tr.path != "weights" for tr in clip.tracks)
 
 
@@ -394,49 +383,8 @@ def _merge(old: ClipReport | None, new: ClipReport) -> ClipReport:
 
 
 # ---------------------------------------------------------------------------- math helpers
-def _sample(sk: Skeleton, clip: Clip, bones: list[int], times: FloatArray
-            ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Local TRS ``(F, n, 3|4|3)`` of ``bones`` at ``times`` (rest where not animated)."""
-    f = len(times)
-    b = np.asarray(bones, dtype=np.int64)
-    t = np.repeat(sk.rest_translation[b][None], f, axis=0)
-    r = np.repeat(sk.rest_rotation[b][None], f, axis=0)
-    s = np.repeat(sk.rest_scale[b][None], f, axis=0)
-    where = {int(sk.nodes[bone]): i for i, bone in enumerate(bones)}
-    out = {"translation": t, "rotation": r, "scale": s}
-    for tr in clip.tracks:
-        i = where.get(tr.node)
-        if i is not None and tr.path in out:
-            out[tr.path][:, i] = tr.sample(times)
-    return t, r, s
-
-
 def _matrices(t: FloatArray, r: FloatArray, s: FloatArray) -> FloatArray:
     return transform.trs_to_matrix(t, r, s)
-
-
-def twist_angle(q: FloatArray, axis: FloatArray = UP) -> FloatArray:
-    """Unwrapped twist angle (radians) of rotations ``q`` ``(F, 4)`` about unit ``axis``.
-
-    Swing-twist decomposition: the twist is the rotation part about ``axis``; its angle is
-    wrapped to (-pi, pi] and then unwrapped over frames, so a turn through 180 degrees or
-    several full turns is continuous. Frames whose twist is undefined (a swing of exactly 180
-    degrees) take the angle of the nearest earlier frame (or the first defined one).
-    """
-    q = quat.normalize(q)
-    proj = q[..., :3] @ np.asarray(axis, dtype=np.float64)
-    w = q[..., 3]
-    valid = np.hypot(proj, w) > _TWIST_EPS
-    ang = 2.0 * np.arctan2(proj, w)
-    wrapped = (ang + np.pi) % (2.0 * np.pi) - np.pi
-    if not valid.any():
-        return np.zeros_like(wrapped)
-    if not valid.all():
-        idx = np.where(valid, np.arange(len(q)), -1)
-        idx = np.maximum.accumulate(idx)
-        idx = np.where(idx < 0, int(np.flatnonzero(valid)[0]), idx)
-        wrapped = wrapped[idx]
-    return np.unwrap(wrapped)
 
 
 def _solve_in_place(p: FloatArray, p0: FloatArray, rot: FloatArray, s: FloatArray,
@@ -508,9 +456,10 @@ def _frame_error(exact: FloatArray, approx: FloatArray, reach: float) -> FloatAr
 class _Extraction:
     """Extraction of one clip on one rig."""
 
-    def __init__(self, rig: _Rig, clip: Clip, options: RootMotionOptions, height: float,
+    def __init__(self, rig: Rig, clip: Clip, options: RootMotionOptions, height: float,
                  tol: float) -> None:
         self.rig = rig
+        self.children = _compensated(rig)
         self.clip = clip
         self.options = options
         self.height = height
@@ -518,8 +467,8 @@ class _Extraction:
         self.axes = np.asarray(_AXES[options.position])
         sk = rig.skeleton
         self.node_of = {int(b): int(sk.nodes[b]) for b in range(sk.bone_count)}
-        chain_nodes = {int(sk.nodes[b]) for b in rig.chain}
-        child_nodes = {int(sk.nodes[b]) for b in rig.children}
+        chain_nodes = {int(sk.nodes[b]) for b in rig.hips_chain}
+        child_nodes = {int(sk.nodes[b]) for b in self.children}
         self.source_tracks = [tr for tr in clip.tracks if tr.path != "weights" and
                               (tr.node in chain_nodes or tr.node in child_nodes)]
         self.step = bool(self.source_tracks) and all(
@@ -532,14 +481,15 @@ class _Extraction:
         local TRS, the hips' world matrix."""
         rig = self.rig
         sk = rig.skeleton
-        bones = [int(b) for b in rig.chain] + [k for k in rig.children if k not in rig.chain]
-        t, r, s = _sample(sk, self.clip, bones, times)
+        chain = rig.hips_chain
+        bones = [int(b) for b in chain] + [k for k in self.children if k not in chain]
+        t, r, s = sample_bones(sk, self.clip, bones, times)
         col = {b: i for i, b in enumerate(bones)}
         world = _matrices(t[:, 0], r[:, 0], s[:, 0])
-        for b in rig.chain[1:]:
+        for b in rig.hips_chain[1:]:
             i = col[int(b)]
             world = world @ _matrices(t[:, i], r[:, i], s[:, i])
-        kids = [col[k] for k in rig.children]
+        kids = [col[k] for k in self.children]
         return {"top": (t[:, 0], r[:, 0], s[:, 0]), "hips_world": world,
                 "kids": (t[:, kids], r[:, kids], s[:, kids])}
 
@@ -577,7 +527,7 @@ class _Extraction:
         """New local values of the top node and its children."""
         at, ar, a_s = state["top"]
         kt, kr, ks = state["kids"]
-        if self.rig.carrier:  # top == hips (extras/none only): M^-1 . A
+        if _top_is_hips(self.rig):  # top == hips (extras/none only): M^-1 . A
             inv = quat.conj(rot)
             new_t = quat.rotate(inv, at - c)[:, None]
             new_r = quat.mul(inv, ar)[:, None]
@@ -609,7 +559,7 @@ class _Extraction:
         bt, br, _ = baked["kids"]
         it = _lerp_mid(bt)
         ir = _slerp_mid(br) if self.rotates else kr
-        if self.rig.carrier:
+        if _top_is_hips(self.rig):
             c, rot = baked["motion"]
             top = _matrices(_lerp_mid(c), _slerp_mid(rot), np.ones_like(it[:, 0]))
             exact = _matrices(at, ar, a_s)[:, None]
@@ -623,11 +573,11 @@ class _Extraction:
     def _reach(self, times: FloatArray) -> FloatArray:
         """Per compensated node: how far its joints reach (scene units), at ``times``."""
         sk = self.rig.skeleton
-        out = np.zeros(len(self.rig.children))
+        out = np.zeros(len(self.children))
         for block in _blocks(times):
             pose = self.clip.sample(sk, block)
             pos = sk.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
-            for i, k in enumerate(self.rig.children):
+            for i, k in enumerate(self.children):
                 d = np.linalg.norm(pos[:, sk.subtree(k)] - pos[:, k:k + 1], axis=-1)
                 out[i] = max(out[i], float(d.max(initial=0.0)))
         return np.maximum(REACH_MARGIN * out, 1e-3 * self.height)
@@ -669,7 +619,7 @@ class _Extraction:
         report = ClipReport(
             name=clip.name, status="extracted", source=sk.names[rig.hips],
             root=None if self.options.output != "node" else sk.names[rig.top],
-            compensated=[sk.names[k] for k in rig.children], moved=self._moved(),
+            compensated=[sk.names[k] for k in self.children], moved=self._moved(),
             output=self.options.output, duration=clip.duration, frames=len(times),
             subdivided_intervals=int((n > 1).sum()), max_subdivisions=int(n.max(initial=1)),
             bake_error=float(err_i.max(initial=0.0)),
@@ -703,14 +653,14 @@ class _Extraction:
         rig = self.rig
         interp = "STEP" if self.step else "LINEAR"
         out: list[Track] = []
-        if self.options.output == "node" and not rig.carrier:
+        if self.options.output == "node" and not _top_is_hips(rig):
             tt, tr_, _ = baked["top"]
             node = self.node_of[rig.top]
             out.append(Track(node, "translation", times, tt, interp))
             if self.rotates:
                 out.append(Track(node, "rotation", times, quat.make_continuous(tr_), interp))
         kt, kr, _ = baked["kids"]
-        for i, k in enumerate(rig.children):
+        for i, k in enumerate(self.children):
             node = self.node_of[k]
             out.append(Track(node, "translation", times, kt[:, i], interp))
             if self.rotates:
@@ -739,10 +689,10 @@ class _Extraction:
         sk = self.rig.skeleton
         pose = clip.sample(sk, times)
         world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
-        if self.options.output != "node" or self.rig.carrier:
+        if self.options.output != "node" or _top_is_hips(self.rig):
             return world[:, bones], np.tile(np.eye(4), (len(times), 1, 1))
         top = self.rig.top
-        at, ar, a_s = _sample(sk, self.clip, [top], times)
+        at, ar, a_s = sample_bones(sk, self.clip, [top], times)
         motion = world[:, top] @ np.linalg.inv(_matrices(at[:, 0], ar[:, 0], a_s[:, 0]))
         return np.linalg.inv(motion)[:, None] @ world[:, bones], motion
 
