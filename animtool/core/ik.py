@@ -59,6 +59,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from animtool.core import quat
+from animtool.core.quat import twist_angle
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -111,12 +112,6 @@ def _check_range(lo: float, hi: float, what: str) -> None:
 def _wrap(a: FloatArray) -> FloatArray:
     """Angles wrapped to ``[-pi, pi)``."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def twist_angle(q: ArrayLike, axis: FloatArray) -> FloatArray:
-    """Signed angle (rad, ``[-pi, pi]``) of the twist of ``q`` ``(..., 4)`` about unit ``axis``."""
-    q = quat.ensure_positive_w(quat.normalize(q))
-    return 2.0 * np.arctan2(q[..., :3] @ axis, q[..., 3])
 
 
 def _clamp_circular(a: FloatArray, lo: float, hi: float) -> FloatArray:

@@ -272,16 +272,23 @@ def clamp_angle(q: ArrayLike, max_angle: ArrayLike) -> FloatArray:
 
 
 def twist_angle(q: ArrayLike, axis: ArrayLike = UP) -> FloatArray:
-    """Signed angle (rad, ``[-pi, pi]``) of the twist of ``q`` ``(..., 4)`` about unit ``axis``.
+    """Signed angle (rad, ``[-pi, pi)``) of the twist of ``q`` ``(..., 4)`` about unit ``axis``.
 
-    The one twist (yaw, about the default +Y) angle of the package. ``q`` is taken in its
-    ``w >= 0`` hemisphere, so ``q`` and ``-q`` give the same angle and ``2 atan2(x . axis, w)``
-    lands in ``[-pi, pi]`` without a wrapping step (a wrap by ``(a + pi) % 2 pi - pi`` rounds
-    small angles to about 4e-16 rad). A swing of 180 degrees leaves the twist undefined: the
-    result there is 0 (or ``pi``); :func:`twist_series` fills such frames from their neighbours.
+    The one twist (yaw, about the default +Y) angle of the package: the swing-twist
+    decomposition's twist angle ``2 atan2(x . axis, w)``, wrapped to the half-open ``[-pi, pi)``
+    so that ``q`` and ``-q`` (the same rotation) and a half turn either way give one value
+    (``-pi``). (The ``w >= 0`` form core/ik had returned both ``pi`` and ``-pi`` for a half
+    turn; elsewhere the two agree to 1e-15 rad.) A swing of 180 degrees leaves the twist
+    undefined: :func:`twist_series` fills such frames from their neighbours.
     """
-    q = ensure_positive_w(normalize(q))
-    return 2.0 * np.arctan2(q[..., :3] @ np.asarray(axis, dtype=np.float64), q[..., 3])
+    q = normalize(q)
+    return _twist(q, np.asarray(axis, dtype=np.float64))
+
+
+def _twist(q: FloatArray, axis: FloatArray) -> FloatArray:
+    """:func:`twist_angle` of unit ``q``."""
+    a = 2.0 * np.arctan2(q[..., :3] @ axis, q[..., 3])
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def twist_series(q: ArrayLike, axis: ArrayLike = UP) -> FloatArray:
@@ -293,9 +300,9 @@ def twist_series(q: ArrayLike, axis: ArrayLike = UP) -> FloatArray:
     angle of the nearest earlier frame (or of the first defined one); all zero when none is.
     """
     q = normalize(q)
-    proj = q[..., :3] @ np.asarray(axis, dtype=np.float64)
-    valid = np.hypot(proj, q[..., 3]) > _TWIST_SERIES_UNDEFINED
-    angles = twist_angle(q, axis)
+    axis = np.asarray(axis, dtype=np.float64)
+    valid = np.hypot(q[..., :3] @ axis, q[..., 3]) > _TWIST_SERIES_UNDEFINED
+    angles = _twist(q, axis)
     if not valid.any():
         return np.zeros_like(angles)
     if not valid.all():

@@ -75,7 +75,7 @@ def blend_states(method: str, curve: str, decay: str, sa: CharacterState, sb: Ch
         return t, r, sc, ground, yaw
     assert va is not None and vb is not None
     if method == "inertialize":
-        return _inertialize(decay, sa, sb, va, vb, s, mid, step, duration, half_life, dt)
+        return _inertialize(decay, sa, sb, va, vb, s, (db, yb), mid, duration, half_life, dt)
     # dead blending: A extrapolated with decaying velocity, crossfaded to B
     a0t, a0r, a0s = sa.t[0], sa.r[0], sa.s[0]
     c = math.log(2.0) / half_life
@@ -92,10 +92,13 @@ def blend_states(method: str, curve: str, decay: str, sa: CharacterState, sb: Ch
 
 
 def _inertialize(decay: str, sa: CharacterState, sb: CharacterState, va: ChannelVelocity,
-                 vb: ChannelVelocity, s: FloatArray, mid: FloatArray, step: FloatArray,
-                 duration: float, half_life: float, dt: float) -> Blended:
-    """B plus A's decaying offset; the ground and yaw rates' offsets decay by the kernel."""
-    db, yb = ground_deltas(sb)
+                 vb: ChannelVelocity, s: FloatArray, b_deltas: tuple[FloatArray, FloatArray],
+                 mid: FloatArray, duration: float, half_life: float, dt: float) -> Blended:
+    """B plus A's decaying offset; the offsets of the ground and yaw rates from B's
+    (``b_deltas``: B's per-interval ground displacements and yaw changes) decay by the
+    kernel."""
+    db, yb = b_deltas
+    step = np.diff(s)
     x0t, v0t, x0r, v0r, x0s, v0s = inertial_offsets(va, vb, sa.t[0], sb.t[0], sa.s[0],
                                                     sb.s[0], dt)
     ot, os_, orr = (decay_offset(decay, x0, v0, s, half_life, duration)

@@ -14,7 +14,7 @@ How (vectorised over frames; Python loops only over clips and bones):
    normalised time ``u`` in [0, 1], ``t_k = start_k + u * duration_k``, so clips of different
    lengths (a 1 s walk cycle and a 0.7 s run cycle) stay in step. With ``sync="phase"`` each
    clip is instead played so that its locomotion phase follows the leader's (the cycle period
-   and phase of :func:`animtool.passes.transition.locomotion_phase`), wrapping around its whole
+   and phase of :func:`animtool.core.locomotion.clip_phase`), wrapping around its whole
    cycles.
 3. **Mix**, per bone on local TRS: translation and scale are the weighted sums; rotations the
    running slerp along the shortest path (``q = slerp(q, q_k, w_k / (w_1 + ... + w_k))``,

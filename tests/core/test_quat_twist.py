@@ -1,7 +1,8 @@
 """The one twist (yaw) angle and the rotation vectors of animtool.core.quat.
 
 Checked against hand-built rotations (a known yaw composed with a known tilt) and against the
-wrap-by-modulo formula root motion used before, so the choice of wrapping is pinned down.
+``w >= 0`` form core/ik used before, so the choice of wrapping (half-open ``[-pi, pi)``) is
+pinned down.
 """
 
 from __future__ import annotations
@@ -36,19 +37,19 @@ def test_twist_angle_is_the_yaw_under_any_tilt(yaw: float, tilt: float) -> None:
 
 @PROP
 @given(q=unit_quats)
-def test_twist_angle_range_and_the_modulo_formula(q: np.ndarray) -> None:
-    got = quat.twist_angle(q)
-    assert -math.pi <= got <= math.pi
-    # the formula root motion had: 2 atan2 wrapped by a modulo (rounds near 0 by ~4e-16)
-    old = 2.0 * math.atan2(float(q[1]), float(q[3]))
-    old = (old + math.pi) % (2.0 * math.pi) - math.pi
-    diff = (float(got) - old + math.pi) % (2.0 * math.pi) - math.pi
+def test_twist_angle_range_and_the_positive_w_form(q: np.ndarray) -> None:
+    got = float(quat.twist_angle(q))
+    assert -math.pi <= got < math.pi
+    # the w >= 0 form core/ik had: the same angle up to rounding (and the sign of a half turn)
+    p = q if q[3] >= 0 else -q
+    other = 2.0 * math.atan2(float(p[1]), float(p[3]))
+    diff = (got - other + math.pi) % (2.0 * math.pi) - math.pi
     assert abs(diff) < 1e-12
 
 
-def test_twist_angle_keeps_tiny_angles_that_a_modulo_wrap_rounds_away() -> None:
-    q = quat.yaw_rotation(np.array([1e-20]))
-    assert quat.twist_angle(q)[0] == 1e-20
+def test_a_half_turn_has_one_twist_angle() -> None:
+    half = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0]])  # q and -q, exactly
+    assert np.all(quat.twist_angle(half) == -math.pi)
 
 
 @PROP
