@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from animtool.core.chain import Chain, ChainFrames
 from animtool.core.humanoid import find_humanoid, is_leg_name, side_of
+from animtool.core.rig import similar_names
 from animtool.core.skeleton import Skeleton
 
 FloatArray = NDArray[np.float64]
@@ -116,7 +117,7 @@ def find_legs(sk: Skeleton, names: tuple[str, ...],
         for n in names:
             b = sk.get(n)
             if b is None:
-                close = [x for x in sk.names if n.lower() in x.lower()][:5]
+                close = similar_names(sk, n)
                 problems.append(f"no bone named {n!r}"
                                 + (f"; similar: {', '.join(close)}" if close else ""))
             else:

@@ -127,7 +127,7 @@ def motion_rig(asset: Asset, clips: Sequence[Clip], hips_name: str | None, root:
         parent = int(sk.parents[carrier])
         parent_world = sk.rest_world_matrices()[parent] if parent >= 0 else np.eye(4)
         axes = np.linalg.norm(parent_world[:3, :3], axis=0)
-        if np.ptp(axes) > 1e-6 * axes.max():
+        if transform.shear(parent_world[:3, :3]) > transform.SIMILARITY_TOLERANCE:
             raise PassError(f"{name}: the root node {sk.names[carrier]!r} hangs below a node "
                             f"with non-uniform scale {np.round(axes, 6).tolist()}; aligning "
                             "the root would shear it (use root 'none')")

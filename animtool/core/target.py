@@ -35,6 +35,17 @@ class TargetTrack:
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "points", points)
 
+    @classmethod
+    def checked(cls, times: ArrayLike, points: ArrayLike, where: str) -> TargetTrack:
+        """A track of ``times`` ``(K,)`` and ``points`` ``(K, 3)``; UsageError
+        ``"<where>: <every problem>"`` when it cannot be used (for readers of track files)."""
+        track = cls(np.asarray(times, dtype=np.float64),
+                    np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        problems = track.problems()
+        if problems:
+            raise UsageError(f"{where}: " + "; ".join(problems))
+        return track
+
     def problems(self) -> list[str]:
         """Every reason the track cannot be used (empty when it is fine)."""
         t, p = self.times, self.points
@@ -91,12 +102,7 @@ def target_track_from_json(data: Any, prefix: str) -> TargetTrack:
     if len(times) != len(points):
         raise UsageError(f"{prefix}: target track: expected as many points as times, got "
                          f"{len(points)} points and {len(times)} times")
-    track = TargetTrack(np.asarray(times, dtype=np.float64),
-                        np.asarray(points, dtype=np.float64).reshape(-1, 3))
-    problems = track.problems()
-    if problems:
-        raise UsageError(f"{prefix}: " + "; ".join(problems))
-    return track
+    return TargetTrack.checked(times, points, prefix)
 
 
 def target_points(times: FloatArray, point: ArrayLike | None = None,

@@ -20,6 +20,22 @@ KERNEL_MIN_BONE_FRAMES = 100_000
 takes about what loading the kernel would (50 ms) at this size."""
 
 
+SIMILARITY_TOLERANCE = 1e-5  # relative: how far a product of float32 TRS may stray from a
+# rotation times a uniform scale and still be one (a float32 unit quaternion is off by ~1e-7;
+# a shear anyone can see is 1e-3 and more)
+
+
+def shear(linear: ArrayLike) -> FloatArray:
+    """How far 3x3 blocks ``(..., 3, 3)`` are from a rotation times a uniform scale: the largest
+    entry of ``|L^T L / s^2 - I|`` with ``s^2`` the mean squared column length, per block
+    ``(...)`` (unitless; 0 for a similarity; compare with :data:`SIMILARITY_TOLERANCE`)."""
+    lin = np.asarray(linear, dtype=np.float64)
+    gram = np.swapaxes(lin, -1, -2) @ lin
+    s2 = np.trace(gram, axis1=-2, axis2=-1) / 3.0
+    s2 = np.where(s2 > 0, s2, 1.0)
+    return np.abs(gram / s2[..., None, None] - np.eye(3)).max(axis=(-2, -1))
+
+
 def trs_to_matrix(t: ArrayLike, r: ArrayLike, s: ArrayLike) -> FloatArray:
     """Compose ``T @ R @ S`` for every element: ``(..., 3), (..., 4), (..., 3) -> (..., 4, 4)``."""
     t = np.asarray(t, dtype=np.float64)

@@ -57,7 +57,7 @@ from animtool.core.locomotion import (
     smooth_angle,
     trajectory,
 )
-from animtool.core.rig import Rig, animated_paths, common_skeleton
+from animtool.core.rig import Rig, animated_paths, common_skeleton, similar_names
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.metrics import foot_skate, velocity_jumps
@@ -279,7 +279,7 @@ def _checked(asset: Asset, options: BlendOptions) -> tuple[Skeleton, list[Clip]]
         if unknown:
             hints = []
             for m in unknown:
-                close = [n for n in sk.names if m.lower() in n.lower()][:5]
+                close = similar_names(sk, m)
                 hints.append(f"{m!r}" + (f" (similar: {', '.join(close)})" if close else ""))
             usage.append(f"mask: no bone named {', '.join(hints)}")
     if usage:

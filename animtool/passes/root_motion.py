@@ -540,8 +540,7 @@ class _Extraction:
         comp = np.linalg.inv(a) @ np.linalg.inv(m) @ a  # (F, 4, 4): T^-1 M^-1 T
         lin = comp[:, :3, :3]
         if self.rotates:
-            ortho = np.abs(np.swapaxes(lin, -1, -2) @ lin - np.eye(3)).max()
-            if ortho > 1e-9:
+            if transform.shear(lin).max() > transform.SIMILARITY_TOLERANCE:
                 raise PassError(
                     f"{NAME}: the top node {self.rig.skeleton.names[self.rig.top]!r} has a "
                     "non-uniform scale; rotating it would shear its children (use --rotation "
