@@ -12,9 +12,9 @@ from typing import Any
 
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip
+from animtool.core.rig import rig_height
 from animtool.diff import default_shell
 from animtool.metrics import measure_times
-from animtool.passes.compress import rig_height
 
 
 def _floats(values: Any) -> list[float]:
