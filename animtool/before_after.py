@@ -262,5 +262,50 @@ def foot_lock_png(before: Asset, after: Asset, report: Any) -> bytes:
     return _png(fig)
 
 
+def loop_png(before: Asset, after: Asset, report: Any) -> bytes:
+    """The loop played twice, before and after: the joints with the largest seam gap (world
+    position less the travelling bone's horizontal travel, per axis) around the seam, and
+    their speed. ``report`` is a :class:`animtool.passes.loop.LoopReport`."""
+    from animtool.core import loop as core_loop
+    from animtool.passes.loop import positions, skeleton_of
+
+    fig, axes = _figure(1, 2, 13.0, 3.8)
+    src, res = before.clip(report.clip), after.clip(report.clip)
+    sk = skeleton_of(before, src)
+    travel = sk.find(report.travel_bone) if report.travel_bone else None
+    mask = core_loop.travel_mask(sk, travel)
+    t_b = np.unique(np.concatenate([uniform_times(report.start, report.end, RATE),
+                                    [report.start, report.end]]))
+    t_a = t_b - report.start + res.start
+    curves = []
+    for clip, t in ((src, t_b), (res, t_a)):
+        p = positions(sk, clip, t)
+        flat = core_loop.without_travel(p, travel, mask)
+        # two cycles: the second starts where the first ended (the travel carried on)
+        p2 = np.concatenate([flat, flat[1:]])
+        t2 = np.concatenate([t - t[0], t[1:] - t[0] + (t[-1] - t[0])])
+        curves.append((t2, p2))
+    gap = np.linalg.norm(curves[0][1][len(t_b) - 1] - curves[0][1][0], axis=-1)
+    worst = np.argsort(gap)[::-1][:3]
+    for k, j in enumerate(worst):
+        color = FOOT_COLORS[k % len(FOOT_COLORS)]
+        for (t2, p2), style, tag in ((curves[0], BEFORE, "before"), (curves[1], AFTER, "after")):
+            axes[0, 0].plot(t2, p2[:, j, 1], **{**style, "color": color},
+                            label=f"{sk.names[j]} y {tag}")
+            speed = np.linalg.norm(np.gradient(p2[:, j], t2, axis=0), axis=-1)
+            axes[0, 1].plot(t2, speed, **{**style, "color": color}, label=f"{sk.names[j]} {tag}")
+    cycle = report.end - report.start
+    for ax in axes[0]:
+        ax.axvline(cycle, color="0.3", linewidth=0.8)
+    h = report.rig_height or 1.0
+    _finish(axes[0, 0], f"{report.clip}: seam pose jump {report.seam_pose_before / h:.3g} -> "
+            f"{report.seam_pose_after / h:.3g} x rig height (seam at the line)", "time (s)",
+            "height y (scene units)")
+    _finish(axes[0, 1], f"velocity jump {report.seam_velocity_before:.3g} -> "
+            f"{report.seam_velocity_after:.3g} units/s", "time (s)", "speed (scene units/s)")
+    fig.tight_layout()
+    return _png(fig)
+
+
 __all__ = ["compress_png", "facing", "foot_lock_png", "ground_speed", "look_at_png",
-           "root_motion_png", "transition_png", "world"]
+           "loop_png", "root_motion_png", "transition_png", "world"]
