@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
+from pathlib import PurePath
 from typing import Any
 
 from animtool.core.clip import Clip
@@ -30,6 +31,11 @@ class Asset:
         default_weights: per node, the mesh's default morph weights (``None`` when none).
         source: the loader's handle to the parsed document (opaque outside ``animtool.io``).
         source_clips: the clips as loaded, by glTF animation index.
+        origin: the name of the file the asset came from (``""`` when unknown: see
+            :attr:`source_stem`), set by whoever loads it for a pass that needs it (merge's
+            ``prefix = "file"``).
+        strip_meshes: write the asset without meshes, skins' meshes, materials, textures and
+            images (an animation-only file: the nodes and animations; ``split``).
     """
 
     skeletons: tuple[Skeleton, ...]
@@ -40,6 +46,31 @@ class Asset:
     default_weights: tuple[tuple[float, ...] | None, ...] = ()
     source: Any = field(default=None, repr=False, compare=False)
     source_clips: tuple[Clip, ...] = field(default=(), repr=False, compare=False)
+    origin: str = field(default="", compare=False)
+    strip_meshes: bool = field(default=False, compare=False)
+
+    @property
+    def source_stem(self) -> str:
+        """The file name without its extension: from :attr:`origin`, else from the loader's
+        handle (``source.path``), else ``""``."""
+        name = self.origin or str(getattr(self.source, "path", None) or "")
+        return PurePath(name).stem if name else ""
+
+    def with_origin(self, origin: str) -> Asset:
+        """A new Asset remembering the file it came from."""
+        return replace(self, origin=str(origin))
+
+    def without_meshes(self) -> Asset:
+        """A new Asset written as an animation-only file (nodes and animations; no meshes,
+        materials, textures or images)."""
+        return replace(self, strip_meshes=True)
+
+    def only_clips(self, names: Iterable[str]) -> Asset:
+        """A new Asset keeping only the clips called ``names`` (in the asset's order)."""
+        wanted = set(names)
+        for n in wanted:
+            self.clip(n)  # UsageError for an unknown name
+        return self.with_clips(c for c in self.clips if c.name in wanted)
 
     def clip(self, name: str) -> Clip:
         """The clip called ``name``; UsageError listing the clip names when absent."""

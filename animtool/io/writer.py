@@ -212,16 +212,16 @@ def _build_animation(clip: Clip, new_data: _NewData, source_animations: list[dic
     anim["name"] = clip.name
     samplers: list[dict[str, Any]] = []
     channels: list[dict[str, Any]] = []
-    time_accessors: dict[bytes, int] = {}
+    sampler_of: dict[tuple[int, str, int], int] = {}  # identical samplers shared
     for tr in clip.tracks:
-        tkey = tr.times.astype(np.float32).tobytes()
-        if tkey not in time_accessors:
-            time_accessors[tkey] = new_data.add(tr.times[:, None], FLOAT, False, "SCALAR")
+        times = new_data.add(tr.times[:, None], FLOAT, False, "SCALAR")
         out = _add_output(tr, new_data)
-        samplers.append({"input": time_accessors[tkey], "interpolation": tr.interpolation,
-                         "output": out})
-        channels.append({"sampler": len(samplers) - 1, "target": {"node": tr.node,
-                                                                    "path": tr.path}})
+        key = (times, tr.interpolation, out)
+        if key not in sampler_of:
+            sampler_of[key] = len(samplers)
+            samplers.append({"input": times, "interpolation": tr.interpolation, "output": out})
+        channels.append({"sampler": sampler_of[key], "target": {"node": tr.node,
+                                                                  "path": tr.path}})
     anim["channels"] = channels
     anim["samplers"] = samplers
     return anim
@@ -274,6 +274,9 @@ class _NewData:
         self.compress = compress
         # (row bytes, filter) -> [view index, [(order, arrival, bytes, codec rows, accessor)]]
         self._groups: dict[tuple[int, str | None], list[Any]] = {}
+        # identical accessors (the same bytes, type and filter) are written once, file-wide:
+        # key times shared by tracks and clips, outputs shared by clips merged from one source
+        self._same: dict[tuple[Any, ...], int] = {}
 
     def add(self, values: np.ndarray, component_type: int, normalized: bool, type_: str,
             filtered: tuple[np.ndarray, str] | None = None, order: Any = ()) -> int:
@@ -282,6 +285,10 @@ class _NewData:
         ``order``: where the rows go in a packed view (sorted by it, then by arrival), so
         similar tracks (one node's across clips) sit together and delta-code well."""
         data, lo, hi = encode(values, component_type, normalized)
+        same = (type_, component_type, normalized, data,
+                None if filtered is None else (filtered[1], filtered[0].tobytes()))
+        if same in self._same:
+            return self._same[same]
         stride = len(data) // max(len(values), 1)
         acc: dict[str, Any] = {"bufferView": None, "componentType": component_type,
                                "count": len(values), "type": type_, "min": lo, "max": hi}
@@ -301,6 +308,7 @@ class _NewData:
             self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
             self.blobs[acc["bufferView"]] = _Blob(data, 0)
         self.accessors.append(acc)
+        self._same[same] = len(self.accessors) - 1
         return len(self.accessors) - 1
 
     def finish(self) -> None:
