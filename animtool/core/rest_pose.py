@@ -9,8 +9,8 @@ storage kept). Otherwise (:func:`reexpress_clip`) each matched target bone takes
 
 (the rest being the bind pose, from the inverse bind matrices, for skin joints: the pose the
 mesh is bound in), and local rotations follow from the target's own hierarchy (unmatched
-target bones keep their rest local rotation). Bone lengths stay the target's: a matched bone's local translation is
-its target rest translation plus the source's offset from its rest, carried from the source
+target bones keep their rest local rotation). Bone lengths stay the target's: a matched
+bone's local translation is its target rest translation plus the source's offset from its rest, carried from the source
 parent's rest frame into the target parent's (rotation and uniform scale) and scaled by
 ``travel_scale`` (the leg-length ratio, for the hips' travel). Scales keep the source's ratio
 to its rest. The result is baked LINEAR (STEP when every source track is STEP) at the source
@@ -166,7 +166,7 @@ def reexpress_clip(clip: Clip, source: Skeleton, target: Skeleton, match: BoneMa
     local_r = np.repeat(target.rest_rotation[None], f, axis=0)
     local_t = np.repeat(target.rest_translation[None], f, axis=0)
     local_s = np.repeat(target.rest_scale[None], f, axis=0)
-    world_q = np.empty((f, bt, 4))
+    world_q = np.zeros((f, bt, 4))
     driven_set = set(driven)
     for i in range(bt):  # one pass over bones, vectorised over frames
         parent = int(target.parents[i])

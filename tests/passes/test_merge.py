@@ -79,7 +79,7 @@ def manny_merged(tmp_path_factory):
 
 
 def test_manny_every_clip_poses_every_vertex(manny_merged):
-    base, files, out, rep, path = manny_merged
+    base, files, _out, rep, path = manny_merged
     loaded = animtool.load(path)
     h = base.skeletons[0].rig_height()
     assert len(loaded.clips) == sum(len(f.clips) for f in files)
@@ -127,7 +127,7 @@ def test_identical_accessors_are_shared(manny_merged):
 def test_knight_rest_differs_vertices_and_rotations(tmp_path):
     base = load(MULTI / "kaykit_adventurers" / "Knight.glb")
     files = _clip_files()
-    out, rep = run(base, MergeOptions(clips=files, prefix="file"))
+    out, _rep = run(base, MergeOptions(clips=files, prefix="file"))
     path = tmp_path / "knight_all.glb"
     animtool.save(out, path)
     loaded = animtool.load(path)
@@ -242,7 +242,7 @@ def test_map_override_and_prefix_names():
 
 def test_conflicts():
     src = load(HUMANOID)
-    out, rep = run(src, MergeOptions(clips=(src,)))
+    out, _rep = run(src, MergeOptions(clips=(src,)))
     assert [c.name for c in out.clips][4:] == ["Idle_2", "Walk_2", "Run_2", "TurnLeft_2"]
     out, _ = run(src, MergeOptions(clips=(src,), on_conflict="replace"))
     assert len(out.clips) == 4
@@ -252,7 +252,8 @@ def test_conflicts():
 
 def test_bad_input_one_line():
     src = load(HUMANOID)
-    scene = dataclasses.replace(src.scene, names=tuple(f"zz{i}" for i in range(len(src.scene.names))))
+    names = tuple(f"zz{i}" for i in range(len(src.scene.names)))
+    scene = dataclasses.replace(src.scene, names=names)
     stranger = dataclasses.replace(src, scene=scene, skeletons=())
     stranger = dataclasses.replace(stranger, scene=dataclasses.replace(
         scene, parents=np.full(len(scene.names), -1)))
