@@ -12,9 +12,10 @@ mesh is bound in), and local rotations follow from the target's own hierarchy (u
 target bones keep their rest local rotation). Bone lengths stay the target's: a matched
 bone's local translation is its target rest translation plus the source's offset from its
 rest, carried from the source parent's rest frame into the target parent's (rotation and
-uniform scale) and scaled by ``travel_scale`` (the leg-length ratio, for the hips' travel). Scales keep the source's ratio
-to its rest. The result is baked LINEAR (STEP when every source track is STEP) at the source
-clip's key times (lossy between keys where rotations compose non-linearly).
+uniform scale) and scaled by ``travel_scale`` (the leg-length ratio, for the hips' travel).
+Scales keep the source's ratio to their rest. The result is baked LINEAR (STEP when every
+source track is STEP) at the source clip's key times (lossy between keys where rotations
+compose non-linearly).
 
 Shapes: frames first, then bones; quaternions xyzw; scene units and seconds.
 """
