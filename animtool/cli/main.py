@@ -21,6 +21,7 @@ from animtool.cli.pipeline import batch, passes, run
 from animtool.cli.plot import plot
 from animtool.cli.preview import preview
 from animtool.cli.root_motion import root_motion
+from animtool.cli.split import split
 from animtool.cli.transition import blend, transition
 from animtool.cli.validate import validate
 from animtool.errors import AnimtoolError
@@ -61,6 +62,7 @@ cli.add_command(passes)
 cli.add_command(diff)
 cli.add_command(plot)
 cli.add_command(preview)
+cli.add_command(split)
 
 
 def _one_line(text: str) -> str:

@@ -112,12 +112,14 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
 
     # 1. drop accessors (and buffer views) that only the replaced or removed animations used
     dropped = _animation_accessors(source_animations, set(range(len(source_animations))) - kept)
+    image_views = _strip_meshes(doc) if asset.strip_meshes else set()
+    dropped |= _stripped_accessors(src.document, asset.strip_meshes)
     doc["animations"] = [source_animations[i] for i in sorted(kept)]
     removable = dropped - _referenced_accessors(doc)
     blobs: dict[int, _Blob] = {}  # buffer-view index -> the data to write for it
     _decode_meshopt_views(doc, src, blobs)
-    if removable and _can_renumber(doc):
-        shared = _remove_accessors(doc, removable)
+    if (removable or image_views) and _can_renumber(doc):
+        shared = _remove_accessors(doc, removable, image_views)
         _repack_views(doc, shared, src.buffers, blobs)
     kept_json = dict(zip(sorted(kept), doc["animations"], strict=True))
 
@@ -392,7 +394,39 @@ def _can_renumber(doc: dict[str, Any]) -> bool:
     return True
 
 
-def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> set[int]:
+_MESH_EXTENSIONS = ("KHR_materials_", "KHR_texture_", "EXT_texture_", "KHR_draco_mesh_compression",
+                    "KHR_mesh_quantization", "EXT_mesh_gpu_instancing")
+
+
+def _stripped_accessors(document: dict[str, Any], strip: bool) -> set[int]:
+    """Accessors of the source's meshes (attributes, indices, morph targets), when stripping."""
+    if not strip:
+        return set()
+    view = {"meshes": document.get("meshes", [])}
+    return _referenced_accessors(view)
+
+
+def _strip_meshes(doc: dict[str, Any]) -> set[int]:
+    """Remove meshes, materials, textures, images and texture samplers from ``doc`` (nodes
+    lose ``mesh``, ``skin`` and ``weights``; skins stay, holding the bind pose); returns the
+    buffer views the images used. The animation-only file of ``Asset.strip_meshes``."""
+    views = {img["bufferView"] for img in doc.get("images", []) if "bufferView" in img}
+    for key in ("meshes", "materials", "textures", "images", "samplers"):
+        doc.pop(key, None)
+    for node in doc.get("nodes", []):
+        for key in ("mesh", "skin", "weights"):
+            node.pop(key, None)
+    for key in ("extensionsUsed", "extensionsRequired"):
+        names = [e for e in doc.get(key, []) if not e.startswith(_MESH_EXTENSIONS)]
+        if names:
+            doc[key] = names
+        else:
+            doc.pop(key, None)
+    return views
+
+
+def _remove_accessors(doc: dict[str, Any], removable: set[int],
+                      extra_views: set[int] | None = None) -> set[int]:
     """Drop ``removable`` accessors and the buffer views only they used; renumber the rest.
 
     Returns the (new) indices of buffer views that lost some accessors but keep others: their
@@ -419,6 +453,7 @@ def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> set[int]:
         for part in ("indices", "values"):
             if isinstance(sparse.get(part), dict) and "bufferView" in sparse[part]:
                 removed_views.add(sparse[part]["bufferView"])
+    removed_views |= extra_views or set()
     still = {c[k] for c, k in _view_refs(doc)}
     drop = removed_views - still
     shared = removed_views & still
