@@ -25,10 +25,10 @@ TIME_EPS = 1e-9  # s: a range end this close to a key is that key
 def _cubic_at(keys: FloatArray, values: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
     """Raw (unnormalised) cubic value ``(C,)`` and its time derivative ``(C,)`` at ``t``."""
     k = len(keys)
-    if k == 1 or t <= keys[0]:
-        return values[0, 1].copy(), values[0, 2].copy() if k > 1 else np.zeros(values.shape[-1])
-    if t >= keys[-1]:
-        return values[-1, 1].copy(), values[-1, 0].copy()
+    if k == 1 or t <= keys[0]:  # clamped before the first key: constant
+        return values[0, 1].copy(), np.zeros(values.shape[-1])
+    if t >= keys[-1]:  # clamped after the last key: constant
+        return values[-1, 1].copy(), np.zeros(values.shape[-1])
     i = int(np.clip(np.searchsorted(keys, t, side="right") - 1, 0, k - 2))
     td = keys[i + 1] - keys[i]
     u = (t - keys[i]) / td
@@ -70,6 +70,14 @@ def cut_track(track: Track, start: float, end: float, shift: float) -> Track:
                      track.interpolation, track.output_format)
     times = np.concatenate([[start], keys[inside], [end]]) - shift
     values = np.concatenate([head, track.values[inside], tail])
+    if cubic and len(values) > 2:
+        # a key added outside the track's own range holds it constant (the clamp): the kept
+        # key beside it gets a zero tangent on that side
+        values = values.copy()
+        if start < keys[0] - TIME_EPS:
+            values[1, 0] = 0.0
+        if end > keys[-1] + TIME_EPS:
+            values[-2, 2] = 0.0
     return Track(track.node, track.path, times, values, track.interpolation, track.output_format)
 
 

@@ -85,29 +85,26 @@ def rests_differ(source: Skeleton, target: Skeleton, match: BoneMatch, clip: Cli
     remapping alone, losslessly."""
     source_rest = source_rest or rest_frames(source)
     target_rest = target_rest or rest_frames(target)
+    if not match.pairs:
+        return []
     height = max(target.rig_height(), 1e-12)
-    animated: dict[int, set[str]] = {}
+    paths: dict[int, set[str]] = {}
     for tr in clip.tracks:
         b = source.bone_of_node(tr.node)
         if b is not None:
-            animated.setdefault(b, set()).add(tr.path)
-    out = []
-    for p in match.pairs:
-        s, t = p.source, p.target
-        paths = animated.get(s, set())
-        bad = float(quat.angle(source_rest.rotation[s], target_rest.rotation[t])) > \
-            SAME_ROTATION
-        bad |= float(np.abs(source.rest_translation[s] - target.rest_translation[t]).max()) > \
-            SAME_LENGTH * height
-        if "rotation" not in paths:
-            bad |= float(quat.angle(source.rest_rotation[s], target.rest_rotation[t])) > \
-                SAME_ROTATION
-        if "scale" not in paths:
-            bad |= float(np.abs(source.rest_scale[s] / target.rest_scale[t] - 1).max()) > \
-                SAME_SCALE
-        if bad:
-            out.append(source.names[s])
-    return out
+            paths.setdefault(b, set()).add(tr.path)
+    s = np.array([p.source for p in match.pairs])
+    t = np.array([p.target for p in match.pairs])
+    rotates = np.array([("rotation" in paths.get(int(i), ())) for i in s])
+    scales = np.array([("scale" in paths.get(int(i), ())) for i in s])
+    bad = quat.angle(source_rest.rotation[s], target_rest.rotation[t]) > SAME_ROTATION
+    bad |= np.abs(source.rest_translation[s] - target.rest_translation[t]).max(-1) > \
+        SAME_LENGTH * height
+    bad |= ~rotates & (quat.angle(source.rest_rotation[s], target.rest_rotation[t])
+                       > SAME_ROTATION)
+    bad |= ~scales & (np.abs(source.rest_scale[s] / target.rest_scale[t] - 1).max(-1)
+                      > SAME_SCALE)
+    return [source.names[int(i)] for i in s[bad]]
 
 
 def remap_clip(clip: Clip, source: Skeleton, target: Skeleton, match: BoneMatch,
