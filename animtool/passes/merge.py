@@ -39,7 +39,7 @@ from animtool.core.rest_pose import (
     rest_frames,
     rests_differ,
 )
-from animtool.errors import PassError, UsageError
+from animtool.errors import UsageError
 from animtool.options import OptionSpec, option
 
 NAME = "merge"
@@ -102,7 +102,7 @@ class MergeOptions:
                                       help="The files whose clips are merged (glTF, BVH, FBX).",
                                       example=["walk.glb", "run.glb"], **_POSITIONAL)
     bone_map: tuple[tuple[str, str], ...] = option(
-        (), key="map", kind="value", parse=parse_map, metavar="SRC=DST,...",
+        (), key="map", kind="value", parse=parse_map, metavar="SRC=DST,...", toml_default={},
         type_note="table of source bone name = base bone name",
         help="Bone names to pair before matching by name: { \"mixamorig:Hips\" = \"Hips\" }.",
         example={"mixamorig:Hips": "Hips"})
@@ -201,8 +201,8 @@ def _unique(name: str, taken: set[str]) -> str:
 def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, MergeReport]:
     """Merge the clips of ``options.clips`` onto ``asset``; returns the new asset and report.
 
-    Raises UsageError for bad options or a map naming unknown bones; PassError when a file
-    matches no bone, a clip's matched share is under ``min_match``, or a name conflicts with
+    Raises UsageError (exit 2) for bad options, a map naming unknown bones, a file matching no
+    bone, a clip whose matched share is under ``min_match``, or a name conflict with
     ``on_conflict = "error"``. Checks every file and clip before merging any.
     """
     options = options or MergeOptions()
@@ -250,8 +250,8 @@ def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, Merge
             differs.update(bones)
             plans.append((stem, src, match, (src_rest, bones), ratio, clip, animated, matched))
         rest_by_file[stem] = sorted(differs, key=src.scene.names.index)
-    if errors:
-        raise PassError(f"{NAME}: " + "; ".join(errors))
+    if errors:  # bad input (exit 2): the files do not fit this base
+        raise UsageError(f"{NAME}: " + "; ".join(errors))
 
     clips = list(asset.clips)
     taken = {c.name for c in clips}
@@ -290,7 +290,7 @@ def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, Merge
         entry.clips.append(MergedClip(clip.name, name, mode, matched, len(animated), ratio,
                                       conflict))
     if conflicts:
-        raise PassError(f"{NAME}: " + "; ".join(conflicts) + " (on-conflict error; use "
+        raise UsageError(f"{NAME}: " + "; ".join(conflicts) + " (on-conflict error; use "
                         "--prefix file or --on-conflict rename|replace)")
     out = asset.with_clips(clips)
     return out, MergeReport(list(files.values()), len(asset.clips), len(clips))

@@ -19,7 +19,7 @@ from passes.cliplib_helpers import HUMANOID, MULTI, load, world
 import animtool
 from animtool.core import quat
 from animtool.core.skinning import joint_matrices, linear_blend_skinning
-from animtool.errors import PassError, UsageError
+from animtool.errors import UsageError
 from animtool.io.meshes import read_meshes
 from animtool.passes import merge as merge_pass
 from animtool.passes.merge import MergeOptions, run
@@ -222,7 +222,7 @@ def test_map_override_and_prefix_names():
     other = dataclasses.replace(src, scene=dataclasses.replace(sc, names=tuple(renamed)))
     other = other.with_origin("walks/mocap.glb")
     base = dataclasses.replace(src, clips=(), source_clips=())
-    with pytest.raises(PassError, match="min-match"):
+    with pytest.raises(UsageError, match="min-match"):
         run(base, MergeOptions(clips=(other,)))  # the renamed tips are not matched
     out, rep = run(base, MergeOptions(clips=(other,), min_match="50%", prefix="file"))
     assert rep.files[0].match.unmatched_source == tuple(f"tip{i}" for i in leaves)
@@ -246,7 +246,7 @@ def test_conflicts():
     assert [c.name for c in out.clips][4:] == ["Idle_2", "Walk_2", "Run_2", "TurnLeft_2"]
     out, _ = run(src, MergeOptions(clips=(src,), on_conflict="replace"))
     assert len(out.clips) == 4
-    with pytest.raises(PassError, match="already taken"):
+    with pytest.raises(UsageError, match="already taken"):
         run(src, MergeOptions(clips=(src,), on_conflict="error"))
 
 
@@ -258,7 +258,7 @@ def test_bad_input_one_line():
     stranger = dataclasses.replace(stranger, scene=dataclasses.replace(
         scene, parents=np.full(len(scene.names), -1)))
     for opts, err, match in [
-        (MergeOptions(clips=(stranger,)), PassError, "no bone matches"),
+        (MergeOptions(clips=(stranger,)), UsageError, "no bone matches"),
         (MergeOptions(), UsageError, "no clip files"),
         (MergeOptions(clips=(src,), min_match=1.5), UsageError, "min-match"),
         (MergeOptions(clips=(src,), bone_map="Hips=Nowhere"), UsageError, "Nowhere"),
