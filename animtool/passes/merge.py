@@ -270,16 +270,19 @@ def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, Merge
                 name = new
             else:
                 conflict = "replaced"
+        remapped = remap_clip(clip, src.scene, base, match, name=name)
+        # morph weights go to matched nodes whose mesh has as many targets, as they are
+        weights = [tr for tr in remapped.tracks if tr.path == "weights"
+                   and tr.node < len(asset.morph_target_counts)
+                   and asset.morph_target_counts[tr.node] == tr.width]
         if rest_differs or ratio != 1.0:
             moved = reexpress_clip(clip, src.scene, base, match, ratio, name=name,
                                    source_rest=src_rest, target_rest=base_rest).clip
+            moved = moved.with_tracks([*moved.tracks, *weights])
             mode = "reexpressed"
         else:
-            moved = remap_clip(clip, src.scene, base, match, name=name)
-            moved = moved.with_tracks(
-                [tr for tr in moved.tracks if tr.path != "weights"
-                 or (tr.node < len(asset.morph_target_counts)
-                     and asset.morph_target_counts[tr.node] == tr.width)])
+            moved = remapped.with_tracks(
+                [*(tr for tr in remapped.tracks if tr.path != "weights"), *weights])
             mode = "remapped"
         if conflict == "replaced":
             clips[[c.name for c in clips].index(name)] = moved

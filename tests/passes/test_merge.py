@@ -10,6 +10,7 @@ changes from rest per bone for the rest-pose case; the Khronos validator on the 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import khronos
 import numpy as np
@@ -266,3 +267,47 @@ def test_bad_input_one_line():
         with pytest.raises(err, match=match) as exc:
             run(src, opts)
         assert "\n" not in str(exc.value) and str(exc.value).startswith("merge: ")
+
+
+def test_threejs_plays_the_merged_file(manny_merged, tmp_path):
+    """three.js (GLTFLoader + AnimationMixer) plays merged clips as the source files do."""
+    import json
+    import os
+    import shutil
+    import subprocess
+
+    from passes.cliplib_helpers import SHARED
+
+    peers = Path(os.environ.get("PEERS_PREFIX") or "/opt/peers")
+    script = SHARED.parent / "tools" / "peers" / "threejs_sample.mjs"
+    node = shutil.which("node")
+    if node is None or not (peers / "node_modules" / "three").is_dir() or not script.is_file():
+        pytest.skip("three.js peer not installed")
+    base, files, _, _, path = manny_merged
+    merged = animtool.load(path)
+    picks = [0, 7, 15, 20]  # clips of both files
+    out = tmp_path / "three.json"
+    args = [node, str(script), str(path), "--all-nodes", "--n", "6", "--out", str(out)]
+    for i in picks:
+        args += ["--clip-index", str(i)]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=300, check=False,
+                          env={**os.environ, "PEERS_PREFIX": str(peers)})
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(out.read_text())
+    h = base.skeletons[0].rig_height()
+    by_stem = {f.source_stem: f for f in files}
+    worst = 0.0
+    for entry in result["clips"]:
+        clip = merged.clips[entry["index"]]
+        stem, name = clip.name.split("|", 1)
+        src = by_stem[stem]
+        times = np.asarray(entry["times"], dtype=np.float64)
+        w = world(src.scene, src.clip(name), times)
+        for k, n in enumerate(result["nodes"]):
+            bone = src.scene.get(merged.node_names[n["node"]])
+            if bone is None:
+                continue
+            got = np.asarray([entry["positions"][f][k] for f in range(len(times))])
+            worst = max(worst, float(np.abs(got - w[:, bone, :3, 3]).max()))
+    print(f"three.js: worst joint distance {worst / h:.3g} x rig height")
+    assert worst <= 1e-4 * h  # three.js works in float32
