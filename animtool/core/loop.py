@@ -49,6 +49,7 @@ VELOCITY_WEIGHT = 0.1  # s: one unit of velocity gap (per second) weighs as 0.1 
 COARSE_RATE = 30.0  # Hz: grid of the coarse detection search
 REFINE_CANDIDATES = 200  # coarse candidates refined at full rate
 MOVING_FRACTION = 1e-4  # of rig height: a translation track moving less is static
+TRAVEL_FRACTION = 0.05  # of rig height: a net horizontal displacement from this on is travel
 
 
 # ---------------------------------------------------------------------------- rotations
@@ -107,20 +108,30 @@ def _end_rates(values: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArra
 
 
 def travel_bone(skeleton: Skeleton, clip: Clip) -> int | None:
-    """The topmost bone whose translation track moves (more than ``MOVING_FRACTION`` x rig
-    height), or ``None``: the bone whose horizontal travel a loop keeps."""
+    """The bone whose horizontal travel a loop keeps, or ``None`` (an in-place clip).
+
+    The topmost bone with a translation track whose net horizontal displacement from the first
+    to the last key (in world axes, through its parent's rest frame) is at least
+    ``TRAVEL_FRACTION`` x rig height: a walk's hips or root. A smaller gap is a seam error to
+    close, not a path to continue.
+    """
     height = max(skeleton.rig_height(), 1e-12)
+    rest = skeleton.rest_world_matrices()
     best = None
     for tr in clip.tracks:
         if tr.path != "translation":
             continue
         bone = skeleton.bone_of_node(tr.node)
-        if bone is None:
+        if bone is None or (best is not None and bone >= best):
             continue
         values = tr.key_values
         if np.ptp(values, axis=0).max() <= MOVING_FRACTION * height:
             continue
-        if best is None or bone < best:
+        parent = int(skeleton.parents[bone])
+        gap = values[-1] - values[0]
+        if parent >= 0:
+            gap = rest[parent, :3, :3] @ gap
+        if np.linalg.norm(horizontal(gap)) >= TRAVEL_FRACTION * height:
             best = bone
     return best
 

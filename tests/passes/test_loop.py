@@ -27,10 +27,17 @@ def _skeleton(asset, clip):
 
 
 def _travel(sk, clip):
+    """The topmost translated bone that ends at least 5% of the rig height away from where it
+    started, horizontally (world space); None for an in-place clip."""
     moving = [sk.bone_of_node(t.node) for t in clip.tracks if t.path == "translation"
               and np.ptp(t.key_values, axis=0).max() > 1e-4 * sk.rig_height()]
-    moving = [b for b in moving if b is not None]
-    return min(moving) if moving else None
+    moving = sorted(b for b in moving if b is not None)
+    ends = joint_positions(sk, clip, np.array([clip.start, clip.end]))
+    for b in moving:
+        gap = ends[1, b] - ends[0, b]
+        if np.hypot(gap[0], gap[2]) >= 0.05 * sk.rig_height():
+            return b
+    return None
 
 
 def _seam(p, t, a, b, sk, travel):
