@@ -14,8 +14,9 @@ over the first and last key interval, the velocities a player shows, become equa
 and ``T - b``. Rotations are corrected on the
 left by ``exp`` of a rotation-vector offset (``dp = log(q(0) q(T)^-1)``; the two halves share
 its axis, so the seam meets exactly). The **travel** (the horizontal world displacement of the
-travelling bone, normally the hips or the root) is kept: its pose gap counts only the vertical
-part, so a walk continues its path; its velocity is matched like any other channel's.
+travelling bone, normally the hips or the root, when it ends at least ``TRAVEL_FRACTION`` of
+the rig height away: :func:`travel_bone`) is kept: its pose gap counts only the vertical part,
+so a walk continues its path; its velocity is matched like any other channel's.
 
 The result is baked LINEAR (STEP stays STEP) at the clip's key times; lossy in the blend zones
 by design, lossless elsewhere. Tracks with no gap keep their keys.
