@@ -5,6 +5,10 @@ nearest key) and keeps its keys strictly inside. A LINEAR rotation cut inside an
 sub-arc of the same slerp, a CUBICSPLINE cut is the same cubic: the new key holds the curve's
 value and its time derivative (glTF tangents are per second, ``dp/dt``), and an unchanged key
 keeps its own tangents, so every remaining interval's Hermite cubic is the source's. STEP holds.
+CUBICSPLINE rotations are the exception: glTF stores unit quaternions, and the raw cubic at a
+cut is not unit, so the cut interval is rebuilt from keys on the *normalised* curve (what a
+player shows) with that curve's derivative as tangents, subdivided until it is within
+``ROTATION_TOLERANCE`` of the source everywhere checked (midpoints of the new keys).
 
 Times are seconds; values ``(K, C)`` (``(K, 3, C)`` for CUBICSPLINE); vectorised over keys.
 """
@@ -20,6 +24,63 @@ from animtool.core.clip import Clip, Track, uniform_times
 FloatArray = NDArray[np.float64]
 
 TIME_EPS = 1e-9  # s: a range end this close to a key is that key
+ROTATION_TOLERANCE = 1e-9  # quaternion components: a rebuilt CUBICSPLINE rotation interval
+MAX_PIECES = 512  # sub-keys of one rebuilt interval, at most
+
+
+def _unit_curve(track: Track, t: FloatArray, side: int = 1) -> tuple[FloatArray, FloatArray]:
+    """Normalised cubic ``(N, 4)`` and its time derivative ``(N, 4)`` at ``t`` ``(N,)``.
+
+    ``side`` -1 takes the derivative from the interval ending at a key (its in-tangent)."""
+    keys, values = track.times, track.values
+    out_p, out_d = [], []
+    for x in t:
+        if side < 0 and len(keys) > 1 and x > keys[0]:
+            i = int(np.searchsorted(keys, x, side="left"))
+            if i < len(keys) and abs(keys[i] - x) <= TIME_EPS:
+                p, d = values[i, 1].copy(), values[i, 0].copy()
+            else:
+                p, d = _cubic_at(keys, values, float(x))
+        else:
+            p, d = _cubic_at(keys, values, float(x))
+        out_p.append(p)
+        out_d.append(d)
+    p, d = np.asarray(out_p), np.asarray(out_d)
+    n = np.linalg.norm(p, axis=-1, keepdims=True)
+    n = np.where(n > 0, n, 1.0)
+    unit = p / n
+    return unit, (d - unit * np.sum(unit * d, axis=-1, keepdims=True)) / n
+
+
+def _rebuilt_rotation(track: Track, a: float, b: float, left_key: bool,
+                      right_key: bool) -> tuple[FloatArray, FloatArray]:
+    """Keys ``(m + 1,)`` and CUBICSPLINE values ``(m + 1, 3, 4)`` on ``[a, b]`` (inside one
+    source interval) following the source's normalised rotation within the tolerance.
+
+    ``left_key`` / ``right_key``: the end is a kept source key (its stored value stays, and only
+    the tangent on this side is replaced)."""
+    m = 1
+    while True:
+        t = np.linspace(a, b, m + 1)
+        unit, d = _unit_curve(track, t[:-1])
+        unit_end, d_end = _unit_curve(track, t[-1:], side=-1)
+        unit, d = np.concatenate([unit, unit_end]), np.concatenate([d, d_end])
+        if left_key:
+            i = int(np.argmin(np.abs(track.times - a)))
+            unit[0] = track.values[i, 1]
+        if right_key:
+            i = int(np.argmin(np.abs(track.times - b)))
+            unit[-1] = track.values[i, 1]
+        values = np.stack([d, unit, d], axis=1)
+        mid = 0.5 * (t[1:] + t[:-1])
+        if len(t) < 2 or b - a <= TIME_EPS:
+            return t, values
+        got = Track(0, "rotation", t, values, "CUBICSPLINE").sample(mid)
+        want = track.sample(mid)
+        err = np.minimum(np.abs(got - want).max(-1), np.abs(got + want).max(-1)).max()
+        if err <= ROTATION_TOLERANCE or m >= MAX_PIECES:
+            return t, values
+        m *= 2
 
 
 def _cubic_at(keys: FloatArray, values: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
@@ -68,6 +129,9 @@ def cut_track(track: Track, start: float, end: float, shift: float) -> Track:
     if end - start <= TIME_EPS:  # a single instant
         return Track(track.node, track.path, np.array([start - shift]), head,
                      track.interpolation, track.output_format)
+    if cubic and track.path == "rotation":
+        return _cut_cubic_rotation(track, start, end, shift, inside, len(at_start) > 0,
+                                   len(at_end) > 0)
     times = np.concatenate([[start], keys[inside], [end]]) - shift
     values = np.concatenate([head, track.values[inside], tail])
     if cubic and len(values) > 2:
@@ -78,6 +142,46 @@ def cut_track(track: Track, start: float, end: float, shift: float) -> Track:
             values[1, 0] = 0.0
         if end > keys[-1] + TIME_EPS:
             values[-2, 2] = 0.0
+    return Track(track.node, track.path, times, values, track.interpolation, track.output_format)
+
+
+def _cut_cubic_rotation(track: Track, start: float, end: float, shift: float,
+                        inside: NDArray[np.bool_], start_on_key: bool,
+                        end_on_key: bool) -> Track:
+    """:func:`cut_track` for a CUBICSPLINE rotation: partial intervals rebuilt on unit keys."""
+    keys, vals = track.times, track.values
+    kin = np.flatnonzero(inside)
+    parts_t: list[FloatArray] = []
+    parts_v: list[FloatArray] = []
+    if len(kin) == 0:
+        t, v = _rebuilt_rotation(track, start, end, start_on_key, end_on_key)
+        parts_t.append(t)
+        parts_v.append(v)
+    else:
+        first, last = int(kin[0]), int(kin[-1])
+        if start_on_key:
+            i = int(np.argmin(np.abs(keys - start)))
+            parts_t.append(keys[i:i + 1])
+            parts_v.append(vals[i:i + 1])
+            middle_v = vals[first:last + 1].copy()
+        else:
+            t, v = _rebuilt_rotation(track, start, float(keys[first]), False, True)
+            parts_t.append(t[:-1])
+            parts_v.append(v[:-1])
+            middle_v = vals[first:last + 1].copy()
+            middle_v[0, 0] = v[-1, 0]  # the kept key's in-tangent on the normalised curve
+        tail_t = tail_v = None
+        if end_on_key:
+            i = int(np.argmin(np.abs(keys - end)))
+            tail_t, tail_v = keys[i:i + 1], vals[i:i + 1]
+        else:
+            t, v = _rebuilt_rotation(track, float(keys[last]), end, True, False)
+            middle_v[-1, 2] = v[0, 2]  # its out-tangent
+            tail_t, tail_v = t[1:], v[1:]
+        parts_t += [keys[first:last + 1], tail_t]
+        parts_v += [middle_v, tail_v]
+    times = np.concatenate(parts_t) - shift
+    values = np.concatenate(parts_v)
     return Track(track.node, track.path, times, values, track.interpolation, track.output_format)
 
 

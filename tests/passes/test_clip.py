@@ -135,3 +135,21 @@ def test_parse_range_rejects(text):
 def test_parse_range_frames():
     r = parse_range("f120:f240")
     assert r.frames and (r.start, r.end) == (120, 240)
+
+
+def test_written_cuts_pass_the_validator(tmp_path):
+    import khronos
+
+    import animtool
+
+    if not khronos.validator_available()[0]:
+        pytest.skip(khronos.validator_available()[1])
+    asset = load(INTERP)
+    out = asset
+    for c in asset.clips:
+        out, _ = run(out, ClipOptions(clip=c.name, range=f"{c.start + 0.1}:{c.end - 0.2}"))
+    out, _ = run(out, ClipOptions(clip=asset.clips[0].name, fps=12.0, speed=1.5))
+    before, after = tmp_path / "src.gltf", tmp_path / "cut.glb"
+    animtool.save(asset, before)
+    animtool.save(out, after)
+    assert not khronos.new_problems(khronos.validate(before), khronos.validate(after))

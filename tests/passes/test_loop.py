@@ -164,3 +164,22 @@ def test_plot_is_a_png():
     data = loop_png(asset, out, rep)
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     assert loop_pass.PLOT == "animtool.before_after:loop_png"
+
+
+def test_written_loop_passes_the_validator(tmp_path):
+    import khronos
+
+    import animtool
+
+    if not khronos.validator_available()[0]:
+        pytest.skip(khronos.validator_available()[1])
+    asset = load(GLTF / "Fox.glb")
+    out, _ = run(asset, LoopOptions(clip="Walk"))
+    path = tmp_path / "fox_loop.glb"
+    animtool.save(out, path)
+    assert not khronos.new_problems(khronos.validate(GLTF / "Fox.glb"), khronos.validate(path))
+    back = animtool.load(path).clip("Walk")
+    sk = _skeleton(asset, back)
+    t = back.key_times()
+    p = joint_positions(sk, back, t)
+    assert _seam(p, t, 0, len(t) - 1, sk, None)[0] <= 1e-6 * sk.rig_height()
