@@ -311,3 +311,25 @@ def test_threejs_plays_the_merged_file(manny_merged, tmp_path):
             worst = max(worst, float(np.abs(got - w[:, bone, :3, 3]).max()))
     print(f"three.js: worst joint distance {worst / h:.3g} x rig height")
     assert worst <= 1e-4 * h  # three.js works in float32
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_hips_travel_scaled_by_leg_length_ratio(keep):
+    src = load(HUMANOID)
+    base = _rebound(src, {}, "LeftLeg")  # the left thigh 1.3 x longer: longer legs
+    out, _ = run(base, MergeOptions(clips=(src,), no_scale_travel=keep))
+
+    def leg(asset):
+        pos = asset.scene.rest_world_matrices()[:, :3, 3]
+        hips = asset.scene.find("Hips")
+        return pos[hips, 1] - pos[asset.scene.subtree(hips), 1].min()
+
+    ratio = 1.0 if keep else leg(base) / leg(src)
+    assert keep or ratio > 1.01
+    walk = src.clip("Walk")
+    ends = np.array([walk.start, walk.end])
+    hips = src.scene.find("Hips")
+    a = world(src.scene, walk, ends)[:, hips, :3, 3]
+    b = world(base.scene, out.clip("Walk"), ends)[:, hips, :3, 3]
+    travel_a, travel_b = (a[1] - a[0])[[0, 2]], (b[1] - b[0])[[0, 2]]
+    assert np.allclose(travel_b, ratio * travel_a, rtol=1e-9, atol=1e-12)
