@@ -416,6 +416,11 @@ def _strip_meshes(doc: dict[str, Any]) -> set[int]:
     for node in doc.get("nodes", []):
         for key in ("mesh", "skin", "weights"):
             node.pop(key, None)
+        ext = node.get("extensions")
+        if isinstance(ext, dict):
+            ext.pop("EXT_mesh_gpu_instancing", None)  # instances of the mesh: gone with it
+            if not ext:
+                del node["extensions"]
     for key in ("extensionsUsed", "extensionsRequired"):
         names = [e for e in doc.get(key, []) if not e.startswith(_MESH_EXTENSIONS)]
         if names:
