@@ -9,7 +9,12 @@ memory (median of 3); peak memory is the tracemalloc peak of one full run (Pytho
 allocations) and the process's maximum resident set. Bases: ``manny_med_mod.gltf`` (same rig:
 tracks moved as they are) and ``Knight.glb`` (76 clips of its own; the rigs' rest poses differ
 within float noise, so clips are re-expressed when they must be). The results file starts with
-the machine line and the commit.
+the machine line and the commit. (The traced run is several times slower than the timed
+phases: tracemalloc's own overhead.)
+
+Measured (2 shared cores, commit c42c636): manny, 50 clips moved as they are: load 1.49 s,
+merge 0.57 s, write 0.33 s, peak 24 MB traced; Knight, 50 clips re-expressed next to its 76:
+load 1.56 s, merge 3.86 s, write 1.78 s, peak 46 MB; max resident set 162 MB.
 """
 
 from __future__ import annotations
