@@ -36,6 +36,9 @@ class Asset:
             ``prefix = "file"``).
         strip_meshes: write the asset without meshes, skins' meshes, materials, textures and
             images (an animation-only file: the nodes and animations; ``split``).
+        share_accessors: write identical animation accessors once across the whole file and
+            identical samplers once per animation (``merge``: clips from several files share
+            key times and values).
     """
 
     skeletons: tuple[Skeleton, ...]
@@ -48,6 +51,7 @@ class Asset:
     source_clips: tuple[Clip, ...] = field(default=(), repr=False, compare=False)
     origin: str = field(default="", compare=False)
     strip_meshes: bool = field(default=False, compare=False)
+    share_accessors: bool = field(default=False, compare=False)
 
     @property
     def source_stem(self) -> str:
@@ -64,6 +68,10 @@ class Asset:
         """A new Asset written as an animation-only file (nodes and animations; no meshes,
         materials, textures or images)."""
         return replace(self, strip_meshes=True)
+
+    def sharing_accessors(self) -> Asset:
+        """A new Asset whose writer stores identical animation accessors and samplers once."""
+        return replace(self, share_accessors=True)
 
     def only_clips(self, names: Iterable[str]) -> Asset:
         """A new Asset keeping only the clips called ``names`` (in the asset's order)."""

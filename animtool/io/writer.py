@@ -125,7 +125,7 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
 
     # 2. animations in clip order: unchanged ones as they were, changed ones rebuilt
     new_data = _NewData(doc.setdefault("accessors", []), doc.setdefault("bufferViews", []),
-                        blobs, meshopt is not None)
+                        blobs, meshopt is not None, dedupe=asset.share_accessors)
     animations: list[dict[str, Any]] = []
     for clip in asset.clips:
         src_index = asset.is_source_clip(clip)
@@ -214,14 +214,18 @@ def _build_animation(clip: Clip, new_data: _NewData, source_animations: list[dic
     anim["name"] = clip.name
     samplers: list[dict[str, Any]] = []
     channels: list[dict[str, Any]] = []
-    sampler_of: dict[tuple[int, str, int], int] = {}  # identical samplers shared
+    time_accessors: dict[bytes, int] = {}
+    sampler_of: dict[tuple[int, str, int], int] = {}  # identical samplers (with dedupe)
     for tr in clip.tracks:
-        times = new_data.add(tr.times[:, None], FLOAT, False, "SCALAR")
+        tkey = tr.times.astype(np.float32).tobytes()
+        if tkey not in time_accessors:
+            time_accessors[tkey] = new_data.add(tr.times[:, None], FLOAT, False, "SCALAR")
         out = _add_output(tr, new_data)
-        key = (times, tr.interpolation, out)
-        if key not in sampler_of:
+        key = (time_accessors[tkey], tr.interpolation, out)
+        if key not in sampler_of or not new_data.dedupe:
             sampler_of[key] = len(samplers)
-            samplers.append({"input": times, "interpolation": tr.interpolation, "output": out})
+            samplers.append({"input": time_accessors[tkey], "interpolation": tr.interpolation,
+                             "output": out})
         channels.append({"sampler": sampler_of[key], "target": {"node": tr.node,
                                                                   "path": tr.path}})
     anim["channels"] = channels
@@ -269,15 +273,16 @@ class _NewData:
     """
 
     def __init__(self, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                 blobs: dict[int, _Blob], compress: bool):
+                 blobs: dict[int, _Blob], compress: bool, dedupe: bool = False):
         self.accessors = accessors
         self.views = views
         self.blobs = blobs
         self.compress = compress
+        self.dedupe = dedupe
         # (row bytes, filter) -> [view index, [(order, arrival, bytes, codec rows, accessor)]]
         self._groups: dict[tuple[int, str | None], list[Any]] = {}
-        # identical accessors (the same bytes, type and filter) are written once, file-wide:
-        # key times shared by tracks and clips, outputs shared by clips merged from one source
+        # with ``dedupe`` (Asset.share_accessors), identical accessors (the same bytes, type
+        # and filter) are written once, file-wide: key times and outputs shared across clips
         self._same: dict[tuple[Any, ...], int] = {}
 
     def add(self, values: np.ndarray, component_type: int, normalized: bool, type_: str,
@@ -289,7 +294,7 @@ class _NewData:
         data, lo, hi = encode(values, component_type, normalized)
         same = (type_, component_type, normalized, data,
                 None if filtered is None else (filtered[1], filtered[0].tobytes()))
-        if same in self._same:
+        if self.dedupe and same in self._same:
             return self._same[same]
         stride = len(data) // max(len(values), 1)
         acc: dict[str, Any] = {"bufferView": None, "componentType": component_type,
@@ -310,7 +315,8 @@ class _NewData:
             self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
             self.blobs[acc["bufferView"]] = _Blob(data, 0)
         self.accessors.append(acc)
-        self._same[same] = len(self.accessors) - 1
+        if self.dedupe:
+            self._same[same] = len(self.accessors) - 1
         return len(self.accessors) - 1
 
     def finish(self) -> None:

@@ -295,7 +295,7 @@ def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, Merge
     if conflicts:
         raise UsageError(f"{NAME}: " + "; ".join(conflicts) + " (on-conflict error; use "
                         "--prefix file or --on-conflict rename|replace)")
-    out = asset.with_clips(clips)
+    out = asset.with_clips(clips).sharing_accessors()
     return out, MergeReport(list(files.values()), len(asset.clips), len(clips))
 
 
