@@ -30,6 +30,7 @@ COMMANDS = {
     "plot": "animtool.cli.plot:plot",
     "preview": "animtool.cli.preview:preview",
     "view": "animtool.cli.view:view",
+    "split": "animtool.cli.split:split",
     "run": "animtool.cli.run:run",
     "batch": "animtool.cli.batch:batch",
     "passes": "animtool.cli.passes:passes",
@@ -156,7 +157,7 @@ def cli(ctx: click.Context, debug: bool) -> None:
     Inspect:    info, validate, diff, plot, preview, view
     Animation:  {passes}
     Pipelines:  run, batch, passes
-    Package:    convert
+    Package:    convert, split
     """
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug

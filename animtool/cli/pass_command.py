@@ -123,6 +123,8 @@ def _default_text(o: OptionSpec) -> Any:
     d = o.default
     if d is None or o.kind in ("bool", "strings", "files", "output") or o.repeated:
         return None
+    if isinstance(d, dict) or (isinstance(d, list) and not d):
+        return None  # no command-line spelling: the dataclass default stands (an empty table)
     if isinstance(d, list):
         return ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in d)
     return d

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
+from pathlib import PurePath
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,14 @@ class Asset:
         source: the loader's handle to the parsed document (opaque outside ``animtool.io``).
         source_clips: the clips as loaded, by glTF animation index.
         new_nodes: nodes added since loading, in order (the writer adds them to the document).
+        origin: the name of the file the asset came from (``""`` when unknown: see
+            :attr:`source_stem`), set by whoever loads it for a pass that needs it (merge's
+            ``prefix = "file"``).
+        strip_meshes: write the asset without meshes, skins' meshes, materials, textures and
+            images (an animation-only file: the nodes and animations; ``split``).
+        share_accessors: write identical animation accessors once across the whole file and
+            identical samplers once per animation (``merge``: clips from several files share
+            key times and values).
     """
 
     skeletons: tuple[Skeleton, ...]
@@ -61,6 +70,36 @@ class Asset:
     source: Any = field(default=None, repr=False, compare=False)
     source_clips: tuple[Clip, ...] = field(default=(), repr=False, compare=False)
     new_nodes: tuple[NewNode, ...] = ()
+    origin: str = field(default="", compare=False)
+    strip_meshes: bool = field(default=False, compare=False)
+    share_accessors: bool = field(default=False, compare=False)
+
+    @property
+    def source_stem(self) -> str:
+        """The file name without its extension: from :attr:`origin`, else from the loader's
+        handle (``source.path``), else ``""``."""
+        name = self.origin or str(getattr(self.source, "path", None) or "")
+        return PurePath(name).stem if name else ""
+
+    def with_origin(self, origin: str) -> Asset:
+        """A new Asset remembering the file it came from."""
+        return replace(self, origin=str(origin))
+
+    def without_meshes(self) -> Asset:
+        """A new Asset written as an animation-only file (nodes and animations; no meshes,
+        materials, textures or images)."""
+        return replace(self, strip_meshes=True)
+
+    def sharing_accessors(self) -> Asset:
+        """A new Asset whose writer stores identical animation accessors and samplers once."""
+        return replace(self, share_accessors=True)
+
+    def only_clips(self, names: Iterable[str]) -> Asset:
+        """A new Asset keeping only the clips called ``names`` (in the asset's order)."""
+        wanted = set(names)
+        for n in wanted:
+            self.clip(n)  # UsageError for an unknown name
+        return self.with_clips(c for c in self.clips if c.name in wanted)
 
     def clip(self, name: str) -> Clip:
         """The clip called ``name``; UsageError listing the clip names when absent."""

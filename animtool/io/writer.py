@@ -116,18 +116,20 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
 
     # 1. drop accessors (and buffer views) that only the replaced or removed animations used
     dropped = _animation_accessors(source_animations, set(range(len(source_animations))) - kept)
+    image_views = _strip_meshes(doc) if asset.strip_meshes else set()
+    dropped |= _stripped_accessors(src.document, asset.strip_meshes)
     doc["animations"] = [source_animations[i] for i in sorted(kept)]
     removable = dropped - _referenced_accessors(doc)
     blobs: dict[int, _Blob] = {}  # buffer-view index -> the data to write for it
     _decode_meshopt_views(doc, src, blobs)
-    if removable and _can_renumber(doc):
-        shared = _remove_accessors(doc, removable)
+    if (removable or image_views) and _can_renumber(doc):
+        shared = _remove_accessors(doc, removable, image_views)
         _repack_views(doc, shared, src.buffers, blobs)
     kept_json = dict(zip(sorted(kept), doc["animations"], strict=True))
 
     # 2. animations in clip order: unchanged ones as they were, changed ones rebuilt
     new_data = _NewData(doc.setdefault("accessors", []), doc.setdefault("bufferViews", []),
-                        blobs, meshopt is not None)
+                        blobs, meshopt is not None, dedupe=asset.share_accessors)
     animations: list[dict[str, Any]] = []
     for clip in asset.clips:
         src_index = asset.is_source_clip(clip)
@@ -233,15 +235,19 @@ def _build_animation(clip: Clip, new_data: _NewData, source_animations: list[dic
     samplers: list[dict[str, Any]] = []
     channels: list[dict[str, Any]] = []
     time_accessors: dict[bytes, int] = {}
+    sampler_of: dict[tuple[int, str, int], int] = {}  # identical samplers (with dedupe)
     for tr in clip.tracks:
         tkey = tr.times.astype(np.float32).tobytes()
         if tkey not in time_accessors:
             time_accessors[tkey] = new_data.add(tr.times[:, None], FLOAT, False, "SCALAR")
         out = _add_output(tr, new_data)
-        samplers.append({"input": time_accessors[tkey], "interpolation": tr.interpolation,
-                         "output": out})
-        channels.append({"sampler": len(samplers) - 1, "target": {"node": tr.node,
-                                                                    "path": tr.path}})
+        key = (time_accessors[tkey], tr.interpolation, out)
+        if key not in sampler_of or not new_data.dedupe:
+            sampler_of[key] = len(samplers)
+            samplers.append({"input": time_accessors[tkey], "interpolation": tr.interpolation,
+                             "output": out})
+        channels.append({"sampler": sampler_of[key], "target": {"node": tr.node,
+                                                                  "path": tr.path}})
     anim["channels"] = channels
     anim["samplers"] = samplers
     return anim
@@ -285,13 +291,17 @@ class _NewData:
     """
 
     def __init__(self, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                 blobs: dict[int, _Blob], compress: bool):
+                 blobs: dict[int, _Blob], compress: bool, dedupe: bool = False):
         self.accessors = accessors
         self.views = views
         self.blobs = blobs
         self.compress = compress
+        self.dedupe = dedupe
         # (row bytes, filter) -> [view index, [(order, arrival, bytes, codec rows, accessor)]]
         self._groups: dict[tuple[int, str | None], list[Any]] = {}
+        # with ``dedupe`` (Asset.share_accessors), identical accessors (the same bytes, type
+        # and filter) are written once, file-wide: key times and outputs shared across clips
+        self._same: dict[tuple[Any, ...], int] = {}
 
     def add(self, values: np.ndarray, component_type: int, normalized: bool, type_: str,
             filtered: tuple[np.ndarray, str] | None = None, order: Any = ()) -> int:
@@ -300,6 +310,10 @@ class _NewData:
         ``order``: where the rows go in a packed view (sorted by it, then by arrival), so
         similar tracks (one node's across clips) sit together and delta-code well."""
         data, lo, hi = encode(values, component_type, normalized)
+        same = (type_, component_type, normalized, data,
+                None if filtered is None else (filtered[1], filtered[0].tobytes()))
+        if self.dedupe and same in self._same:
+            return self._same[same]
         stride = len(data) // max(len(values), 1)
         acc: dict[str, Any] = {"bufferView": None, "componentType": component_type,
                                "count": len(values), "type": type_, "min": lo, "max": hi}
@@ -319,6 +333,8 @@ class _NewData:
             self.views.append({"buffer": 0, "byteOffset": 0, "byteLength": len(data)})
             self.blobs[acc["bufferView"]] = _Blob(data, 0)
         self.accessors.append(acc)
+        if self.dedupe:
+            self._same[same] = len(self.accessors) - 1
         return len(self.accessors) - 1
 
     def finish(self) -> None:
@@ -402,7 +418,44 @@ def _can_renumber(doc: dict[str, Any]) -> bool:
     return True
 
 
-def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> set[int]:
+_MESH_EXTENSIONS = ("KHR_materials_", "KHR_texture_", "EXT_texture_", "KHR_draco_mesh_compression",
+                    "KHR_mesh_quantization", "EXT_mesh_gpu_instancing")
+
+
+def _stripped_accessors(document: dict[str, Any], strip: bool) -> set[int]:
+    """Accessors of the source's meshes (attributes, indices, morph targets), when stripping."""
+    if not strip:
+        return set()
+    view = {"meshes": document.get("meshes", [])}
+    return _referenced_accessors(view)
+
+
+def _strip_meshes(doc: dict[str, Any]) -> set[int]:
+    """Remove meshes, materials, textures, images and texture samplers from ``doc`` (nodes
+    lose ``mesh``, ``skin`` and ``weights``; skins stay, holding the bind pose); returns the
+    buffer views the images used. The animation-only file of ``Asset.strip_meshes``."""
+    views = {img["bufferView"] for img in doc.get("images", []) if "bufferView" in img}
+    for key in ("meshes", "materials", "textures", "images", "samplers"):
+        doc.pop(key, None)
+    for node in doc.get("nodes", []):
+        for key in ("mesh", "skin", "weights"):
+            node.pop(key, None)
+        ext = node.get("extensions")
+        if isinstance(ext, dict):
+            ext.pop("EXT_mesh_gpu_instancing", None)  # instances of the mesh: gone with it
+            if not ext:
+                del node["extensions"]
+    for key in ("extensionsUsed", "extensionsRequired"):
+        names = [e for e in doc.get(key, []) if not e.startswith(_MESH_EXTENSIONS)]
+        if names:
+            doc[key] = names
+        else:
+            doc.pop(key, None)
+    return views
+
+
+def _remove_accessors(doc: dict[str, Any], removable: set[int],
+                      extra_views: set[int] | None = None) -> set[int]:
     """Drop ``removable`` accessors and the buffer views only they used; renumber the rest.
 
     Returns the (new) indices of buffer views that lost some accessors but keep others: their
@@ -429,6 +482,7 @@ def _remove_accessors(doc: dict[str, Any], removable: set[int]) -> set[int]:
         for part in ("indices", "values"):
             if isinstance(sparse.get(part), dict) and "bufferView" in sparse[part]:
                 removed_views.add(sparse[part]["bufferView"])
+    removed_views |= extra_views or set()
     still = {c[k] for c, k in _view_refs(doc)}
     drop = removed_views - still
     shared = removed_views & still

@@ -36,7 +36,6 @@ each rig in its own rest-aligned axes), and the map with the bones left unplaced
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -58,7 +57,7 @@ from animtool.core.humanoid_map import (
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.metrics import retarget_direction_error
-from animtool.options import KINDS, OptionSpec, option
+from animtool.options import option
 
 NAME = "retarget"
 
@@ -71,13 +70,6 @@ class NotHumanoidError(PassError):
     """A rig ``auto`` cannot map and no ``map`` table covers: exit 2 (give ``--map``)."""
 
     exit_code = 2
-
-
-def _later(**spec: Any) -> dict[str, Any]:
-    """Declaration keywords the options module of this branch may not know yet
-    (``cli_argument`` is arch-pipeline's): passed on only where ``OptionSpec`` has them."""
-    known = {f.name for f in dataclasses.fields(OptionSpec)}
-    return {k: v for k, v in spec.items() if k in known}
 
 
 def _parse_rest(value: Any) -> str | int:
@@ -122,15 +114,15 @@ class RetargetOptions:
     target: Asset | None = option(
         None, kind="file", metavar="TARGET",
         help="The rig to play the clips on (glTF, BVH or FBX); the output is this asset with "
-             "the retargeted clips in place of its own.", **_later(cli_argument=True))
+             "the retargeted clips in place of its own.", cli_argument=True)
     clips: tuple[str, ...] = option((), key="clip", metavar="NAME", example=["Walk"],
                                     help="Source clips to retarget (repeatable); default: all.")
     map: Any = option(
         None, kind="value", parse=_parse_map, metavar="FILE", default_text=DEFAULT_MAP,
-        **_later(cli_parse="animtool.cli.readers:toml_map_file",
-                 cli_help="Bone map: auto (the humanoid profile by name and shape on both "
-                          "rigs) or a TOML map file (what --print-map writes) whose roles "
-                          "override auto's, or the whole map for a rig auto cannot map."),
+        cli_parse="animtool.cli.readers:toml_map_file",
+        cli_help="Bone map: auto (the humanoid profile by name and shape on both rigs) or a "
+                 "TOML map file (what --print-map writes) whose roles override auto's, or the "
+                 "whole map for a rig auto cannot map.",
         type_note="'auto' or a table role = { source = [bones], target = [bones] }",
         example={"hips": {"source": ["Hips"], "target": ["pelvis"]}},
         help="Bone map: auto (the humanoid profile by name and shape on both rigs) or a table "
@@ -151,10 +143,9 @@ class RetargetOptions:
     foot_lock: bool = option(
         False, help="Hold planted feet after retargeting: runs the foot-lock pass after this "
                     "one (in a pipeline: a foot_lock pass after retarget).")
-    if "output" in KINDS:  # arch-pipeline's extra outputs: --print-map PATH writes the map
-        print_map: str | None = option(
-            None, kind="output", from_report="map_toml", metavar="PATH",
-            help="Write the bone map as TOML to PATH (to edit and give back with --map).")
+    print_map: str | None = option(
+        None, kind="output", from_report="map_toml", metavar="PATH",
+        help="Write the bone map as TOML to PATH (to edit and give back with --map).")
 
     def __post_init__(self) -> None:
         if isinstance(self.clips, list):

@@ -34,6 +34,9 @@ __all__ = ["ENTRIES", "HOOKS", "PASSES", "PassEntry", "PassSpec", "Registry", "R
 
 # One line per pass, in pipeline order.
 PASSES: tuple[str, ...] = (
+    "animtool.passes.clip",
+    "animtool.passes.loop",
+    "animtool.passes.merge",
     "animtool.passes.transition",
     "animtool.passes.blend",
     "animtool.passes.look_at",

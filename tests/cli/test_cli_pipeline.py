@@ -196,6 +196,9 @@ def test_every_option_of_the_command_is_declared(name: str) -> None:
 # per pass, a pipeline setting (nearly) every option away from its default; the same values
 # on the command line must build the same options
 PIPELINE_VALUES: dict[str, dict[str, object]] = {
+    "clip": {"clip": "Walk", "range": "0.1:0.6", "as": "WalkCut", "speed": 1.5, "fps": 60.0},
+    "loop": {"clip": "Walk", "detect": True, "blend": 0.1, "min_length": 0.4,
+             "max_length": 0.9},
     "ragdoll": {"clip": "Walk", "at": 0.5, "duration": 1.0, "as": "Fall",
                 "impulse": "Head:0,0,-5", "mass": 80.0, "blend_back": "Idle", "seed": 3,
                 "rate": 30.0},
