@@ -216,6 +216,7 @@ class RetargetReport:
     then: list[str] = field(default_factory=list)
     seconds: float = 0.0
     map_toml: str = ""
+    then_reports: dict[str, Any] = field(default_factory=dict)  # filled by the pipeline
 
     def as_dict(self) -> dict[str, Any]:
         out = {k: v for k, v in self.__dict__.items() if k != "clips"}

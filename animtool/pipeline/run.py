@@ -107,7 +107,28 @@ def run_step(spec: PassSpec, asset: Asset, options: Any,
     if spec.finish is not None:
         result, report, written = spec.finish(
             asset, result, report, roundtrip(mode, f"<{spec.name} output>"))
+    result = _follow_up(spec, result, report)
     return result, report, written
+
+
+def _follow_up(spec: PassSpec, result: Asset, report: Any) -> Asset:
+    """The passes a report asks to run next (``report.then``: pass names, e.g. retarget's
+    ``--foot-lock``), each with its default options on the result, their reports kept in
+    ``report.then_reports``: a pass never imports another, the pipeline chains them."""
+    names = list(getattr(report, "then", None) or ())
+    if not names:
+        return result
+    from animtool.pipeline.registry import registry
+
+    for name in names:
+        follow = registry().get(name)
+        if follow is None:
+            raise UsageError(f"{spec.name}: asks for pass {name!r} after it, which is not "
+                             "registered")
+        result, sub = follow.run(result, follow.options_class())
+        if isinstance(getattr(report, "then_reports", None), dict):
+            report.then_reports[follow.name] = sub.as_dict()
+    return result
 
 
 def with_inputs(step: Step) -> Any:

@@ -16,18 +16,7 @@ WALK = SHARED / "bvh" / "09_01.bvh"
 FOX = SHARED / "gltf" / "Fox.glb"
 
 
-def _has_command() -> bool:
-    import click
-
-    from animtool.cli.main import cli
-
-    return "retarget" in cli.list_commands(click.Context(cli))
-
-
-pytestmark = [
-    pytest.mark.skipif(not WALK.exists(), reason="shared BVH not available"),
-    pytest.mark.skipif(not _has_command(), reason="retarget needs its registry line"),
-]
+pytestmark = pytest.mark.skipif(not WALK.exists(), reason="shared BVH not available")
 
 
 def _one_line(err: str) -> str:
@@ -70,3 +59,18 @@ def test_options_in_help(run) -> None:
     for name in ("--clip", "--map", "--source-rest", "--target-rest", "--no-scale-travel",
                  "--foot-lock", "--plot"):
         assert name in r.out
+
+
+def test_foot_lock_runs_the_foot_lock_pass_after(run, tmp_path: Path) -> None:
+    """--foot-lock: the pipeline runs foot-lock on the result (a pass never imports another);
+    its report, over the retargeted clip, comes back inside retarget's."""
+    import json
+
+    out = tmp_path / "locked.glb"
+    r = run("retarget", WALK, SAMPLE, "-o", out, "--foot-lock", "--format", "json")
+    assert r.code == 0, r.err
+    data = json.loads(r.out)
+    assert data["then"] == ["foot_lock"]
+    locked = data["then_reports"]["foot-lock"]
+    assert [c["name"] for c in locked["clips"]] == ["09_01"]
+    assert {f["foot"] for f in locked["feet"]} == {"LeftFoot", "RightFoot"}
