@@ -21,7 +21,8 @@ How, per clip (vectorised over frames; Python loops only over bones of the root 
    translation ``c = S p + (I - S) p0 - R p0``, ``S`` selecting the extracted axes (``xz``,
    ``xyz``, ``y``), so the hips at rest map exactly onto the hips now along the extracted axes,
    and rotation pivots about the hips' reference position on the others (for ``full`` with some
-   axes, ``c`` solves for the hips in place in the tilted root frame; see _solve_in_place).
+   axes, ``c`` solves for the hips in place in the tilted root frame; see
+   :func:`animtool.core.root_path.solve_in_place`).
 4. **Where it goes** (``output="node"``): the rig's top node ``T`` gets ``M . T`` and each of its
    children in the rig ``k`` gets ``T^-1 M^-1 T . k`` (the compensation), so ``M`` cancels below
    them and every joint keeps its world transform; the hips relative to the root keep only the
@@ -62,6 +63,15 @@ from animtool.core.clip import Clip, Track, sample_bones, uniform_times
 from animtool.core.humanoid import find_hips, hips_candidates
 from animtool.core.quat import twist_series as twist_angle
 from animtool.core.rig import Rig, rig_height
+from animtool.core.root_path import (
+    frame_error,
+    lerp_mid,
+    matrices,
+    path_length,
+    slerp_mid,
+    solve_in_place,
+    subdivide,
+)
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.metrics import DEFAULT_RATE
@@ -90,7 +100,6 @@ DEFAULT_TOLERANCE = Length(5e-7, relative=True)  # bake's world error: 5e-7 x ri
 REACH_MARGIN = 1.1  # on the largest joint distance below a compensated node seen at the keys
 DEFAULT_MAX_SUBDIVISIONS = 64  # sub-frames per source key interval, at most
 STILL_FRACTION = 1e-9  # of rig height: motion below this everywhere counts as "does not move"
-FULL_BLEND = (0.25, 0.5)  # determinant range where a tilting root blends to the pivot
 _BLOCK = 2048  # times per block when measuring whole skeletons
 
 
@@ -398,76 +407,6 @@ def _merge(old: ClipReport | None, new: ClipReport) -> ClipReport:
     return old
 
 
-# ---------------------------------------------------------------------------- math helpers
-def _matrices(t: FloatArray, r: FloatArray, s: FloatArray) -> FloatArray:
-    return transform.trs_to_matrix(t, r, s)
-
-
-def _solve_in_place(p: FloatArray, p0: FloatArray, rot: FloatArray, s: FloatArray,
-                    pivot: FloatArray) -> FloatArray:
-    """Root translation for a full (tilting) root rotation and some extracted axes.
-
-    Solves ``p = c + R rel`` per frame with ``rel`` equal to ``p0`` on the extracted axes (in
-    place in the tilted root frame) and ``c`` equal to the pivot value on the others: a 3x3
-    system whose columns are ``e_j`` (extracted ``j``: unknown ``c_j``) or ``R e_j`` (unknown
-    ``rel_j``). The system degenerates as the root tilts towards 90 degrees, so where its
-    determinant falls from 0.5 to 0.25 (about 60 to 75 degrees of tilt) the solution blends
-    continuously into ``pivot``, the translation that turns about the hips' reference position.
-    """
-    f = len(p)
-    basis = quat.rotate(rot[:, None], np.broadcast_to(np.eye(3), (f, 3, 3)))  # R e_j, (F, j, 3)
-    cols = np.where(s[None, :, None] > 0, np.eye(3)[None], basis)  # (F, j, 3)
-    a = np.swapaxes(cols, -1, -2)  # columns
-    fixed = (1.0 - s) * pivot
-    b = p - fixed - quat.rotate(rot, s * p0)
-    weight = np.clip((np.abs(np.linalg.det(a)) - FULL_BLEND[0]) / (FULL_BLEND[1] - FULL_BLEND[0]),
-                     0.0, 1.0)
-    ok = weight > 0
-    u = np.zeros_like(p)
-    if ok.any():
-        u[ok] = np.linalg.solve(a[ok], b[ok][..., None])[..., 0]
-    return weight[:, None] * (s * u + fixed) + (1.0 - weight[:, None]) * pivot
-
-
-def _path_length(points: FloatArray) -> float:
-    if len(points) < 2:
-        return 0.0
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=-1).sum())
-
-
-def _subdivide(base: FloatArray, n: IntArray) -> tuple[FloatArray, FloatArray, IntArray]:
-    """Times with base interval ``i`` cut into ``n[i]`` parts, their midpoints, and the
-    interval of each midpoint."""
-    if len(base) < 2:
-        return base.copy(), np.zeros(0), np.zeros(0, dtype=np.int64)
-    a = base[:-1]
-    d = np.diff(base)
-    idx = np.repeat(np.arange(len(a)), n)
-    first = np.concatenate([[0], np.cumsum(n)[:-1]])
-    j = np.arange(len(idx)) - first[idx]
-    times = np.append(a[idx] + d[idx] * j / n[idx], base[-1])
-    mids = a[idx] + d[idx] * (j + 0.5) / n[idx]
-    return times, mids, idx
-
-
-def _lerp_mid(v: FloatArray) -> FloatArray:
-    return 0.5 * (v[:-1] + v[1:])
-
-
-def _slerp_mid(q: FloatArray) -> FloatArray:
-    return quat.slerp(q[:-1], q[1:], np.full((q.shape[0] - 1, *q.shape[1:-1]), 0.5))
-
-
-def _frame_error(exact: FloatArray, approx: FloatArray, reach: float) -> FloatArray:
-    """World error bound of approximate matrices ``(..., 4, 4)``: translation difference plus
-    ``reach`` times the relative change of each basis column."""
-    dt = np.linalg.norm(approx[..., :3, 3] - exact[..., :3, 3], axis=-1)
-    col = np.linalg.norm(exact[..., :3, :3], axis=-2)
-    dcol = np.linalg.norm(approx[..., :3, :3] - exact[..., :3, :3], axis=-2)
-    rel = (dcol / np.where(col > 0, col, 1.0)).max(axis=-1)
-    return dt + reach * rel
-
-
 # ---------------------------------------------------------------------------- one clip
 class _Extraction:
     """Extraction of one clip on one rig."""
@@ -501,10 +440,10 @@ class _Extraction:
         bones = [int(b) for b in chain] + [k for k in self.children if k not in chain]
         t, r, s = sample_bones(sk, self.clip, bones, times)
         col = {b: i for i, b in enumerate(bones)}
-        world = _matrices(t[:, 0], r[:, 0], s[:, 0])
+        world = matrices(t[:, 0], r[:, 0], s[:, 0])
         for b in rig.hips_chain[1:]:
             i = col[int(b)]
-            world = world @ _matrices(t[:, i], r[:, i], s[:, i])
+            world = world @ matrices(t[:, i], r[:, i], s[:, i])
         kids = [col[k] for k in self.children]
         return {"top": (t[:, 0], r[:, 0], s[:, 0]), "hips_world": world,
                 "kids": (t[:, kids], r[:, kids], s[:, kids])}
@@ -535,7 +474,7 @@ class _Extraction:
         p0s = np.broadcast_to(p0, p.shape)
         c = s * p + (1.0 - s) * p0 - quat.rotate(rot, p0s)
         if self.options.rotation == "full" and 0 < s.sum() < 3:
-            c = _solve_in_place(p, p0s, rot, s, c)
+            c = solve_in_place(p, p0s, rot, s, c)
         return c, rot, yaw
 
     def _bake(self, state: dict[str, Any], c: FloatArray, rot: FloatArray
@@ -551,8 +490,8 @@ class _Extraction:
                     "motion": (c, rot)}
         top_t = c + quat.rotate(rot, at)
         top_r = quat.mul(rot, ar)
-        a = _matrices(at, ar, a_s)
-        m = _matrices(c, rot, np.ones_like(c))
+        a = matrices(at, ar, a_s)
+        m = matrices(c, rot, np.ones_like(c))
         comp = np.linalg.inv(a) @ np.linalg.inv(m) @ a  # (F, 4, 4): T^-1 M^-1 T
         lin = comp[:, :3, :3]
         if self.rotates:
@@ -572,18 +511,18 @@ class _Extraction:
         at, ar, a_s = state_mid["top"]
         kt, kr, ks = state_mid["kids"]
         bt, br, _ = baked["kids"]
-        it = _lerp_mid(bt)
-        ir = _slerp_mid(br) if self.rotates else kr
+        it = lerp_mid(bt)
+        ir = slerp_mid(br) if self.rotates else kr
         if _top_is_hips(self.rig):
             c, rot = baked["motion"]
-            top = _matrices(_lerp_mid(c), _slerp_mid(rot), np.ones_like(it[:, 0]))
-            exact = _matrices(at, ar, a_s)[:, None]
+            top = matrices(lerp_mid(c), slerp_mid(rot), np.ones_like(it[:, 0]))
+            exact = matrices(at, ar, a_s)[:, None]
         else:
             tt, tr_, _ = baked["top"]
-            top = _matrices(_lerp_mid(tt), _slerp_mid(tr_) if self.rotates else ar, a_s)
-            exact = _matrices(at, ar, a_s)[:, None] @ _matrices(kt, kr, ks)
-        approx = top[:, None] @ _matrices(it, ir, ks)
-        return _frame_error(exact, approx, reach).max(axis=-1)
+            top = matrices(lerp_mid(tt), slerp_mid(tr_) if self.rotates else ar, a_s)
+            exact = matrices(at, ar, a_s)[:, None] @ matrices(kt, kr, ks)
+        approx = top[:, None] @ matrices(it, ir, ks)
+        return frame_error(exact, approx, reach).max(axis=-1)
 
     def _reach(self, times: FloatArray) -> FloatArray:
         """Per compensated node: how far its joints reach (scene units), at ``times``."""
@@ -610,7 +549,7 @@ class _Extraction:
         self.reach = self._reach(base)
         limit = self.options.max_subdivisions
         while True:
-            times, mids, idx = _subdivide(base, n)
+            times, mids, idx = subdivide(base, n)
             state = self._state(times) if len(times) != len(base) else state0
             c, rot, yaw = self._motion(state["hips_world"], p0, q0)
             baked = self._bake(state, c, rot)
@@ -689,11 +628,11 @@ class _Extraction:
         d = pivot[-1] - pivot[0]
         report.displacement = [float(v) for v in d]
         report.distance = float(np.linalg.norm(d))
-        report.path_length = _path_length(pivot)
+        report.path_length = path_length(pivot)
         dur = float(times[-1] - times[0])
         report.average_speed = report.path_length / dur if dur > 0 else 0.0
         report.origin_distance = float(np.linalg.norm(c[-1] - c[0]))
-        report.origin_path_length = _path_length(c)
+        report.origin_path_length = path_length(c)
         report.total_turn = float(np.degrees(yaw[-1] - yaw[0]))
 
     # -------------------------------------------------------------- measuring the result
@@ -708,7 +647,7 @@ class _Extraction:
             return world[:, bones], np.tile(np.eye(4), (len(times), 1, 1))
         top = self.rig.top
         at, ar, a_s = sample_bones(sk, self.clip, [top], times)
-        motion = world[:, top] @ np.linalg.inv(_matrices(at[:, 0], ar[:, 0], a_s[:, 0]))
+        motion = world[:, top] @ np.linalg.inv(matrices(at[:, 0], ar[:, 0], a_s[:, 0]))
         return np.linalg.inv(motion)[:, None] @ world[:, bones], motion
 
     def _loop_error(self, clip: Clip) -> tuple[float, float]:

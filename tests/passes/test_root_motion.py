@@ -32,7 +32,7 @@ from passes.root_motion_helpers import (
 )
 
 import animtool
-from animtool.core import quat
+from animtool.core import quat, root_path
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track
 from animtool.core.humanoid import (
@@ -619,7 +619,7 @@ def test_property_extracted_motion_reconstructs_model_space_hips(case) -> None:
     if opts.rotation == "full" and 0 < axes.sum() < 3:  # well-posed only below ~60 deg of tilt
         lin = m[:, :3, :3] / np.linalg.norm(m[:, :3, :3], axis=-2)[:, None]
         cols = np.where(axes[None, None, :] > 0, np.eye(3)[None], lin)
-        solid = np.abs(np.linalg.det(cols)) >= rm.FULL_BLEND[1]
+        solid = np.abs(np.linalg.det(cols)) >= root_path.FULL_BLEND[1]
     assert np.abs((rel[solid, :3, 3] - ref[:3, 3]) * axes).max(initial=0.0) <= 1e-9 * scale
     rel_q = quat.from_matrix(rel[:, :3, :3] / np.linalg.norm(rel[:, :3, :3], axis=-2)[:, None])
     ref_q = quat.from_matrix(ref[:3, :3] / np.linalg.norm(ref[:3, :3], axis=-2))
