@@ -45,7 +45,7 @@ BROKEN_ARROWS = [
     # (file to edit, the import added, the contract that must break, the arrow it reports)
     ("passes/compress.py", "from animtool.passes import transition",
      "A pass never imports another pass", "animtool.passes.compress -> animtool.passes.transition"),
-    ("passes/look_at.py", "from animtool.io import accessors",
+    ("passes/look_at/__init__.py", "from animtool.io import accessors",
      "A pass imports only core, metrics, units, errors and options",
      "animtool.passes.look_at -> animtool.io.accessors"),
     ("core/quat.py", "from animtool.io import accessors",
