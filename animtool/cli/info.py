@@ -23,7 +23,8 @@ def info(input_path: Path, output_format: str, tree: bool) -> None:
     """Summarise IN: skeletons, clips, morph targets and meshes.
 
     For each skeleton: bone count, depth, roots, skins, rig height (scene units). For each
-    clip: duration, channels by path, keys, interpolations and the bytes of animation data.
+    clip: duration, channels by path, keys, interpolations and the bytes of animation data;
+    channels outside T/R/S/W (KHR_animation_pointer, other extensions) are listed under it.
     Meshes are read through trimesh (vertices, faces, bounds).
     """
     asset = load_any(input_path)
@@ -86,6 +87,9 @@ def _text(data: dict[str, Any]) -> list[str]:
                 f"  {c['name']:<{width}}  {c['duration']:>7.3f} s  "
                 f"{c['channels']:>5} ({counts:>9})  {c['keys']:>7}  {interp:<22} {c['bytes']:>10,}"
             )
+            for o in c.get("other_channels", []):
+                lines.append(f"  {'':<{width}}  + {o['path']} channel: {o['target']} "
+                             f"({o['keys']} keys, {o['interpolation']})")
     if data["morph_targets"]:
         lines.append("")
         lines.append("Morph targets:")

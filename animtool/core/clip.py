@@ -215,6 +215,90 @@ class Pose:
 
 
 @dataclass(frozen=True, eq=False)
+class StoredArray:
+    """An accessor's elements exactly as a file stored them (no normalisation applied).
+
+    Attributes:
+        data: ``(N, C)`` in the component type's dtype (read-only), sparse values substituted.
+        component_type: the glTF enum (5126 FLOAT, 5120 BYTE, ...).
+        type: ``SCALAR``, ``VEC2``, ``VEC3``, ``VEC4`` (animation data has no matrices).
+        normalized: the accessor's ``normalized`` flag.
+    """
+
+    data: NDArray[Any]
+    component_type: int
+    type: str
+    normalized: bool = False
+
+    def __post_init__(self) -> None:
+        data = np.array(self.data)
+        data = data.reshape(len(data), -1)
+        data.flags.writeable = False
+        object.__setattr__(self, "data", data)
+
+    @property
+    def count(self) -> int:
+        return int(self.data.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class PassthroughChannel:
+    """A channel the tracks do not model, carried with its clip and written back unchanged.
+
+    ``KHR_animation_pointer`` channels (``target.path == "pointer"``), channels whose target
+    an extension supplies, and paths this toolkit does not know. Passes leave them as they
+    are; the writer gives them their own sampler and accessors holding the same elements.
+
+    Attributes:
+        target: the channel's ``target`` JSON object, as in the file.
+        interpolation: the sampler's ``STEP``, ``LINEAR`` or ``CUBICSPLINE``.
+        input: the key times ``(K, 1)`` as stored (FLOAT seconds).
+        output: the key values as stored (``K`` or ``3K`` elements).
+        channel_fields: the channel's other members (``extras``, ``extensions``), as in the file.
+        sampler_fields: the sampler's other members (``extras``, ``extensions``).
+    """
+
+    target: Mapping[str, Any]
+    interpolation: str
+    input: StoredArray
+    output: StoredArray
+    channel_fields: Mapping[str, Any] = field(default_factory=dict)
+    sampler_fields: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def path(self) -> str:
+        return str(self.target.get("path"))
+
+    @property
+    def label(self) -> str:
+        """What it animates: the JSON pointer of a KHR_animation_pointer channel, else path
+        and node (``weights of node 3``, ``?`` without a node)."""
+        ext = self.target.get("extensions")
+        pointer = ext.get("KHR_animation_pointer", {}) if isinstance(ext, dict) else {}
+        if isinstance(pointer, dict) and isinstance(pointer.get("pointer"), str):
+            return str(pointer["pointer"])
+        node = self.target.get("node")
+        return f"{self.path} of node {node if node is not None else '?'}"
+
+    @property
+    def key_count(self) -> int:
+        return self.input.count
+
+    @property
+    def start(self) -> float:
+        return float(self.input.data[0, 0]) if self.input.count else 0.0
+
+    @property
+    def end(self) -> float:
+        return float(self.input.data[-1, 0]) if self.input.count else 0.0
+
+    @property
+    def byte_count(self) -> int:
+        """Bytes of its input and output elements."""
+        return int(self.input.data.nbytes + self.output.data.nbytes)
+
+
+@dataclass(frozen=True, eq=False)
 class Clip:
     """A named animation: a set of tracks, at most one per (node, path).
 
@@ -223,14 +307,19 @@ class Clip:
         tracks: the tracks, in channel order.
         extras: JSON-ready data the writer merges into the animation's ``extras`` when it
             rebuilds the animation (over the source animation's extras, key by key).
+        passthrough: channels the tracks do not model (``KHR_animation_pointer`` and others),
+            kept by every pass that rebuilds the clip with :meth:`with_tracks` or
+            ``dataclasses.replace`` and written back unchanged.
     """
 
     name: str
     tracks: tuple[Track, ...]
     extras: Mapping[str, Any] | None = field(default=None, compare=False)
+    passthrough: tuple[PassthroughChannel, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tracks", tuple(self.tracks))
+        object.__setattr__(self, "passthrough", tuple(self.passthrough))
 
     @property
     def start(self) -> float:
@@ -284,7 +373,9 @@ class Clip:
         return Pose(out["translation"], out["rotation"], out["scale"])
 
     def with_tracks(self, tracks: Iterable[Track], name: str | None = None) -> Clip:
-        return Clip(self.name if name is None else name, tuple(tracks), self.extras)
+        """A clip with these tracks; name (unless given), extras and passthrough channels kept."""
+        return Clip(self.name if name is None else name, tuple(tracks), self.extras,
+                    self.passthrough)
 
 
 def uniform_times(start: float, end: float, rate: float) -> FloatArray:

@@ -109,4 +109,10 @@ def clip_bytes(asset: Asset, clip: Clip) -> int:
         if tr.path in ("translation", "scale"):
             size = 4
         total += tr.values.size * size
+    for pt in clip.passthrough:  # written as stored; times shared like the tracks'
+        key = pt.input.data.astype(np.float32).tobytes()
+        if key not in seen:
+            seen.add(key)
+            total += int(pt.input.data.nbytes)
+        total += int(pt.output.data.nbytes)
     return total

@@ -13,6 +13,7 @@ unknown fields and rewrites ``asset`` (DESIGN.md section 9), which a lossless wr
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,14 @@ import numpy as np
 
 from animtool.core import quat, transform
 from animtool.core.asset import Asset
-from animtool.core.clip import PATHS, Clip, OutputFormat, Track
+from animtool.core.clip import (
+    PATHS,
+    Clip,
+    OutputFormat,
+    PassthroughChannel,
+    StoredArray,
+    Track,
+)
 from animtool.core.skeleton import Skeleton, build_skeleton
 from animtool.errors import InputError
 from animtool.io import container
@@ -342,27 +350,31 @@ def _read_clips(document: dict[str, Any], reader: AccessorReader, node_count: in
             raise InputError("Expected 'samplers' and 'channels' arrays", ptr)
         decoded: dict[int, tuple[np.ndarray, np.ndarray, str, OutputFormat]] = {}
         tracks = []
+        passthrough = []
         for ci, channel in enumerate(channels):
             cptr = f"{ptr}/channels/{ci}"
             target = channel.get("target") if isinstance(channel, dict) else None
             if not isinstance(target, dict):
                 raise InputError("Expected a 'target' object", cptr)
             path = target.get("path")
-            if path not in PATHS:
-                if path == "pointer" or "extensions" in target:
-                    continue  # KHR_animation_pointer and friends: kept in the file, not sampled
-                raise InputError(f"Expected target.path in {list(PATHS)}, got {path!r}",
-                                 f"{cptr}/target/path")
+            if not isinstance(path, str):
+                raise InputError(f"Expected target.path to be a string (one of {list(PATHS)}, "
+                                 f"or an extension's), got {path!r}", f"{cptr}/target/path")
             node = target.get("node")
-            if node is None:
-                continue  # the spec allows a target without node (extensions supply it)
-            if isinstance(node, bool) or not isinstance(node, int) or not 0 <= node < node_count:
+            if node is not None and (isinstance(node, bool) or not isinstance(node, int)
+                                     or not 0 <= node < node_count):
                 raise InputError(f"Expected node index in 0..{node_count - 1}, got {node!r}",
                                  f"{cptr}/target/node")
             si = channel.get("sampler")
             if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
                 raise InputError(f"Expected sampler index in 0..{len(samplers) - 1}, got {si!r}",
                                  f"{cptr}/sampler")
+            if path not in PATHS or node is None:
+                # KHR_animation_pointer, targets an extension supplies, unknown paths: carried
+                # with the clip as stored, written back unchanged
+                passthrough.append(_read_passthrough(channel, samplers[si], reader,
+                                                     f"{ptr}/samplers/{si}"))
+                continue
             if si not in decoded:
                 decoded[si] = _read_sampler(samplers[si], reader, f"{ptr}/samplers/{si}")
             times, flat, interp, fmt = decoded[si]
@@ -370,8 +382,39 @@ def _read_clips(document: dict[str, Any], reader: AccessorReader, node_count: in
                                    f"{ptr}/samplers/{si}", fmt)
             tracks.append(Track(node=node, path=path, times=times, values=values,
                                 interpolation=interp, output_format=fmt))
-        clips.append(Clip(names[ai], tuple(tracks)))
+        clips.append(Clip(names[ai], tuple(tracks), passthrough=tuple(passthrough)))
     return clips
+
+
+def _read_passthrough(channel: dict[str, Any], sampler: Any, reader: AccessorReader,
+                      ptr: str) -> PassthroughChannel:
+    """A channel the tracks do not model, with its sampler's accessors as stored."""
+    if not isinstance(sampler, dict):
+        raise InputError("Expected a sampler object", ptr)
+    interp = sampler.get("interpolation", "LINEAR")
+    if interp not in ("STEP", "LINEAR", "CUBICSPLINE"):
+        raise InputError(f"Expected interpolation STEP, LINEAR or CUBICSPLINE, got {interp!r}",
+                         f"{ptr}/interpolation")
+    stored = []
+    for key in ("input", "output"):
+        index = reader.check_index(sampler.get(key), f"{ptr}/{key}")
+        ctype, type_, _, normalized = reader.header(index)
+        if type_.startswith("MAT"):
+            raise InputError(f"Expected animation {key} data of a SCALAR or VECn type, got "
+                             f"{type_}", f"/accessors/{index}/type")
+        stored.append(StoredArray(reader.read_raw(index), ctype, type_, normalized))
+    times = stored[0]
+    if times.component_type != FLOAT or times.type != "SCALAR":
+        raise InputError(f"Expected input times as FLOAT SCALAR, got componentType "
+                         f"{times.component_type} {times.type}", f"{ptr}/input")
+    return PassthroughChannel(
+        target=copy.deepcopy(channel["target"]), interpolation=interp, input=times,
+        output=stored[1],
+        channel_fields={k: copy.deepcopy(v) for k, v in channel.items()
+                        if k not in ("sampler", "target")},
+        sampler_fields={k: copy.deepcopy(v) for k, v in sampler.items()
+                        if k not in ("input", "output", "interpolation")},
+    )
 
 
 def _read_sampler(sampler: Any, reader: AccessorReader, ptr: str) -> tuple[

@@ -23,7 +23,7 @@ __all__ = ["accessor_bytes", "clip_bytes", "clip_summary", "mesh_summaries", "mo
 
 
 def clip_summary(asset: Asset, clip: Clip) -> dict[str, Any]:
-    paths = Counter(tr.path for tr in clip.tracks)
+    paths = Counter([tr.path for tr in clip.tracks] + [pt.path for pt in clip.passthrough])
     interps = Counter(tr.interpolation for tr in clip.tracks)
     keys = [tr.key_count for tr in clip.tracks]
     return {
@@ -31,12 +31,16 @@ def clip_summary(asset: Asset, clip: Clip) -> dict[str, Any]:
         "start": clip.start,
         "end": clip.end,
         "duration": clip.duration,
-        "channels": len(clip.tracks),
+        "channels": len(clip.tracks) + len(clip.passthrough),
         "channels_by_path": dict(sorted(paths.items())),
         "interpolations": dict(sorted(interps.items())),
         "keys": int(sum(keys)),
         "max_keys": int(max(keys, default=0)),
         "bytes": clip_bytes(asset, clip),
+        "other_channels": [
+            {"target": pt.label, "path": pt.path, "interpolation": pt.interpolation,
+             "keys": pt.key_count} for pt in clip.passthrough
+        ],
     }
 
 

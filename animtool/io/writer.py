@@ -4,8 +4,10 @@ What is kept: the source JSON, field for field (``asset.copyright``, ``generator
 extensions, unknown properties). An animation whose clip no pass replaced is written as it was,
 with its accessors untouched. A changed clip gets new channels, samplers and accessors (FLOAT,
 or the track's stored format for rotations and weights), with ``min``/``max`` on every accessor
-it writes; accessors and buffer views that only the old animation used are dropped and the
-indices of everything else are renumbered. The binary data is rebuilt by copying every kept
+it writes (channels the tracks do not model, such as ``KHR_animation_pointer``, are written
+from the clip's passthrough channels, their elements byte for byte); accessors and buffer
+views that only the old animation used are dropped and the indices of everything else are
+renumbered. The binary data is rebuilt by copying every kept
 buffer view's bytes unchanged (keeping each one's 4-byte alignment phase), then appending the
 new animation data. External images are embedded when the output does not sit beside them,
 and data-URI images go into the BIN chunk of a GLB (data URIs stay as they are in a .gltf).
@@ -27,7 +29,7 @@ import numpy as np
 
 from animtool.core import transform
 from animtool.core.asset import Asset, NewNode
-from animtool.core.clip import Clip, Track
+from animtool.core.clip import Clip, StoredArray, Track
 from animtool.errors import InputError, OutputError
 from animtool.io import container
 from animtool.io import meshopt as mo
@@ -242,6 +244,15 @@ def _build_animation(clip: Clip, new_data: _NewData, source_animations: list[dic
                          "output": out})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": tr.node,
                                                                     "path": tr.path}})
+    for pt in clip.passthrough:
+        tkey = pt.input.data.astype(np.float32).tobytes()
+        if tkey not in time_accessors:
+            time_accessors[tkey] = new_data.add_stored(pt.input, order=(1 << 30, pt.label))
+        samplers.append({"input": time_accessors[tkey], "interpolation": pt.interpolation,
+                         "output": new_data.add_stored(pt.output, order=(1 << 30, pt.label)),
+                         **copy.deepcopy(dict(pt.sampler_fields))})
+        channels.append({"sampler": len(samplers) - 1, "target": copy.deepcopy(dict(pt.target)),
+                         **copy.deepcopy(dict(pt.channel_fields))})
     anim["channels"] = channels
     anim["samplers"] = samplers
     return anim
@@ -300,14 +311,29 @@ class _NewData:
         ``order``: where the rows go in a packed view (sorted by it, then by arrival), so
         similar tracks (one node's across clips) sit together and delta-code well."""
         data, lo, hi = encode(values, component_type, normalized)
-        stride = len(data) // max(len(values), 1)
+        return self._place(data, len(values), component_type, normalized, type_, lo, hi,
+                           filtered, order)
+
+    def add_stored(self, stored: StoredArray, order: Any = ()) -> int:
+        """Index of a new accessor holding ``stored``'s elements byte for byte."""
+        raw = np.ascontiguousarray(stored.data)
+        as_number = float if stored.component_type == FLOAT else int
+        lo = [as_number(v) for v in raw.min(axis=0)]
+        hi = [as_number(v) for v in raw.max(axis=0)]
+        return self._place(raw.tobytes(), len(raw), stored.component_type, stored.normalized,
+                           stored.type, lo, hi, None, order)
+
+    def _place(self, data: bytes, count: int, component_type: int, normalized: bool,
+               type_: str, lo: list[Any], hi: list[Any],
+               filtered: tuple[np.ndarray, str] | None, order: Any) -> int:
+        stride = len(data) // max(count, 1)
         acc: dict[str, Any] = {"bufferView": None, "componentType": component_type,
-                               "count": len(values), "type": type_, "min": lo, "max": hi}
+                               "count": count, "type": type_, "min": lo, "max": hi}
         if normalized:
             acc["normalized"] = True
-        if self.compress and len(values) and (filtered is not None or stride % 4 == 0):
+        if self.compress and count and (filtered is not None or stride % 4 == 0):
             rows, name = filtered if filtered is not None else (
-                np.frombuffer(data, np.uint8).reshape(len(values), stride), None)
+                np.frombuffer(data, np.uint8).reshape(count, stride), None)
             group = self._groups.get((rows.shape[1], name))
             if group is None:
                 group = self._groups[(rows.shape[1], name)] = [len(self.views), []]
