@@ -69,6 +69,36 @@ REPORTED_MM_HEIGHT = 1.8  # m: errors also shown as mm on a character this tall
 
 TOOLS = ("animtool", "animtool --meshopt", "gltfpack -af 0", "gltfpack -cc -af 0",
          "gltfpack (30 Hz)", "gltf-transform resample", "gltf-transform resample+meshopt")
+MESHOPT_TOOLS = {"animtool --meshopt", "gltfpack -cc -af 0", "gltf-transform resample+meshopt"}
+# peer settings swept for the best one that holds the bound (issue 22): gltfpack keeping every
+# key (-af 0) at more rotation / translation / scale bits, with and without -cc (meshopt);
+# glTF-Transform resample at tighter tolerances, with and without meshopt
+GLTFPACK_BITS = ((14, 16, 16), (16, 16, 16), (16, 20, 20), (16, 24, 24), (14, 20, 20))
+RESAMPLE_TOLERANCES = (1e-5, 1e-6)
+
+
+def sweep_settings() -> list[tuple[str, bool]]:
+    """(label, meshopt) of every swept peer setting besides the main TOOLS."""
+    out = []
+    for cc in (False, True):
+        for r, t, s in GLTFPACK_BITS:
+            out.append((f"gltfpack {'-cc ' if cc else ''}-af 0 -ar {r} -at {t} -as {s}", cc))
+    for tol in RESAMPLE_TOLERANCES:
+        out.append((f"gltf-transform resample --tolerance {tol:g}", False))
+        out.append((f"gltf-transform resample --tolerance {tol:g}+meshopt", True))
+    return out
+
+
+def sweep_steps(label: str, src: Path, out: Path, work: Path) -> list[list[str]]:
+    gp, gt = str(PEERS_BIN / "gltfpack"), str(PEERS_BIN / "gltf-transform")
+    if label.startswith("gltfpack"):
+        return [[gp, "-i", str(src), "-o", str(out), *label.split()[1:]]]
+    tol = label.split("--tolerance ")[1].split("+")[0]
+    if label.endswith("+meshopt"):
+        mid = work / (out.stem + ".rs.glb")
+        return [[gt, "resample", str(src), str(mid), "--tolerance", tol],
+                [gt, "meshopt", str(mid), str(out)]]
+    return [[gt, "resample", str(src), str(out), "--tolerance", tol]]
 
 
 # ---------------------------------------------------------------------------- glTF JSON
@@ -564,7 +594,7 @@ def measure(orig_asset: Any, orig_doc: dict[str, Any], report: Any, run: Run) ->
     }
 
 
-def bench_asset(path: Path, repeat: int, use_cli: bool) -> dict[str, Any]:
+def bench_asset(path: Path, repeat: int, use_cli: bool, sweep: bool = True) -> dict[str, Any]:
     orig = animtool.load(path)
     orig_doc = read_gltf_json(path)
     src_bytes = sum(clip_bytes(orig, c) for c in orig.clips)
@@ -621,7 +651,49 @@ def bench_asset(path: Path, repeat: int, use_cli: bool) -> dict[str, Any]:
             if run.error is not None:
                 entry["error"] = run.error
             result["tools"][tool] = entry
+        if sweep:
+            result["sweep"] = {}
+            for k, (label, meshopt) in enumerate(sweep_settings()):
+                target = out(f"sweep{k}")
+                run = run_peer(sweep_steps(label, path, target, work), target, 1, meshopt, work)
+                entry = {"meshopt": meshopt, "wall_s": run.times[0] if run.times else None}
+                if run.error is None:
+                    try:
+                        m = measure(orig, orig_doc, report, run)
+                        entry.update({key: m[key] for key in (
+                            "bytes", "error_over_bound", "exceeds_bound", "exceeds_weights",
+                            "max_weights_error")})
+                    except Exception as exc:
+                        run.error = f"measure: {type(exc).__name__}: {last_line(str(exc))}"
+                entry["status"] = "ok" if run.error is None else "failed"
+                if run.error is not None:
+                    entry["error"] = run.error
+                result["sweep"][label] = entry
+        result["best_peer"] = best_peers(result)
     return result
+
+
+def best_peers(result: dict[str, Any]) -> dict[str, Any]:
+    """The smallest peer setting that holds the bound (and the weights tolerance), for core
+    glTF (settings without meshopt) and for meshopt (any setting); with animtool's ratio."""
+    settings = {t: {**e, "meshopt": t in MESHOPT_TOOLS} for t, e in result["tools"].items()
+                if not t.startswith("animtool")}
+    settings.update(result.get("sweep", {}))
+    holding = {t: e for t, e in settings.items() if e.get("status") == "ok"
+               and not e["exceeds_bound"] and not e["exceeds_weights"]}
+    out: dict[str, Any] = {}
+    for kind, tool in (("core", "animtool"), ("meshopt", "animtool --meshopt")):
+        pool = {t: e for t, e in holding.items() if kind == "meshopt" or not e["meshopt"]}
+        mine = result["tools"].get(tool, {})
+        if not pool:
+            out[kind] = None
+            continue
+        label = min(pool, key=lambda t: pool[t]["bytes"])
+        ours = mine.get("bytes") if mine.get("status") == "ok" else None
+        out[kind] = {"setting": label, "bytes": pool[label]["bytes"], "animtool_bytes": ours,
+                     "ratio": ours / pool[label]["bytes"] if ours is not None
+                     and pool[label]["bytes"] else None}
+    return out
 
 
 # ---------------------------------------------------------------------------- reporting
@@ -737,6 +809,37 @@ def totals(results: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def print_best(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per asset, the best bound-holding peer setting and animtool's ratio to it; totals."""
+    print("\n== against the best peer setting that holds the bound (per asset; core = no "
+          "meshopt, meshopt = any setting)")
+    out: dict[str, Any] = {}
+    for kind in ("core", "meshopt"):
+        ours = peer = 0
+        worst = (0.0, "")
+        missing = []
+        print(f"  {kind}:")
+        for r in results:
+            best = r.get("best_peer", {}).get(kind)
+            name = Path(r["asset"]).name
+            if best is None or best["animtool_bytes"] is None:
+                missing.append(name)
+                print(f"    {name:<28} no peer setting holds the bound")
+                continue
+            ours += best["animtool_bytes"]
+            peer += best["bytes"]
+            worst = max(worst, (best["ratio"], name))
+            print(f"    {name:<28} animtool {best['animtool_bytes']:>8,} B  best peer "
+                  f"{best['bytes']:>8,} B  ratio {best['ratio']:.3f}  ({best['setting']})")
+        total = ours / peer if peer else None
+        print(f"    total: animtool {ours:,} B / best peers {peer:,} B = "
+              f"{'-' if total is None else f'{total:.3f}'}; worst asset {worst[0]:.3f} "
+              f"({worst[1]}); no holding peer: {', '.join(missing) or 'none'}")
+        out[kind] = {"animtool_bytes": ours, "peer_bytes": peer, "ratio": total,
+                     "worst_ratio": worst[0], "worst_asset": worst[1], "no_holding_peer": missing}
+    return out
+
+
 def print_totals(tot: dict[str, Any]) -> None:
     print("\n== totals (bytes over assets the tool processed; ratios over assets both did)")
     print(f"  {'tool':<32} {'ok':>3} {'anim B':>9} {'src B':>9} {'frac':>6} {'>bound':>6} "
@@ -768,6 +871,8 @@ def main() -> None:
     parser.add_argument("--assets", type=Path, default=DEFAULT_ASSETS)
     parser.add_argument("--out", type=Path, default=None, help="write all numbers as JSON")
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per tool and asset")
+    parser.add_argument("--no-sweep", action="store_true",
+                        help="skip the sweep of peer settings (best setting holding the bound)")
     args = parser.parse_args()
 
     paths = sorted({p for pat in ("*.glb", "*.gltf") for p in args.assets.rglob(pat)})
@@ -789,7 +894,7 @@ def main() -> None:
     results = []
     for path in paths:
         try:
-            res = bench_asset(path, max(1, args.repeat), use_cli)
+            res = bench_asset(path, max(1, args.repeat), use_cli, sweep=not args.no_sweep)
         except Exception as exc:  # the source itself cannot be loaded or compressed
             print(f"\n== {path.name}: skipped ({type(exc).__name__}: {last_line(str(exc))})")
             results.append({"asset": str(path), "skipped": f"{type(exc).__name__}: {exc}"})
@@ -799,13 +904,15 @@ def main() -> None:
     done = [r for r in results if "skipped" not in r]
     tot = totals(done)
     print_totals(tot)
+    best = print_best(done)
     elapsed = time.perf_counter() - t_start
     print(f"\nbenchmark wall time {elapsed:.1f} s")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"machine": machine, "repeat": args.repeat,
                                         "elapsed_s": elapsed, "assets": results,
-                                        "totals": tot}, indent=1, default=_json_default) + "\n")
+                                        "totals": tot, "best_peer": best}, indent=1,
+                                       default=_json_default) + "\n")
         print(f"wrote {args.out}")
 
 
