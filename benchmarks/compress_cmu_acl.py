@@ -4,9 +4,9 @@ Run: ``python benchmarks/compress_cmu_acl.py [--out FILE.txt]``
 
 ACL's published figure: 21.77:1 on the CMU database at 0.01 cm error on virtual vertices 3 cm
 from each joint, against raw float TRS (rotation, translation and scale as 32-bit floats: 10
-floats per joint per frame). Here: every ``*.bvh`` in ``../shared/assets/bvh`` compressed with
-``max_error = 0.1 mm``, ``shell = 0.03 m`` (the BVH loader converts CMU units to metres) and
-``--meshopt``; output bytes are
+floats per animated joint per frame; BVH end sites are not joints). Here: every ``*.bvh`` in
+``../shared/assets/bvh`` compressed with ``max_error = 0.1 mm``, ``shell = 0.03 m`` (the BVH
+loader converts CMU units to metres) and ``--meshopt``; output bytes are
 the animation data of the written file (meshopt views by their share of the compressed
 length), read back from the bytes; the error is the pass's own post-write measurement
 (``check_written``) on every key and a 120 Hz grid.
@@ -38,7 +38,8 @@ def main() -> None:
     raw_total = out_total = 0
     for path in sorted(BVH.glob("*.bvh")):
         asset = animtool.load(path)
-        raw = sum(len(c.key_times()) * asset.skeletons[0].bone_count * 40 for c in asset.clips)
+        # raw float TRS of every animated joint (end sites carry no channels): 10 floats
+        raw = sum(len(c.key_times()) * len(c.nodes()) * 40 for c in asset.clips)
         options = C.CompressOptions(max_error=Length(1e-4), shell=Length(0.03),
                                     meshopt=not args.core)
         t0 = time.perf_counter()

@@ -274,6 +274,10 @@ class _Context:
 
     # ------------------------------------------------------------------ clip level
     def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
+        if not clip.tracks:  # nothing it models (only passthrough channels): kept as it came
+            size = clip_bytes(self.asset, clip)
+            return clip, ClipReport(clip.name, 0, 0, 0, 0, size, size, 0.0, 0.0, 0.0, 0, [],
+                                    kept_original=True)
         tree = self.tree
         times = measure_times(clip, None, self.options.rate)
         weights = self.asset.default_weights
@@ -716,6 +720,8 @@ def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[
     is clamped). With no such track, a dropped track comes back as a constant over the range,
     keeping its interpolation (a cubic one comes back LINEAR).
     """
+    if not clip.tracks:
+        return tracks
     start, end = clip.start, clip.end
     cur_start = min((t.start for t in tracks), default=np.inf)
     cur_end = max((t.end for t in tracks), default=-np.inf)

@@ -224,3 +224,22 @@ def test_info_lists_them(source: Path, capsys: pytest.CaptureFixture[str]) -> No
                 {"target": "x_hint of node 1", "path": "x_hint", "interpolation": "STEP",
                  "keys": 3}]
             assert clip["channels_by_path"]["pointer"] == 1
+
+
+def test_an_animation_of_pointer_channels_only_is_kept(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """Nothing compress models: the clip comes out as it came (it used to raise IndexError)."""
+    doc, binary = glb_document(pointer_glb())
+    anim = doc["animations"][0]
+    anim["channels"] = [c for c in anim["channels"] if c["target"]["path"] == "pointer"]
+    src = tmp_path / "only_pointer.glb"
+    src.write_bytes(glb_bytes(doc, binary))
+    _, report = run(animtool.load(src), CompressOptions())
+    assert report.clips[0].kept_original
+    out = tmp_path / "out.glb"
+    with pytest.raises(SystemExit) as exc:
+        main(["compress", str(src), "-o", str(out)])
+    assert exc.value.code in (0, None)
+    after = _other_channels(*read_document(out))
+    before = [e for e in _other_channels(*read_document(src)) if e["target"]["path"] == "pointer"]
+    assert [_raw(e) for e in after] == [_raw(e) for e in before]
