@@ -49,6 +49,10 @@ class Asset:
         source: the loader's handle to the parsed document (opaque outside ``animtool.io``).
         source_clips: the clips as loaded, by glTF animation index.
         new_nodes: nodes added since loading, in order (the writer adds them to the document).
+        edited_nodes: glTF nodes whose rest transform a pass changed
+            (:meth:`with_node_transforms`; the writer writes their TRS from ``scene``).
+        edited_skins: glTF skins whose inverse bind matrices a pass changed
+            (:meth:`with_inverse_bind_matrices`; the writer gives them a new accessor).
     """
 
     skeletons: tuple[Skeleton, ...]
@@ -60,6 +64,8 @@ class Asset:
     source: Any = field(default=None, repr=False, compare=False)
     source_clips: tuple[Clip, ...] = field(default=(), repr=False, compare=False)
     new_nodes: tuple[NewNode, ...] = ()
+    edited_nodes: tuple[int, ...] = ()
+    edited_skins: tuple[int, ...] = ()
 
     def clip(self, name: str) -> Clip:
         """The clip called ``name``; UsageError listing the clip names when absent."""
@@ -133,6 +139,59 @@ class Asset:
                        node_names=(*self.node_names, name), morph_target_counts=morph,
                        default_weights=weights,
                        new_nodes=(*self.new_nodes, NewNode(new, name, node)))
+
+    # ------------------------------------------------------------ rest transforms and binds
+    def with_node_transforms(self, rest: dict[int, tuple[Any, Any, Any]]) -> Asset:
+        """A new Asset where glTF node ``n`` has the local rest TRS ``rest[n]``.
+
+        ``rest`` maps node index -> ``(translation (3,), rotation (4,) xyzw, scale (3,))``.
+        The scene and every skeleton holding those nodes are rebuilt (same bones, same order,
+        same skins); clips are carried over as they are. The nodes are recorded in
+        ``edited_nodes`` so the writer writes their new TRS (a ``matrix`` node becomes TRS).
+        """
+        count = len(self.node_names)
+        bad = [n for n in rest if not 0 <= n < count]
+        if bad:
+            raise UsageError(f"Expected node indices in 0..{count - 1}, got {sorted(bad)}")
+        if not rest:
+            return self
+        hierarchy = _Hierarchy.of(self.scene, count)
+        t, r, s = (a.copy() for a in hierarchy.trs)
+        for n, (tn, rn, sn) in rest.items():
+            t[n], r[n], s[n] = tn, rn, sn
+        hierarchy.trs = (t, r, s)
+        skeletons = tuple(hierarchy.skeleton(sk.nodes.tolist(), sk) for sk in self.skeletons)
+        edited = tuple(sorted({*self.edited_nodes, *(int(n) for n in rest)}))
+        return replace(self, skeletons=skeletons, scene=hierarchy.skeleton(range(count)),
+                       edited_nodes=edited)
+
+    def with_inverse_bind_matrices(self, matrices: dict[int, Any]) -> Asset:
+        """A new Asset where glTF skin ``i`` has the inverse bind matrices ``matrices[i]``
+        ``(J, 4, 4)`` (row-major, column-vector convention, in the skin's joint order).
+
+        The skins are recorded in ``edited_skins`` (the writer gives each a new accessor)."""
+        found: set[int] = set()
+        skeletons = []
+        for sk in self.skeletons:
+            skins = []
+            for b in sk.skins:
+                if b.index in matrices:
+                    ibm = np.asarray(matrices[b.index], dtype=np.float64)
+                    if ibm.shape != b.inverse_bind.shape:
+                        raise UsageError(f"Expected inverse bind matrices of shape "
+                                         f"{b.inverse_bind.shape} for skin {b.index}, got "
+                                         f"{ibm.shape}")
+                    b = replace(b, inverse_bind=ibm)
+                    found.add(b.index)
+                skins.append(b)
+            skeletons.append(replace(sk, skins=tuple(skins)))
+        missing = sorted(set(matrices) - found)
+        if missing:
+            raise UsageError(f"No skin with index {missing[0]} in the asset")
+        if not matrices:
+            return self
+        edited = tuple(sorted({*self.edited_skins, *found}))
+        return replace(self, skeletons=tuple(skeletons), edited_skins=edited)
 
 
 @dataclass

@@ -111,13 +111,15 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
         mo.require()
     doc: dict[str, Any] = copy.deepcopy(src.document)
     _add_new_nodes(doc, asset.new_nodes)
+    _write_node_transforms(doc, asset)
+    old_binds = _detach_edited_skins(doc, asset)
     source_animations: list[dict[str, Any]] = doc.get("animations", [])
     kept = {i for c in asset.clips if (i := asset.is_source_clip(c)) is not None}
 
     # 1. drop accessors (and buffer views) that only the replaced or removed animations used
     dropped = _animation_accessors(source_animations, set(range(len(source_animations))) - kept)
     doc["animations"] = [source_animations[i] for i in sorted(kept)]
-    removable = dropped - _referenced_accessors(doc)
+    removable = (dropped | old_binds) - _referenced_accessors(doc)
     blobs: dict[int, _Blob] = {}  # buffer-view index -> the data to write for it
     _decode_meshopt_views(doc, src, blobs)
     if removable and _can_renumber(doc):
@@ -128,6 +130,7 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
     # 2. animations in clip order: unchanged ones as they were, changed ones rebuilt
     new_data = _NewData(doc.setdefault("accessors", []), doc.setdefault("bufferViews", []),
                         blobs, meshopt is not None)
+    _add_inverse_binds(doc, asset, new_data)
     animations: list[dict[str, Any]] = []
     for clip in asset.clips:
         src_index = asset.is_source_clip(clip)
@@ -170,6 +173,57 @@ def _add_new_nodes(doc: dict[str, Any], new_nodes: Sequence[NewNode]) -> None:
             items = holder.get(key, [])
             if added.child in items:
                 holder[key] = [added.index if i == added.child else i for i in items]
+
+
+# ---------------------------------------------------------------------------- edited rest / binds
+def _write_node_transforms(doc: dict[str, Any], asset: Asset) -> None:
+    """Write the rest TRS of every node a pass edited (``Asset.edited_nodes``) from
+    ``asset.scene``; a ``matrix`` node becomes TRS (refused when its matrix has shear, which
+    the loader's TRS cannot carry). Identity parts are left out, as glTF's defaults."""
+    nodes = doc.get("nodes", [])
+    for n in asset.edited_nodes:
+        b = asset.scene.bone_of_node(n)
+        if b is None or not 0 <= n < len(nodes):
+            raise OutputError(f"Expected edited node {n} in 0..{len(nodes) - 1}", "/nodes")
+        node = nodes[n]
+        if "matrix" in node:
+            m = np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T
+            back = transform.trs_to_matrix(*transform.matrix_to_trs(m))
+            if not np.allclose(back, m, rtol=0, atol=1e-6 * max(1.0, float(np.abs(m).max()))):
+                raise OutputError(f"Node {n} has a matrix with shear, which cannot be baked into "
+                                  "TRS (expected rotation and scale only)", f"/nodes/{n}/matrix")
+            del node["matrix"]
+        t = asset.scene.rest_translation[b]
+        r = asset.scene.rest_rotation[b]
+        s = asset.scene.rest_scale[b]
+        for key, value, default in (("translation", t, (0.0, 0.0, 0.0)),
+                                    ("rotation", r, (0.0, 0.0, 0.0, 1.0)),
+                                    ("scale", s, (1.0, 1.0, 1.0))):
+            if np.array_equal(value, default):
+                node.pop(key, None)
+            else:
+                node[key] = [float(v) for v in value]
+
+
+def _detach_edited_skins(doc: dict[str, Any], asset: Asset) -> set[int]:
+    """Unhook the inverse bind accessors of edited skins; returns their accessor indices."""
+    old: set[int] = set()
+    skins = doc.get("skins", [])
+    for si in asset.edited_skins:
+        if not 0 <= si < len(skins):
+            raise OutputError(f"Expected edited skin {si} in 0..{len(skins) - 1}", "/skins")
+        index = skins[si].pop("inverseBindMatrices", None)
+        if isinstance(index, int):
+            old.add(index)
+    return old
+
+
+def _add_inverse_binds(doc: dict[str, Any], asset: Asset, new_data: _NewData) -> None:
+    """A new FLOAT MAT4 accessor (column-major) for every edited skin's inverse binds."""
+    binds = {b.index: b.inverse_bind for sk in asset.skeletons for b in sk.skins}
+    for si in asset.edited_skins:
+        flat = np.asarray(binds[si]).transpose(0, 2, 1).reshape(-1, 16)
+        doc["skins"][si]["inverseBindMatrices"] = new_data.add(flat, FLOAT, False, "MAT4")
 
 
 def _animated_matrix_nodes_to_trs(doc: dict[str, Any], animations: list[dict[str, Any]],
