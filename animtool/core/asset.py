@@ -53,6 +53,7 @@ class Asset:
             (:meth:`with_node_transforms`; the writer writes their TRS from ``scene``).
         edited_skins: glTF skins whose inverse bind matrices a pass changed
             (:meth:`with_inverse_bind_matrices`; the writer gives them a new accessor).
+        skinned_mesh_nodes: glTF nodes holding a skinned mesh (glTF ignores their transform).
     """
 
     skeletons: tuple[Skeleton, ...]
@@ -66,6 +67,7 @@ class Asset:
     new_nodes: tuple[NewNode, ...] = ()
     edited_nodes: tuple[int, ...] = ()
     edited_skins: tuple[int, ...] = ()
+    skinned_mesh_nodes: tuple[int, ...] = ()
 
     def clip(self, name: str) -> Clip:
         """The clip called ``name``; UsageError listing the clip names when absent."""

@@ -271,6 +271,7 @@ def bake_wrappers(asset: Asset) -> tuple[Asset, list[BakedNode], list[KeptNode]]
     names = asset.node_names
     height = max((sk.rig_height() for sk in asset.skeletons), default=1.0) or 1.0
     wrappers = set(wrapper_nodes(asset))
+    skinned = set(asset.skinned_mesh_nodes)
     baked: list[BakedNode] = []
     kept: list[KeptNode] = []
     for node in tree.order():
@@ -295,8 +296,9 @@ def bake_wrappers(asset: Asset) -> tuple[Asset, list[BakedNode], list[KeptNode]]
                         f"({', '.join(f'{v:.6g}' for v in s)}) that cannot be baked into its "
                         f"child {names[c]!r}, which rotates (the result would shear)",
                         f"/nodes/{node}")
-        for c in kids:
-            edit.map_node(c, nmap)
+        for c in kids:  # a skinned mesh ignores its transform: left as it is (glTF 3.7.3.3)
+            if c not in skinned or tree.children[c]:
+                edit.map_node(c, nmap)
         tree.t[node], tree.r[node], tree.s[node] = np.zeros(3), quat.IDENTITY.copy(), np.ones(3)
         edit.changed.add(node)
         for ci, track in tracks:
@@ -358,6 +360,7 @@ def apply_similarity(asset: Asset, k: float, q: FloatArray) -> Asset:
     edit = _Edit(asset)
     tree = edit.tree
     in_skeleton = {int(n) for sk in asset.skeletons for n in sk.nodes if n >= 0}
+    skinned = set(asset.skinned_mesh_nodes)
     inv = quat.conj(q)
     zero = np.zeros(3)
     for node in tree.order():
@@ -374,7 +377,7 @@ def apply_similarity(asset: Asset, k: float, q: FloatArray) -> Asset:
                 raise PassError(f"node {asset.node_names[node]!r} has a non-uniform scale that "
                                 "a turn which is not a quarter turn would shear",
                                 f"/nodes/{node}")
-        if not nmap.is_identity:
+        if not nmap.is_identity and (node not in skinned or tree.children[node]):
             edit.map_node(node, nmap)
     g = np.eye(4)
     g[:3, :3] = k * quat.to_matrix(q)

@@ -97,6 +97,8 @@ def _build_asset(document: dict[str, Any], bin_chunk: bytes | None, base_dir: Pa
         default_weights=tuple(default_weights),
         source=source,
         source_clips=clips,
+        skinned_mesh_nodes=tuple(i for i, nd in enumerate(document.get("nodes", []))
+                                 if "skin" in nd and "mesh" in nd),
     )
 
 
