@@ -17,7 +17,7 @@ import pytest
 from core.rig_measure import compare, document_of
 
 from animtool.core import quat
-from animtool.core.clip import Clip
+from animtool.core.clip import Clip, Track
 from animtool.core.rig_bake import apply_similarity, wrapper_nodes
 from animtool.errors import OutputError, PassError, UsageError
 from animtool.io import container, load_bytes, save, to_bytes
@@ -115,6 +115,19 @@ def test_kaykit_turns_cancel_and_names_are_stripped() -> None:
     assert float(quat.angle(sk.rest_rotation[sk.find("root")])) <= 1e-6
     assert [c.name for c in result.clips] == list(names.values())
     assert [b.name for b in report.baked] == ["Rig_Medium"]
+
+
+def test_a_moving_wrapper_is_kept_and_reported() -> None:
+    asset = load(SHARED / "gltf" / "CesiumMan.glb")
+    clip = asset.clips[0]
+    turn = np.stack([quat.from_axis_angle([0.0, 1.0, 0.0], a) for a in (0.0, 0.5, 1.0)])
+    spin = Track(0, "rotation", [0.0, 0.5, 1.0], quat.mul(asset.scene.rest_rotation[0], turn))
+    moving = asset.replace_clip(clip.name, clip.with_tracks((*clip.tracks, spin)))
+    out, report = nz.run(moving, nz.NormalizeOptions())
+    assert [k.name for k in report.kept] == ["Z_UP"]
+    assert any(line.startswith("kept Z_UP: animated")
+               for line in nz.report_lines(report.as_dict()))
+    _check_unmoved(moving, out)
 
 
 def test_normal_file_comes_back_byte_identical() -> None:
@@ -287,3 +300,42 @@ def test_root_motion_and_foot_lock_run_on_a_normalized_kaykit_file() -> None:
     moved, _ = root_motion.run(normal, root_motion.RootMotionOptions())
     locked, _ = foot_lock.run(normal, foot_lock.FootLockOptions())
     assert len(moved.clips) == len(normal.clips) and len(locked.clips) == len(normal.clips)
+
+
+THREE_SCRIPT = SHARED.parent / "tools" / "peers" / "threejs_sample.mjs"
+THREE = Path("/opt/peers/node_modules/three")
+
+
+def _three(path: Path, out: Path) -> dict:
+    import os
+    import shutil
+    import subprocess
+    node = shutil.which("node")
+    if node is None or not THREE.is_dir() or not THREE_SCRIPT.is_file():
+        pytest.skip("three.js check needs node, /opt/peers/node_modules/three and the script")
+    proc = subprocess.run([node, str(THREE_SCRIPT), str(path), "--all-nodes", "--n", "7",
+                           "--out", str(out)], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "PEERS_PREFIX": "/opt/peers"}, check=False)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize("name", ["gltf/CesiumMan.glb", "gltf/rigged_simple.gltf",
+                                  "multi/kaykit_animations/Med_MovementBasic.glb"])
+def test_threejs_plays_the_output_as_the_source(name: str, tmp_path: Path) -> None:
+    asset = load(SHARED / name)
+    out, _ = nz.run(asset, nz.NormalizeOptions(strip_prefix="auto"))
+    src, dst = tmp_path / "in.glb", tmp_path / "out.glb"
+    save(asset, src)
+    save(out, dst)
+    a, b = _three(src, tmp_path / "a.json"), _three(dst, tmp_path / "b.json")
+    joints = {int(sk.nodes[j]) for sk in asset.skeletons for s in sk.skins for j in s.joints}
+    cols = [i for i, e in enumerate(a["nodes"]) if e["node"] in joints]
+    assert cols and a["clips"]
+    assert [a["nodes"][i]["node"] for i in cols] == [b["nodes"][i]["node"] for i in cols]
+    h = _height(asset)
+    for ca, cb in zip(a["clips"], b["clips"], strict=True):
+        assert ca["times"] == cb["times"]
+        pa = np.asarray(ca["positions"])[:, cols]
+        pb = np.asarray(cb["positions"])[:, cols]
+        assert np.abs(pa - pb).max() <= 1e-5 * h  # three.js works in float32
