@@ -1,6 +1,7 @@
 """``animtool normalize``: the command generated from the pass's declaration.
 
-Skipped until the registry line for ``normalize`` lands (arch-pipeline's generic CLI); the
+Expected to fail (xfail, strict: a pass once registered runs them as usual) until the
+registry line for ``normalize`` lands (arch-pipeline's generic CLI); the
 expected behaviour is written here against the generated command's conventions
 (``--no-apply-transforms`` for the bool defaulting to true, one-line errors, exit 2, nothing
 written).
@@ -16,8 +17,8 @@ import pytest
 from animtool.cli.main import cli
 from animtool.io.gltf import load
 
-pytestmark = pytest.mark.skipif("normalize" not in cli.commands,
-                                reason="needs the registry line for the normalize pass")
+pytestmark = pytest.mark.xfail("normalize" not in cli.commands, strict=True,
+                               reason="needs the registry line for the normalize pass")
 
 SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "assets"
 KAYKIT = SHARED / "multi" / "kaykit_animations" / "Med_General.glb"
