@@ -44,7 +44,7 @@ def test_kaykit_names_and_wrappers(run, tmp_path: Path) -> None:
 def test_bad_value_is_one_line_exit_2_nothing_written(run, tmp_path: Path) -> None:
     out = tmp_path / "out.glb"
     res = run("normalize", KAYKIT, "-o", out, "--up", "x")
-    assert res.code == 2 and len(res.err.strip().splitlines()) == 1
+    assert res.code == 2 and len(res.err.strip().splitlines()) == 1 and "--up" in res.err
     assert not out.exists()
 
 
