@@ -384,3 +384,76 @@ def apply_similarity(asset: Asset, k: float, q: FloatArray) -> Asset:
     out = edit.finish()
     ibms = {b.index: g @ b.inverse_bind for sk in out.skeletons for b in sk.skins}
     return out.with_inverse_bind_matrices(ibms)
+
+
+# ---------------------------------------------------------------------------- joint scale
+@dataclass(frozen=True)
+class AbsorbedScale:
+    """A top joint's uniform rest scale moved into the translations below it."""
+
+    name: str
+    node: int
+    scale: float
+
+
+def top_joints(asset: Asset) -> list[int]:
+    """glTF nodes of the joints with no joint above them (the skeleton roots)."""
+    out: list[int] = []
+    for sk in asset.skeletons:
+        joints = set(sk.joint_bones().tolist())
+        above = np.zeros(sk.bone_count, dtype=bool)
+        for b in range(sk.bone_count):
+            p = int(sk.parents[b])
+            above[b] = p >= 0 and (above[p] or p in joints)
+            if b in joints and not above[b] and int(sk.nodes[b]) not in out:
+                out.append(int(sk.nodes[b]))
+    return out
+
+
+def absorb_root_scales(asset: Asset) -> tuple[Asset, list[AbsorbedScale]]:
+    """Move each top joint's uniform rest scale ``c`` (a baked armature's 0.01 or 100) into
+    the translations below it, so the joint has scale 1.
+
+    The top joint's scale (rest and keys) is divided by ``c``; every skeleton node below it
+    has its translations (rest and keys) multiplied by ``c``; a node below it that is not in
+    the skeleton (a rigid mesh, a socket) is scaled by ``c`` as a whole, and what hangs below
+    that is left alone. World positions and rotations of every node stay what they were,
+    the joints' world scale is divided by ``c`` and their inverse bind matrices become
+    ``diag(c, c, c, 1) @ IBM``, so skinned vertices stay put. Non-uniform scales are left.
+    """
+    edit = _Edit(asset)
+    tree = edit.tree
+    in_skeleton = {int(n) for sk in asset.skeletons for n in sk.nodes if n >= 0}
+    skinned = set(asset.skinned_mesh_nodes)
+    done: list[AbsorbedScale] = []
+    rescaled: dict[int, float] = {}  # joint node -> c
+    zero, ident = np.zeros(3), quat.IDENTITY.copy()
+    for top in top_joints(asset):
+        s = tree.s[top]
+        c = float(s[0])
+        if c == 1.0 or c <= 0 or np.abs(s - c).max() > UNIFORM_TOLERANCE * abs(c):
+            continue
+        edit.map_node(top, NodeMap(zero, ident, np.ones(3), 1.0 / c, ident))
+        rescaled[top] = c
+        stack = list(tree.children[top])
+        while stack:
+            n = stack.pop()
+            if n in in_skeleton:
+                edit.map_node(n, NodeMap(zero, ident, np.full(3, c), 1.0 / c, ident))
+                rescaled[n] = c
+                stack.extend(tree.children[n])
+            elif n not in skinned or tree.children[n]:
+                edit.map_node(n, NodeMap(zero, ident, np.full(3, c)))
+        done.append(AbsorbedScale(asset.node_names[top], top, c))
+    if not done:
+        return asset, []
+    out = edit.finish()
+    ibms = {}
+    for sk in out.skeletons:
+        for b in sk.skins:
+            factors = np.array([rescaled.get(int(sk.nodes[j]), 1.0) for j in b.joints])
+            if np.any(factors != 1.0):
+                d = np.tile(np.eye(4), (len(factors), 1, 1))
+                d[:, :3, :3] *= factors[:, None, None]
+                ibms[b.index] = d @ b.inverse_bind
+    return out.with_inverse_bind_matrices(ibms), done

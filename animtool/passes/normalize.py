@@ -8,7 +8,10 @@ Steps, in order (each optional but the first):
    are kept, as identity, so nothing is renumbered. A turn that a child cancels (KayKit's
    ``Rig_Medium`` +90 deg and ``root`` -90 deg about X) disappears from both. A wrapper with
    tracks is baked when every key equals its rest (KayKit keys it constantly; its tracks then
-   hold the identity); a moving wrapper is kept and reported. **Lossless**: every joint, node
+   hold the identity); a moving wrapper is kept and reported. A uniform scale left on a top
+   joint (a baked 0.01 or 100 armature scale) is then moved into the translations below it,
+   so every joint has scale 1 (inverse bind matrices scaled to match,
+   :func:`animtool.core.rig_bake.absorb_root_scales`). **Lossless**: every joint, node
    and skinned vertex stays where it was (float rounding, ~1e-7 of the rig height).
 2. **up / units / height**: a similarity ``G`` (``up z``: the file stands on +Z, turned
    -90 deg about X onto glTF's +Y; a uniform scale from the stated units to metres, or to
@@ -43,7 +46,14 @@ import numpy as np
 from animtool.core import quat
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track
-from animtool.core.rig_bake import BakedNode, KeptNode, apply_similarity, bake_wrappers
+from animtool.core.rig_bake import (
+    AbsorbedScale,
+    BakedNode,
+    KeptNode,
+    absorb_root_scales,
+    apply_similarity,
+    bake_wrappers,
+)
 from animtool.core.skeleton import Skeleton
 from animtool.errors import PassError, UsageError
 from animtool.metrics import DEFAULT_SHELL
@@ -142,6 +152,7 @@ class NormalizeReport:
     shortened_tracks: int = 0
     tracks_before: int = 0
     clips: tuple[str, ...] = field(default=())
+    absorbed: tuple[AbsorbedScale, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -149,6 +160,7 @@ class NormalizeReport:
                        "turn_degrees": b.turn, "axis": list(b.axis), "scale": list(b.scale),
                        "into": list(b.children), "animated": b.animated} for b in self.baked],
             "kept": [{"node": k.name, "reason": k.reason} for k in self.kept],
+            "absorbed": [{"joint": a.name, "scale": a.scale} for a in self.absorbed],
             "up_before": self.up_before, "up_after": self.up_after,
             "turn_degrees": self.turn_degrees, "scale": self.scale,
             "height_before": self.height_before, "height_after": self.height_after,
@@ -168,6 +180,9 @@ def report_lines(data: dict[str, Any]) -> list[str]:
                      f"{', '.join(b['into'])}")
     for k in data.get("kept", []):
         lines.append(f"kept {k['node']}: {k['reason']}")
+    for a in data.get("absorbed", []):
+        lines.append(f"moved the scale {a['scale']:.6g} of {a['joint']} into the translations "
+                     "below it")
     if not data.get("baked") and not data.get("kept"):
         lines.append("nothing above the skeleton to bake")
     lines.append(f"up {data['up_before']} -> {data['up_after']} (turn {data['turn_degrees']:g} "
@@ -192,11 +207,13 @@ def run(asset: Asset, options: NormalizeOptions) -> tuple[Asset, NormalizeReport
     out = asset
     baked: list[BakedNode] = []
     kept: list[KeptNode] = []
+    absorbed: list[AbsorbedScale] = []
     if options.apply_transforms:
         try:
             out, baked, kept = bake_wrappers(asset)
         except PassError as exc:
             raise PassError(f"{NAME}: {exc.message}", exc.pointer) from None
+        out, absorbed = absorb_root_scales(out)
     up_before = "+" + (options.up or "y")
     height_before = rig_height(out, up_before)
     turn, scale = _similarity(options, height_before)
@@ -221,7 +238,7 @@ def run(asset: Asset, options: NormalizeOptions) -> tuple[Asset, NormalizeReport
         tuple(baked), tuple(kept), up_before, up_after,
         float(np.degrees(quat.angle(turn))), scale, height_before,
         rig_height(out, up_after), tuple(names.items()), tuple(deduped), dropped, shortened,
-        tracks_before, tuple(c.name for c in out.clips))
+        tracks_before, tuple(c.name for c in out.clips), tuple(absorbed))
     return out, report
 
 

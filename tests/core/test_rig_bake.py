@@ -75,3 +75,21 @@ def test_similarity_moves_everything_by_g(path: Path, k: float, turn: float) -> 
     err = compare(asset, to_bytes(asset), load_bytes(out), out, g=g)
     h = _height(asset)
     assert err.position <= TOL * h and err.rotation <= TOL and err.vertex <= TOL * h, err
+
+
+def test_absorbed_root_scale_keeps_joints_and_vertices() -> None:
+    from animtool.core.rig_bake import absorb_root_scales, top_joints
+    asset = load(SHARED / "gltf" / "CesiumMan.glb")
+    top = top_joints(asset)[0]
+    b = asset.scene.bone_of_node(top)
+    big = asset.with_node_transforms({top: (asset.scene.rest_translation[b] * 100,
+                                            asset.scene.rest_rotation[b], np.full(3, 100.0))})
+    big = load_bytes(to_bytes(big))
+    out, done = absorb_root_scales(big)
+    assert [d.scale for d in done] == [100.0]
+    data = to_bytes(out)
+    result = load_bytes(data)
+    assert result.scene.rest_scale[result.scene.bone_of_node(top)].tolist() == [1.0] * 3
+    err = compare(big, to_bytes(big), result, data)
+    h = _height(big)
+    assert err.position <= TOL * h and err.rotation <= TOL and err.vertex <= TOL * h, err

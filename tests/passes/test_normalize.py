@@ -156,6 +156,13 @@ def test_100x_armature_with_a_turn_is_baked() -> None:
     _check_unmoved(asset, out)
     assert report.baked[0].name == "RobotArmature" and report.baked[0].scale == (100.0,) * 3
     assert abs(report.baked[0].turn - 90.0) < 1e-9
+    assert [a.scale for a in report.absorbed] == [pytest.approx(100.0, rel=1e-12)]
+    result = load_bytes(to_bytes(out))
+    sk = result.skeletons[0]
+    assert np.abs(sk.rest_scale - 1.0).max() <= 1e-6  # every joint at scale 1
+    # and in metres: --units cm on the same rig gives CesiumMan's own size
+    metres, _ = nz.run(asset, nz.NormalizeOptions(units="cm"))
+    _check_unmoved(asset, metres, g=np.diag([0.01, 0.01, 0.01, 1.0]))
 
 
 def test_up_and_units_stand_the_rig_on_y_at_the_stated_height() -> None:
