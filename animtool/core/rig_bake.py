@@ -43,6 +43,7 @@ UNIFORM_TOLERANCE = 1e-6  # relative: scale components this close count as one u
 IDENTITY_ROTATION = 1e-12  # |q - I| (components) below this: a child "does not rotate"
 CONSTANT_TOLERANCE = 1e-6  # relative to the rig height (translation) / components (r, s):
 # an animated wrapper whose keys sit this close to its rest is baked as if unanimated
+SCALE_NOISE = 1e-5  # a top joint's scale this close to 1 is float32 noise, left as it is
 SNAP = 1e-9  # rest components this close to identity values are written as identity
 
 
@@ -431,7 +432,8 @@ def absorb_root_scales(asset: Asset) -> tuple[Asset, list[AbsorbedScale]]:
     for top in top_joints(asset):
         s = tree.s[top]
         c = float(s[0])
-        if c == 1.0 or c <= 0 or np.abs(s - c).max() > UNIFORM_TOLERANCE * abs(c):
+        if abs(c - 1.0) <= SCALE_NOISE or c <= 0 or \
+                np.abs(s - c).max() > UNIFORM_TOLERANCE * abs(c):
             continue
         edit.map_node(top, NodeMap(zero, ident, np.ones(3), 1.0 / c, ident))
         rescaled[top] = c

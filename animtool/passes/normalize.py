@@ -302,9 +302,15 @@ def _renames(asset: Asset, prefix: str) -> dict[str, str]:
 
 
 # ---------------------------------------------------------------------------- duplicates
-def _world_positions(skeleton: Skeleton, clip: Clip, times: np.ndarray) -> np.ndarray:
+def _world_points(skeleton: Skeleton, clip: Clip, times: np.ndarray,
+                  offset: np.ndarray | None) -> np.ndarray:
+    """``(F, B, 3)`` every bone's origin (``offset`` None) or the bone-local point ``offset``
+    (a unit axis) in world space."""
     pose = clip.sample(skeleton, times)
-    return skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
+    world = skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
+    if offset is None:
+        return world[..., :3, 3]
+    return world[..., :3, 3] + world[..., :3, :3] @ offset
 
 
 def _weights_of(clip: Clip) -> dict[int, Track]:
@@ -330,8 +336,10 @@ def _same(asset: Asset, a: Clip, b: Clip, tol: float) -> bool:
     times = np.union1d(a.key_times(), b.key_times())
     mids = (times[:-1] + times[1:]) / 2.0
     times = np.concatenate([times, mids])
-    for sk in asset.skeletons:
-        diff = _world_positions(sk, a, times) - _world_positions(sk, b, times)
+    # every node (joints, and the props of files without skins), and its world frame's axes
+    sk = asset.scene
+    for offset in (None, *np.eye(3)):
+        diff = _world_points(sk, a, times, offset) - _world_points(sk, b, times, offset)
         if np.linalg.norm(diff, axis=-1).max(initial=0.0) > tol:
             return False
     wa, wb = _weights_of(a), _weights_of(b)

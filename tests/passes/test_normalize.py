@@ -130,12 +130,21 @@ def test_a_moving_wrapper_is_kept_and_reported() -> None:
     _check_unmoved(moving, out)
 
 
-def test_normal_file_comes_back_byte_identical() -> None:
-    path = SHARED / "gltf" / "Fox.glb"
+NORMAL = ["gltf/Fox.glb", "gltf/Wizard.glb", "gltf/greenman.glb", "gltf/SimpleSkin.gltf",
+          "gltf/AnimatedMorphCube.glb", "gltf/InterpolationTest/interpolation_test.gltf",
+          "multi/kaykit_adventurers/Knight.glb", "rigs/mannequiny/mannequiny-0.3.0.glb",
+          "rigs/kenney_character/character.glb"]
+
+
+@pytest.mark.parametrize("name", NORMAL)
+def test_normal_file_comes_back_byte_identical(name: str) -> None:
+    path = SHARED / name
     asset = load(path)
-    out, report = nz.run(asset, nz.NormalizeOptions(dedupe_clips=True, strip_prefix="auto"))
-    assert report.baked == () and report.renamed == () and report.deduped == ()
-    assert to_bytes(out) == to_bytes(asset) == path.read_bytes()
+    out, report = nz.run(asset, nz.NormalizeOptions(dedupe_clips=True))
+    assert report.baked == () and report.absorbed == () and report.deduped == ()
+    assert to_bytes(out) == to_bytes(asset)
+    if name == "gltf/Fox.glb":  # the writer keeps this file byte for byte
+        assert to_bytes(out) == path.read_bytes()
 
 
 def _z_up_robot():
@@ -218,6 +227,15 @@ def test_dedupe_drops_the_copy_only() -> None:
     out, report = nz.run(doubled, nz.NormalizeOptions(dedupe_clips=True))
     assert [c.name for c in out.clips] == ["Survey", "Walk", "Run"]
     assert report.deduped == (("Walk copy", "Walk"),)
+    # a copy moved by 1e-4 of the rig height on one key is not a duplicate
+    tr = next(t for t in walk.tracks if t.path == "translation")
+    values = tr.values.copy()
+    values[len(values) // 2] += 1e-4 * _height(asset)
+    nudged = Track(tr.node, tr.path, tr.times, values, tr.interpolation)
+    near = asset.add_clip(walk.with_tracks([nudged if t is tr else t for t in walk.tracks],
+                                           name="Walk nudged"))
+    out, report = nz.run(near, nz.NormalizeOptions(dedupe_clips=True))
+    assert report.deduped == () and len(out.clips) == 4
 
 
 @pytest.mark.parametrize("name", ["gltf/CesiumMan.glb", "gltf/Fox.glb",
