@@ -220,7 +220,8 @@ class _Edit:
 class BakedNode:
     """A node above a skeleton whose transform was baked into its children.
 
-    ``turn``: rotation angle in degrees; ``scale``: its scale (3,); ``translation`` (3,);
+    Its own transform as the file has it: ``turn``: rotation angle in degrees about ``axis``;
+    ``scale`` (3,); ``translation`` (3,);
     ``children``: names of the children that took it; ``animated``: it had (constant) tracks.
     """
 
@@ -297,9 +298,9 @@ def bake_wrappers(asset: Asset) -> tuple[Asset, list[BakedNode], list[KeptNode]]
                         f"({', '.join(f'{v:.6g}' for v in s)}) that cannot be baked into its "
                         f"child {names[c]!r}, which rotates (the result would shear)",
                         f"/nodes/{node}")
+        kids = [c for c in kids if c not in skinned or tree.children[c]]
         for c in kids:  # a skinned mesh ignores its transform: left as it is (glTF 3.7.3.3)
-            if c not in skinned or tree.children[c]:
-                edit.map_node(c, nmap)
+            edit.map_node(c, nmap)
         tree.t[node], tree.r[node], tree.s[node] = np.zeros(3), quat.IDENTITY.copy(), np.ones(3)
         edit.changed.add(node)
         for ci, track in tracks:
@@ -314,6 +315,9 @@ def bake_wrappers(asset: Asset) -> tuple[Asset, list[BakedNode], list[KeptNode]]
                 values[:] = ident
             edit.set_track(ci, Track(node, track.path, track.times, values,
                                      track.interpolation, FLOAT_OUTPUT))
+        b = asset.scene.bone_of_node(node)  # reported: the node's own transform in the file
+        t, r, s = (asset.scene.rest_translation[b], asset.scene.rest_rotation[b],
+                   asset.scene.rest_scale[b])
         angle = float(quat.angle(r))
         axis = r[:3] / np.linalg.norm(r[:3]) if np.linalg.norm(r[:3]) > 0 else np.zeros(3)
         baked.append(BakedNode(names[node], node, tuple(map(float, t)), float(np.degrees(angle)),
