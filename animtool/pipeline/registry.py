@@ -34,6 +34,7 @@ __all__ = ["ENTRIES", "HOOKS", "PASSES", "PassEntry", "PassSpec", "Registry", "R
 
 # One line per pass, in pipeline order.
 PASSES: tuple[str, ...] = (
+    "animtool.passes.normalize",
     "animtool.passes.clip",
     "animtool.passes.loop",
     "animtool.passes.merge",

@@ -196,6 +196,8 @@ def test_every_option_of_the_command_is_declared(name: str) -> None:
 # per pass, a pipeline setting (nearly) every option away from its default; the same values
 # on the command line must build the same options
 PIPELINE_VALUES: dict[str, dict[str, object]] = {
+    "normalize": {"apply_transforms": False, "up": "z", "units": "cm", "strip_prefix": "auto",
+                  "dedupe_clips": True, "drop_constant": True, "keep_rest_tracks": True},
     "clip": {"clip": "Walk", "range": "0.1:0.6", "as": "WalkCut", "speed": 1.5, "fps": 60.0},
     "loop": {"clip": "Walk", "detect": True, "blend": 0.1, "min_length": 0.4,
              "max_length": 0.9},
@@ -243,8 +245,8 @@ def _cli_args(params: dict[str, click.Option], values: dict[str, object],
         if params[key].multiple:
             for item in value:  # type: ignore[union-attr]
                 args += [flag, item if isinstance(item, str) else ",".join(item)]
-        elif isinstance(value, bool):
-            args += [flag] if value else []
+        elif isinstance(value, bool):  # a flag; --no-X turns off one that defaults on
+            args += [flag] if value else (["--no-" + flag[2:]] if params[key].default else [])
         elif isinstance(value, list):
             args += [flag, ",".join(str(v) for v in value)]
         elif isinstance(value, dict):
