@@ -159,19 +159,23 @@ def test_onto_rig_with_shoulders_rotated_about_any_axis_keeps_joint_positions() 
 @given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1),
                           st.floats(0.0, 60.0)), min_size=5, max_size=5))
 def test_any_rest_rotation_of_upper_body_bones_is_compensated(rots) -> None:
-    """Random rests (up to 60 degrees about any axis) on arm, spine and neck bones: joint
-    positions of the source's pose come back (rotations differ only by twist about the bones).
-    (Legs are left out: a rest with a bent knee lifts the foot off the ground the clearance is
-    measured from.)"""
+    """Random rests (up to 60 degrees about any axis on the arms, 20 on the spine and neck) on
+    arm, spine and neck bones: joint positions of the source's pose come back (rotations differ
+    only by twist about the bones). (The spine and neck stay within 20 degrees each: a rest
+    whose head leans more than 45 degrees from its hips is no humanoid the profile accepts,
+    by design. Legs are left out: a rest with a bent knee lifts the foot off the ground the
+    clearance is measured from.)"""
     asset = load(SAMPLE)
     sk = rig_of(asset)
     bones = ["LeftArm", "RightForeArm", "Spine1", "Neck", "LeftShoulder"]
+    upright = {"Spine1", "Neck"}
     given_rots = {}
     for name, (x, y, z, deg) in zip(bones, rots, strict=True):
         axis = np.array([x, y, z])
         if np.linalg.norm(axis) < 1e-3:
             continue
-        given_rots[name] = quat.from_axis_angle(axis, np.radians(deg))
+        limit = deg / 3.0 if name in upright else deg
+        given_rots[name] = quat.from_axis_angle(axis, np.radians(limit))
     target = _rerested(sk, given_rots)
     sw, dw, _, _ = _run(sk, asset.clip("Walk"), target)
     assert np.abs(dw[..., :3, 3] - sw[..., :3, 3]).max() <= 1e-4 * sk.rig_height()
