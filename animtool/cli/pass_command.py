@@ -337,6 +337,8 @@ def run_command(spec: PassSpec, ctx: click.Context, values: dict[str, Any]) -> N
         meshopt_io.require()
     asset = load_any(input_path)
     result, report, written = run_step(spec, asset, options, mode)
+    for line in getattr(report, "warnings", None) or ():  # what the pass changed unasked
+        click.echo(f"animtool: warning: {line}", err=True)
     draw = resolve(spec.plot) if spec.plot and plot_path is not None else None
     seen = written if written is not None else result
     png = render_plot(plot_path, lambda: draw(asset, seen, report)) if draw else None

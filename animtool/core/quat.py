@@ -105,6 +105,10 @@ def angle(a: ArrayLike, b: ArrayLike | None = None) -> FloatArray:
     return 2.0 * np.arctan2(v, np.abs(a[..., 3]))
 
 
+UNIT_TOLERANCE = 0.00769  # |length - 1| of a stored rotation still called unit (the Khronos
+# glTF-Validator's ROTATION_NON_UNIT threshold)
+
+
 def slerp(a: ArrayLike, b: ArrayLike, t: ArrayLike) -> FloatArray:
     """Spherical linear interpolation along the shortest path, as in the glTF 2.0 spec.
 

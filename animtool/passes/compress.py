@@ -36,6 +36,7 @@ repeated on the full grid.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -192,6 +193,7 @@ class CompressReport:
     shell: float
     weights_tolerance: float
     clips: list[ClipReport]
+    warnings: list[str] = field(default_factory=list)  # one line each, printed on stderr
 
     def as_dict(self) -> dict[str, Any]:
         out = {k: v for k, v in self.__dict__.items() if k != "clips"}
@@ -222,6 +224,7 @@ def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, Co
     bound = options.max_error.resolve(height)
     shell = (options.shell.resolve(height) if options.shell is not None
              else max(DEFAULT_SHELL_MIN, DEFAULT_SHELL_FRACTION * height))
+    asset, warnings = unit_rotations(asset)
     ctx = _Context(asset, options, bound, shell)
     clips = []
     reports = []
@@ -229,8 +232,44 @@ def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, Co
         new_clip, report = ctx.compress_clip(clip)
         clips.append(new_clip)
         reports.append(report)
-    report = CompressReport(height, bound, shell, options.weights_tolerance, reports)
+    report = CompressReport(height, bound, shell, options.weights_tolerance, reports, warnings)
     return asset.with_clips(clips), report
+
+
+def unit_rotations(asset: Asset) -> tuple[Asset, list[str]]:
+    """``asset`` with rotation keys further than :data:`quat.UNIT_TOLERANCE` from unit length
+    renormalised (glTF requires unit quaternions; players use stored ones as they are, so a
+    short key scales the bone), and one warning line per track changed, with its animation's
+    JSON pointer. Tracks within the tolerance are left exactly as they came."""
+    warnings: list[str] = []
+    clips = []
+    for clip in asset.clips:
+        tracks, changed = [], False
+        for tr in clip.tracks:
+            if tr.path != "rotation":
+                tracks.append(tr)
+                continue
+            keys = tr.values[:, 1] if tr.interpolation == "CUBICSPLINE" else tr.values
+            length = np.linalg.norm(keys, axis=-1)
+            off = np.abs(length - 1.0) > quat.UNIT_TOLERANCE
+            if not off.any() or not np.all(length > 0):
+                tracks.append(tr)
+                continue
+            values = np.array(tr.values, dtype=np.float64)
+            if tr.interpolation == "CUBICSPLINE":
+                values[:, 1] = keys / length[:, None]
+            else:
+                values = keys / length[:, None]
+            tracks.append(dataclasses.replace(tr, values=values))
+            changed = True
+            index = asset.is_source_clip(clip)
+            where = f"/animations/{index}" if index is not None else f"clip {clip.name!r}"
+            warnings.append(f"{NAME}: {where} (clip {clip.name!r}): {int(off.sum())} rotation "
+                            f"keys of node {asset.node_names[tr.node]!r} are not unit length "
+                            f"(|q| {length.min():.4g} to {length.max():.4g}; glTF requires 1): "
+                            "renormalised before compressing")
+        clips.append(clip.with_tracks(tracks) if changed else clip)
+    return (asset.with_clips(clips) if warnings else asset), warnings
 
 
 def check_written(before: Asset, written: Asset, report: CompressReport) -> list[int]:
@@ -801,8 +840,10 @@ def finish(before: Asset, after: Asset, report: CompressReport,
     memory; supplied by the pipeline or the command, so this pass never touches files). Each
     clip's errors and bytes become those of the written data; a clip over the bound (which the
     pass's own check makes unexpected) is replaced by the input clip, exactly as it came, and
-    the result written again. Returns ``(after, report, written)``.
+    the result written again. Returns ``(after, report, written)``. The input is measured as
+    the pass compressed it: with non-unit rotation keys renormalised (:func:`unit_rotations`).
     """
+    before, _ = unit_rotations(before)
     for _ in range(len(before.clips) + 1):  # each round keeps at least one more clip as it came
         written = roundtrip(after)
         failed = check_written(before, written, report)

@@ -11,11 +11,13 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
+from animtool.core import quat
+
 ERROR, WARNING, INFO, HINT = 0, 1, 2, 3
 SEVERITY_NAMES = ("error", "warning", "info", "hint")
 SEVERITY_BY_NAME = {name: i for i, name in enumerate(SEVERITY_NAMES)}
 
-ROTATION_UNIT_TOLERANCE = 0.00769  # |length - 1|, Khronos glTF-Validator's threshold
+ROTATION_UNIT_TOLERANCE = quat.UNIT_TOLERANCE  # |length - 1|, the Khronos glTF-Validator's
 ROTATION_ZERO_LENGTH = 1e-6  # quaternion length under which no rotation can be recovered
 CONSTANT_RELATIVE = 1e-6  # track values within 1e-6 x max(1, |value|) count as equal
 IBM_SINGULAR_RATIO = 1e-9  # smallest / largest singular value of an IBM's 3x3 part
