@@ -38,6 +38,7 @@ from animtool.core.rest_pose import (
     rest_frames,
     rests_differ,
 )
+from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
 from animtool.options import option
 
@@ -210,39 +211,14 @@ def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, Merge
                          f"{', '.join(unknown)}")
     base_leg = leg_length(base, find_hips(base))
     base_rest = rest_frames(base, asset.skeletons)
-    plans = []
-    errors = []
+    plans: list[tuple[Any, ...]] = []
+    errors: list[str] = []
     rest_by_file: dict[str, list[str]] = {}
     for k, src in enumerate(options.clips):
         stem = (options.names[k] if k < len(options.names) else "") or src.source_stem \
             or f"clips{k + 1}"
-        overrides = {a: b for a, b in options.bone_map if src.scene.get(a) is not None}
-        match = match_bones(src.scene, base, overrides)
-        if not match.pairs:
-            errors.append(f"{stem}: no bone matches the base's ({len(src.scene.names)} bones "
-                          f"such as {', '.join(src.scene.names[:3])}; the base has "
-                          f"{', '.join(base.names[:3])}, ...): give a map")
-            continue
-        src_rest = rest_frames(src.scene, src.skeletons)
-        differs: set[str] = set()
-        ratio = 1.0
-        if not options.no_scale_travel:
-            src_leg = leg_length(src.scene, find_hips(src.scene))
-            if base_leg and src_leg:
-                ratio = base_leg / src_leg
-                if abs(ratio - 1.0) <= SAME_RATIO:
-                    ratio = 1.0
-        for clip in src.clips:
-            animated = _animated_bones(src, clip)
-            matched = len(animated & set(match.source_to_target))
-            if animated and matched / len(animated) < options.min_match:
-                errors.append(f"{stem}: clip {clip.name!r} drives {len(animated)} bones, "
-                              f"{matched} matched ({matched / len(animated):.0%}) < min-match "
-                              f"{options.min_match:.0%}")
-            bones = rests_differ(src.scene, base, match, clip, src_rest, base_rest)
-            differs.update(bones)
-            plans.append((stem, src, match, (src_rest, bones), ratio, clip, animated, matched))
-        rest_by_file[stem] = sorted(differs, key=src.scene.names.index)
+        rest_by_file[stem] = _plan_file(options, stem, src, base, base_leg, base_rest, plans,
+                                        errors)
     if errors:  # bad input (exit 2): the files do not fit this base
         raise UsageError(f"{NAME}: " + "; ".join(errors))
 
@@ -263,20 +239,8 @@ def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, Merge
                 name = new
             else:
                 conflict = "replaced"
-        remapped = remap_clip(clip, src.scene, base, match, name=name)
-        # morph weights go to matched nodes whose mesh has as many targets, as they are
-        weights = [tr for tr in remapped.tracks if tr.path == "weights"
-                   and tr.node < len(asset.morph_target_counts)
-                   and asset.morph_target_counts[tr.node] == tr.width]
-        if rest_differs or ratio != 1.0:
-            moved = reexpress_clip(clip, src.scene, base, match, ratio, name=name,
-                                   source_rest=src_rest, target_rest=base_rest).clip
-            moved = moved.with_tracks([*moved.tracks, *weights])
-            mode = "reexpressed"
-        else:
-            moved = remapped.with_tracks(
-                [*(tr for tr in remapped.tracks if tr.path != "weights"), *weights])
-            mode = "remapped"
+        moved, mode = _moved_clip(asset, src, base, base_rest, match, src_rest, rest_differs,
+                                  ratio, clip, name)
         if conflict == "replaced":
             clips[[c.name for c in clips].index(name)] = moved
         else:
@@ -290,6 +254,59 @@ def run(asset: Asset, options: MergeOptions | None = None) -> tuple[Asset, Merge
                         "--prefix file or --on-conflict rename|replace)")
     out = asset.with_clips(clips).sharing_accessors()
     return out, MergeReport(list(files.values()), len(asset.clips), len(clips))
+
+
+def _plan_file(options: MergeOptions, stem: str, src: Asset, base: Skeleton,
+               base_leg: float | None, base_rest: Any, plans: list[tuple[Any, ...]],
+               errors: list[str]) -> list[str]:
+    """Match one clip file's bones onto the base and plan each of its clips (appended to
+    ``plans``; every reason it cannot be merged to ``errors``); returns the names of its bones
+    whose rest differs from the base's."""
+    overrides = {a: b for a, b in options.bone_map if src.scene.get(a) is not None}
+    match = match_bones(src.scene, base, overrides)
+    if not match.pairs:
+        errors.append(f"{stem}: no bone matches the base's ({len(src.scene.names)} bones "
+                      f"such as {', '.join(src.scene.names[:3])}; the base has "
+                      f"{', '.join(base.names[:3])}, ...): give a map")
+        return []
+    src_rest = rest_frames(src.scene, src.skeletons)
+    differs: set[str] = set()
+    ratio = 1.0
+    if not options.no_scale_travel:
+        src_leg = leg_length(src.scene, find_hips(src.scene))
+        if base_leg and src_leg:
+            ratio = base_leg / src_leg
+            if abs(ratio - 1.0) <= SAME_RATIO:
+                ratio = 1.0
+    for clip in src.clips:
+        animated = _animated_bones(src, clip)
+        matched = len(animated & set(match.source_to_target))
+        if animated and matched / len(animated) < options.min_match:
+            errors.append(f"{stem}: clip {clip.name!r} drives {len(animated)} bones, "
+                          f"{matched} matched ({matched / len(animated):.0%}) < min-match "
+                          f"{options.min_match:.0%}")
+        bones = rests_differ(src.scene, base, match, clip, src_rest, base_rest)
+        differs.update(bones)
+        plans.append((stem, src, match, (src_rest, bones), ratio, clip, animated, matched))
+    return sorted(differs, key=src.scene.names.index)
+
+
+def _moved_clip(asset: Asset, src: Asset, base: Skeleton, base_rest: Any, match: Any,
+                src_rest: Any, rest_differs: list[str], ratio: float, clip: Clip,
+                name: str) -> tuple[Clip, str]:
+    """``clip`` of ``src`` on the base's nodes as ``name``: its tracks moved as they are when
+    the rests match (lossless), else re-expressed; morph weights go to matched nodes whose
+    mesh has as many targets. Returns the clip and how it was moved."""
+    remapped = remap_clip(clip, src.scene, base, match, name=name)
+    weights = [tr for tr in remapped.tracks if tr.path == "weights"
+               and tr.node < len(asset.morph_target_counts)
+               and asset.morph_target_counts[tr.node] == tr.width]
+    if rest_differs or ratio != 1.0:
+        moved = reexpress_clip(clip, src.scene, base, match, ratio, name=name,
+                               source_rest=src_rest, target_rest=base_rest).clip
+        return moved.with_tracks([*moved.tracks, *weights]), "reexpressed"
+    return remapped.with_tracks(
+        [*(tr for tr in remapped.tracks if tr.path != "weights"), *weights]), "remapped"
 
 
 def report_lines(data: dict[str, Any]) -> list[str]:

@@ -262,6 +262,28 @@ def run(asset: Asset, options: RagdollOptions) -> tuple[Asset, RagdollReport]:
     """
     started = time.perf_counter()
     require_mujoco()
+    clip, sk, at, new_name = _checked(asset, options)
+    clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk]
+    model = build_model(sk, clip, at, clips, options.mass, _meshes(asset, options))
+    impulse = _impulse_body(model, sk, options)
+    h = 1.0 / options.rate
+    pose = clip.sample(sk, [at - h, at])
+    world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
+    fall = simulate(model, world[0], world[1], at, options.rate, options.duration, impulse,
+                    options.seed)
+    handoff = Pose(pose.translation[1:], pose.rotation[1:], pose.scale[1:])
+    baked = fall_pose(model, fall, handoff, world[1])
+    times, baked, blend_info = _blend_back(asset, options, sk, model, fall.times, baked)
+    new_clip = splice_clip(clip, sk, at, times, baked, new_name, options.rate)
+    report = _report(options, clip, sk, model, fall, impulse, times, new_name, at, new_clip,
+                     blend_info)
+    report.seconds = time.perf_counter() - started
+    return asset.add_clip(new_clip), report
+
+
+def _checked(asset: Asset, options: RagdollOptions) -> tuple[Clip, Skeleton, float, str]:
+    """The clip, its skeleton, the hand-off time and the new clip's name; UsageError with
+    every reason the options do not fit the asset, PassError when no skeleton moves."""
     usage = list(options.problems())
     if usage:
         raise UsageError(f"{NAME}: " + "; ".join(usage))
@@ -293,45 +315,47 @@ def run(asset: Asset, options: RagdollOptions) -> tuple[Asset, RagdollReport]:
         raise UsageError(f"{NAME}: " + "; ".join(usage))
     if clip is None or sk is None:
         raise PassError(f"{NAME}: clip {clip_name!r} animates no skeleton's bones")
-    clips = [c for c in asset.clips if _skeleton_of(asset, c) is sk]
-    model = build_model(sk, clip, at, clips, options.mass, _meshes(asset, options))
+    return clip, sk, float(at), new_name
 
-    impulse = None
-    if options.impulse is not None:
-        imp = parse_impulse(options.impulse)
-        bone = sk.find(imp.bone)
-        while model.body_of_bone(bone) is None and sk.parents[bone] >= 0:
-            bone = int(sk.parents[bone])  # a non-physical bone: its physical ancestor
-        body = model.body_of_bone(bone)
-        if body is None:
-            raise UsageError(f"{NAME}: impulse: bone {imp.bone!r} is not simulated and has no "
-                             "simulated ancestor")
-        impulse = (body, imp.vector)
 
-    h = 1.0 / options.rate
-    t_prev = at - h
-    pose = clip.sample(sk, [t_prev, at])
-    world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
-    fall = simulate(model, world[0], world[1], at, options.rate, options.duration, impulse,
-                    options.seed)
-    handoff = Pose(pose.translation[1:], pose.rotation[1:], pose.scale[1:])
-    baked = fall_pose(model, fall, handoff, world[1])
-    times = fall.times
-    blend_info = None
-    if options.blend_back is not None:
-        getup = asset.clip(options.blend_back)
-        roots = [b.bone for b in model.bodies if b.parent < 0]
-        last = Pose(baked.translation[-1:], baked.rotation[-1:], baked.scale[-1:])
-        bt, bp = blend_back(sk, last, roots, getup, float(times[-1]), options.rate)
-        blend_info = {"clip": getup.name, "start": float(times[-1]), "blend": BLEND_BACK,
-                      "end": float(bt[-1]) if len(bt) else float(times[-1])}
-        times = np.concatenate([times, bt])
-        baked = Pose(np.concatenate([baked.translation, bp.translation]),
-                     np.concatenate([baked.rotation, bp.rotation]),
-                     np.concatenate([baked.scale, bp.scale]))
-    new_clip = splice_clip(clip, sk, at, times, baked, new_name, options.rate)
-    out_asset = asset.add_clip(new_clip)
+def _impulse_body(model: RagdollModel, sk: Skeleton, options: RagdollOptions
+                  ) -> tuple[int, Any] | None:
+    """``(body index, impulse vector)``: the impulse's bone, or its nearest simulated
+    ancestor when the bone itself is not simulated (a finger); ``None`` without one."""
+    if options.impulse is None:
+        return None
+    imp = parse_impulse(options.impulse)
+    bone = sk.find(imp.bone)
+    while model.body_of_bone(bone) is None and sk.parents[bone] >= 0:
+        bone = int(sk.parents[bone])  # a non-physical bone: its physical ancestor
+    body = model.body_of_bone(bone)
+    if body is None:
+        raise UsageError(f"{NAME}: impulse: bone {imp.bone!r} is not simulated and has no "
+                         "simulated ancestor")
+    return body, imp.vector
 
+
+def _blend_back(asset: Asset, options: RagdollOptions, sk: Skeleton, model: RagdollModel,
+                times: Any, baked: Pose) -> tuple[Any, Pose, dict[str, Any] | None]:
+    """The fall, followed by the blend into the get-up clip when one is asked for."""
+    if options.blend_back is None:
+        return times, baked, None
+    getup = asset.clip(options.blend_back)
+    roots = [b.bone for b in model.bodies if b.parent < 0]
+    last = Pose(baked.translation[-1:], baked.rotation[-1:], baked.scale[-1:])
+    bt, bp = blend_back(sk, last, roots, getup, float(times[-1]), options.rate)
+    info = {"clip": getup.name, "start": float(times[-1]), "blend": BLEND_BACK,
+            "end": float(bt[-1]) if len(bt) else float(times[-1])}
+    return (np.concatenate([times, bt]),
+            Pose(np.concatenate([baked.translation, bp.translation]),
+                 np.concatenate([baked.rotation, bp.rotation]),
+                 np.concatenate([baked.scale, bp.scale])), info)
+
+
+def _report(options: RagdollOptions, clip: Clip, sk: Skeleton, model: RagdollModel, fall: Any,
+            impulse: tuple[int, Any] | None, times: Any, new_name: str, at: float,
+            new_clip: Clip, blend_info: dict[str, Any] | None) -> RagdollReport:
+    """The report: the model built, the simulation and its energy, contacts and rest."""
     names_of = [b.name for b in model.bodies]
     bodies = [b.as_dict(names_of[b.parent] if b.parent >= 0 else None) for b in model.bodies]
     non_physical = [sk.names[i] for i in range(sk.bone_count) if not model.physical[i]]
@@ -358,8 +382,7 @@ def run(asset: Asset, options: RagdollOptions) -> tuple[Asset, RagdollReport]:
     )
     if fall.rest_time is None and options.duration is None:
         report.notes.append(f"the body had not come to rest after {MAX_DURATION:g} s")
-    report.seconds = time.perf_counter() - started
-    return out_asset, report
+    return report
 
 
 def ragdoll(asset: Asset, options: RagdollOptions) -> Asset:
