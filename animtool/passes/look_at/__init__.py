@@ -89,17 +89,6 @@ DEFAULT_WEIGHTS = (1.0, 0.6, 0.3, 0.15)  # head, neck, spine2, spine1 (tip first
 DEFAULT_MAX_ANGLE = 60.0  # deg, every chain joint's limit on its added rotation
 DEFAULT_RATE = 30.0  # Hz, the bake grid besides the clip's keys
 AUTO_CHAIN_LENGTH = 4  # head, neck and two spine joints (ozz: Head, Spine3, Spine2, Spine1)
-FADE_FROM = (math.radians(120.0), math.radians(150.0))  # rad: behind the character the goal
-# fades to straight ahead from the chain's reach (kept within these bounds) to 180 degrees,
-# where the turn direction is undefined; 120 keeps a joint's step within the target's step
-# for default weights, 150 leaves the last 30 degrees to fade over
-LIMIT_MARGIN = 1e-6  # rad (0.00006 deg): limits are applied this much inside the given angle,
-# so float32 storage and LINEAR interpolation between keys never cross them
-SHARE_ITERATIONS = 8  # secant steps at most for the turn that makes the shares exact
-SHARE_TOLERANCE = 1e-10  # rad: the tip's turn within this of its share ends the iteration
-SHARE_MIN_TURN = math.radians(0.01)  # rad: frames turning less are left out of share_error
-GRID_GAP = 0.25  # of a grid step: grid points closer than this to a clip key are dropped
-MIN_GAP = 1e-4  # s: added bake times closer than this to a key or to each other are dropped
 
 
 # ---------------------------------------------------------------------------- options

@@ -27,14 +27,6 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-
-DEFAULT_WEIGHTS = (1.0, 0.6, 0.3, 0.15)  # head, neck, spine2, spine1 (tip first); unitless
-DEFAULT_MAX_ANGLE = 60.0  # deg, every chain joint's limit on its added rotation
-DEFAULT_RATE = 30.0  # Hz, the bake grid besides the clip's keys
-AUTO_CHAIN_LENGTH = 4  # head, neck and two spine joints (ozz: Head, Spine3, Spine2, Spine1)
 FADE_FROM = (math.radians(120.0), math.radians(150.0))  # rad: behind the character the goal
 # fades to straight ahead from the chain's reach (kept within these bounds) to 180 degrees,
 # where the turn direction is undefined; 120 keeps a joint's step within the target's step
