@@ -136,6 +136,9 @@ RATE_RANGE = (1.0, 1000.0)  # Hz, accepted bake rates
 HALF_LIFE_SHARE = 0.5  # of duration: default half-life (spring, or A's extrapolated velocity)
 DEFAULT_VELOCITY_TIME = 0.1  # s: a velocity difference of 1 m/s costs like 0.1 m of pose
 MIN_KEY_GAP = 1e-5  # s: source keys this close to a window key are dropped (float32 times)
+MAX_STEP_SHARE = 0.1  # of the hard cut's pose jump: the most a joint's offset from B changes
+# between two keys of the window
+STEP_ROUNDS = 5  # halvings at most of a window step that moves further
 
 
 # ---------------------------------------------------------------------------- options
@@ -529,13 +532,19 @@ def _blend(rig: Rig, options: TransitionOptions, a: Clip, b: Clip, at: float, ts
     n = max(1, round(dur * rate))
     dt = dur / n
     s = _window_times(np.linspace(0.0, dur, n + 1), a.key_times() - at, b.key_times() - ts)
-    sa = sample_state(rig, a, at + s)
-    sb = sample_state(rig, b, ts + s)
     va = vb = None
     if options.method != "crossfade":
         va, vb = channel_velocity(rig, a, at, dt), channel_velocity(rig, b, ts, dt)
-    wt, wr, ws, ground, yaw_d = blend_states(options.method, options.curve, options.decay, sa,
-                                             sb, va, vb, s, dur, half_life or dur, dt)
+    for round_ in range(STEP_ROUNDS + 1):  # finer keys where one step would move too far
+        sa = sample_state(rig, a, at + s)
+        sb = sample_state(rig, b, ts + s)
+        wt, wr, ws, ground, yaw_d = blend_states(options.method, options.curve, options.decay,
+                                                 sa, sb, va, vb, s, dur, half_life or dur, dt)
+        refine = options.method != "crossfade" and round_ < STEP_ROUNDS  # crossfade: smooth
+        finer = _finer_steps(rig, s, sb, wt, wr, ws) if refine else s
+        if len(finer) == len(s):
+            break
+        s = finer
     k = rig.carrier
     align = np.eye(4)
     frames_out = None
@@ -547,6 +556,27 @@ def _blend(rig: Rig, options: TransitionOptions, a: Clip, b: Clip, at: float, ts
         wt[:, k], wr[:, k], ws[:, k] = transform.matrix_to_trs(local)
         align = frames_out[-1] @ invert_rigid(sb.frames[-1:])[0]
     return BlendedWindow(at, ts, n, dt, s, sa, sb, wt, wr, ws, frames_out, align, half_life)
+
+
+def _finer_steps(rig: Rig, s: FloatArray, sb: Any, wt: FloatArray, wr: FloatArray,
+                 ws: FloatArray) -> FloatArray:
+    """The window's times ``s`` with a midpoint added in every step over which a joint's
+    offset from B (the blended pose less B's, in the character's frame) changes by more than
+    :data:`MAX_STEP_SHARE` of the hard cut's pose jump (that offset at the window's start),
+    so the first, fastest steps of an inertialization are baked finely enough that a player
+    interpolating between keys follows the decay."""
+    sk, joints = rig.skeleton, rig.joints
+    p = sk.world_matrices(wt, wr, ws)[:, joints][..., :3, 3]  # (F, J, 3)
+    pb = sk.world_matrices(sb.t, sb.r, sb.s)[:, joints][..., :3, 3]
+    offset = p - pb
+    jump = float(np.linalg.norm(offset[0], axis=-1).max())
+    if jump <= 0.0 or len(s) < 2:
+        return s
+    step = np.linalg.norm(np.diff(offset, axis=0), axis=-1).max(axis=1)  # (F - 1,)
+    wide = (step > MAX_STEP_SHARE * jump) & (np.diff(s) > 2.0 * MIN_KEY_GAP)
+    if not wide.any():
+        return s
+    return np.unique(np.concatenate([s, 0.5 * (s[:-1][wide] + s[1:][wide])]))
 
 
 def _timeline(asset: Asset, rig: Rig, options: TransitionOptions, a: Clip, b: Clip,

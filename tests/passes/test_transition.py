@@ -546,3 +546,32 @@ def test_blend_of_a_walk_and_a_turn_walks_where_it_faces(asset) -> None:
     assert np.abs(np.median(heading[late]) - np.median(facing[late])) < 12.0
     assert np.median(heading[late]) > 30.0  # the path turned left with the body
     assert any("facing frames" in n for n in rep.notes)
+
+
+# ---------------------------------------------------------------------------- window keys
+@pytest.mark.parametrize("method", ["inertialize", "dead-blend"])
+def test_no_window_step_moves_the_offset_more_than_a_tenth_of_the_jump(method) -> None:
+    """Fox Walk -> Run at a manual 0.3 s, 0.25 s window (issue 21 item 5): between any two
+    keys of the written window, each joint's offset from B (hips-relative, sampled from the
+    result as a player would) changes by at most 10% of the hard cut's jump."""
+    path = SHARED_GLTF / "Fox.glb"
+    if not path.is_file():
+        pytest.skip(f"shared asset {path} not found")
+    asset = animtool.load(path)
+    out, rep = tx.run(asset, tx.TransitionOptions("Walk", "Run", at=0.3, duration=0.25,
+                                                  method=method))
+    sk = max(asset.skeletons, key=lambda s: s.bone_count)
+    hips = sk.find("b_Hip_01")
+
+    def rel(clip: Clip, t: np.ndarray) -> np.ndarray:
+        pose = clip.sample(sk, t)
+        w = sk.world_matrices(pose.translation, pose.rotation, pose.scale)[..., :3, 3]
+        return w - w[:, hips:hips + 1]
+
+    result = out.clip("Walk_to_Run")
+    keys = np.unique(np.concatenate([t.times for t in result.tracks]))
+    k = keys[(keys >= rep.at - 1e-6) & (keys <= rep.at + 0.25 + 1e-6)]
+    offset = rel(result, k) - rel(asset.clip("Run"), rep.target_start + (k - rep.at))
+    jump = np.linalg.norm(offset[0], axis=-1).max()
+    steps = np.linalg.norm(np.diff(offset, axis=0), axis=-1).max(axis=1)
+    assert steps.max() <= 0.1 * jump, steps.max() / jump
