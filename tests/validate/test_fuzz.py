@@ -56,20 +56,19 @@ SEED_DOC = make_rig().doc
 SEED_PATHS = _json_paths(SEED_DOC)[1:]
 
 
-def _check_outcome(data: bytes, loader_strict: bool = False) -> None:
-    """validate never raises and never reports an internal error; whenever the loader fails,
-    validate reports an error. With ``loader_strict`` the loader may only raise
-    AnimtoolError (the issue's rule for every command)."""
+def _check_outcome(data: bytes) -> None:
+    """validate never raises and never reports an internal error; the loader gives an Asset
+    or raises AnimtoolError, nothing else, whatever validate says (the rule for every
+    command); whenever the loader refuses a file, validate reports an error."""
     issues = validate_bytes(data)
     assert "INTERNAL_ERROR" not in codes(issues), show(issues)
     try:
         load_bytes(data)
     except AnimtoolError:
         assert errors(issues), "loader refused the file, validate found no error"
-    except Exception:
-        assert errors(issues), "loader crashed on the file, validate found no error"
-        if loader_strict:
-            raise
+    except Exception as exc:
+        raise AssertionError(f"loader crashed on the file ({type(exc).__name__}: {exc}); it "
+                             "may only raise AnimtoolError") from exc
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -124,4 +123,4 @@ def test_fuzz_loader_only_raises_animtool_errors(data: st.DataObject):
     for p in path[:-1]:
         parent = parent[p]
     parent[path[-1]] = data.draw(_JSON_VALUES)
-    _check_outcome(glb_bytes(doc, bytes(make_rig().padded())), loader_strict=True)
+    _check_outcome(glb_bytes(doc, bytes(make_rig().padded())))
