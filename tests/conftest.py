@@ -6,14 +6,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import pytest
+from pictures import run_cli
 from skip_policy import (  # noqa: F401 (pytest finds hooks by name)
     pytest_collectreport,
     pytest_runtest_logreport,
     pytest_sessionfinish,
     pytest_terminal_summary,
 )
-
-from animtool.cli.main import main
 
 
 @dataclass
@@ -26,13 +25,6 @@ class Result:
 @pytest.fixture
 def run(capsys: pytest.CaptureFixture[str]):
     def _run(*args: str) -> Result:
-        capsys.readouterr()
-        try:
-            main([str(a) for a in args])
-            code = 0
-        except SystemExit as exc:
-            code = int(exc.code or 0)
-        captured = capsys.readouterr()
-        return Result(code, captured.out, captured.err)
+        return Result(*run_cli(capsys, *args))
 
     return _run
