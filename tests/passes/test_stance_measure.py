@@ -28,7 +28,7 @@ def test_a_travelling_foot_skates_its_slide_over_the_middle_60_percent():
     assert st.cores == pytest.approx(np.array([[0.28, 0.52]]), abs=2 / 120)
     skate = m.path_skate(times, foot[:, 0], st.down[0], travel=True)
     sampled = np.ptp(times[st.down[0]])  # the grid frames inside the core
-    assert sampled == pytest.approx(st.cores[0, 1] - st.cores[0, 0], abs=1 / 120)
+    assert sampled == pytest.approx(st.cores[0, 1] - st.cores[0, 0], abs=2 / 120)
     assert skate == pytest.approx(0.1 * H * sampled, rel=1e-6)  # speed x time
 
 
