@@ -658,16 +658,22 @@ def _report(rig: Rig, options: TransitionOptions, a: Clip, b: Clip, clip: Clip,
 
 
 def _window_times(grid: FloatArray, *keys: FloatArray) -> FloatArray:
-    """The window's times: ``grid`` (0..duration) plus the source keys strictly inside it that
-    are not within :data:`MIN_KEY_GAP` of another time (so a crossfade of a clip with itself,
-    or any LINEAR source segment, is reproduced between the keys, not only at them)."""
+    """The window's times: ``grid`` (0..duration) plus the source keys strictly inside it (so a
+    crossfade of a clip with itself, or any LINEAR source segment, is reproduced between the
+    keys, not only at them). An inner grid time within :data:`MIN_KEY_GAP` of a key moves onto
+    the key (a grid time just beside a key would cut the key's corner); keys closer than that
+    to each other or to the window's ends are not added."""
     extra = np.unique(np.concatenate(keys)) if keys else np.zeros(0)
     extra = extra[(extra > grid[0] + MIN_KEY_GAP) & (extra < grid[-1] - MIN_KEY_GAP)]
-    if len(extra):
-        near = np.abs(extra[:, None] - grid[None, :]).min(axis=1) < MIN_KEY_GAP
-        extra = extra[~near]
-        if len(extra) > 1:
-            extra = extra[np.concatenate([[True], np.diff(extra) >= MIN_KEY_GAP])]
+    if len(extra) > 1:
+        extra = extra[np.concatenate([[True], np.diff(extra) >= MIN_KEY_GAP])]
+    grid = grid.copy()
+    if len(extra) and len(grid) > 2:
+        inner = grid[1:-1]
+        gap = np.abs(extra[:, None] - inner[None, :])  # (K, G)
+        nearest = gap.argmin(axis=0)  # per inner grid time, the closest key
+        snap = gap[nearest, np.arange(len(inner))] < MIN_KEY_GAP
+        inner[snap] = extra[nearest[snap]]
     return np.unique(np.concatenate([grid, extra]))
 
 

@@ -352,9 +352,8 @@ def test_crossfade_of_a_clip_with_itself_is_the_clip(asset, at, duration, curve,
     _check_self_crossfade(asset, at, duration, curve, root, name)
 
 
-@pytest.mark.xfail(strict=True, reason="known: a window from 0 s of 0.2334 s differs from the "
-                   "clip by 6.1e-6 x rig height (found by hypothesis; open)")
 def test_crossfade_of_a_clip_with_itself_from_its_start(asset) -> None:
+    """Found by hypothesis: a window grid time 1e-5 s beside a source key cut its corner."""
     _check_self_crossfade(asset, 0.0, 0.2334, "linear", "none", "Walk")
 
 
