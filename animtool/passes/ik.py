@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from animtool.core import ik, quat
+from animtool.core import target_options as targets
 from animtool.core.asset import Asset
 from animtool.core.chain import (
     Chain,
@@ -69,7 +70,7 @@ from animtool.core.rig import skeleton_height
 from animtool.core.skeleton import Skeleton
 from animtool.core.target import TargetTrack, target_points
 from animtool.errors import PassError, UsageError
-from animtool.options import INLINE, option, show
+from animtool.options import option
 from animtool.units import Length
 
 NAME = "ik"
@@ -86,8 +87,6 @@ DEFAULT_RATE = 30.0  # Hz, the grid solved inside the window besides the clip's 
 
 
 # ---------------------------------------------------------------------------- options
-TRACK_TYPE = "table { times = [s, ...], points = [[x, y, z], ...] }"
-TRACK_EXAMPLE = {"times": [0.0, 1.0], "points": [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]]}
 
 
 @dataclass(frozen=True)
@@ -129,24 +128,9 @@ class IKOptions:
     effector: str = option("", required=True, metavar="BONE", toml_default=None,
                            example="LeftHand",
                            help="The bone that reaches: a hand, a foot, a tail tip.")
-    target: tuple[float, float, float] | None = option(
-        None, unit="scene units", exclusive="target", exclusive_required=True,
-        default_text="one of the three targets is required", example=[0.45, 1.2, 0.3],
-        help="A fixed world point to reach, [x, y, z] in scene units (glTF: +Y up); one of "
-        "target, target_node, target_track.")
-    target_node: str | None = option(
-        None, metavar="NODE", exclusive="target", default_text="see target", example="Target",
-        help="Reach this node's world position on every frame (animated by the clip). It must "
-        "not move with the chain.")
-    target_track: TargetTrack | None = option(
-        None, parse=lambda v: parse_target_track(v), metavar="FILE", exclusive="target",
-        cli_parse="animtool.cli.readers:track_file", type_note=TRACK_TYPE,
-        default_text="see target", example=TRACK_EXAMPLE,
-        help="Reach points over time; linear, held before the first and after the last time. "
-        + INLINE,
-        cli_help='Reach points over time: a JSON file {"times": [s, ...], "points": [[x, y, '
-        'z], ...]} or a .csv of t,x,y,z rows; linear, held before the first and after the last '
-        "time.")
+    target: tuple[float, float, float] | None = targets.point("reach", [0.45, 1.2, 0.3])
+    target_node: str | None = targets.node("reach")
+    target_track: TargetTrack | None = targets.track("reach")
     chain_length: int | None = option(
         None, minimum=1, metavar="N", exclusive="chain", example=2,
         default_text=f"{DEFAULT_CHAIN_LENGTH}, e.g. upper arm and forearm",
@@ -616,32 +600,6 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------- option forms
-def parse_target_track(value: Any) -> TargetTrack:
-    """A table ``{ times = [s, ...], points = [[x, y, z], ...] }`` (the command line's JSON
-    object, or a .csv's rows read into one) as a target track; ValueError says what is wrong."""
-    if not isinstance(value, dict) or "times" not in value or "points" not in value:
-        keys = f" with keys {sorted(value)}" if isinstance(value, dict) else ""
-        raise ValueError(f"expected an object with 'times' and 'points', got "
-                         f"{type(value).__name__}{keys}")
-    times, points = value["times"], value["points"]
-    if not isinstance(times, list) or not all(_number(v) for v in times):
-        raise ValueError("'times' must be a list of finite numbers (seconds)")
-    if not isinstance(points, list):
-        raise ValueError("'points' must be a list of [x, y, z]")
-    for i, p in enumerate(points):
-        if not (isinstance(p, list) and len(p) == 3 and all(_number(v) for v in p)):
-            raise ValueError(f"point {i} is {show(p)}, expected [x, y, z] numbers")
-    if len(times) != len(points) or not times:
-        raise ValueError(f"expected as many points as times (at least one), got "
-                         f"{len(points)} points and {len(times)} times")
-    track = TargetTrack(np.asarray(times, dtype=np.float64),
-                        np.asarray(points, dtype=np.float64).reshape(-1, 3))
-    problems = track.problems()
-    if problems:
-        raise ValueError("; ".join(problems))
-    return track
-
-
 # ---------------------------------------------------------------------------- command hooks
 COMMAND_HELP = """Bake a reach into a clip: the effector lands on a target, the bones above it
 turned by inverse kinematics (analytic two-bone with a pole vector and softening, or CCD with angle

@@ -177,7 +177,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(run, tmp_path: Path, args,
 
 @pytest.mark.parametrize(("content", "suffix", "message"), [
     ("not json", ".json", "not JSON"),
-    ('{"times": [0, 1]}', ".json", "expected an object with 'times' and 'points'"),
+    ('{"times": [0, 1]}', ".json", "missing 'points'"),
     ('{"times": [0, 1], "points": [[0, 1, 0]]}', ".json",
      "expected as many points as times"),
     ('{"times": [1, 0], "points": [[0, 1, 0], [0, 1, 1]]}', ".json",

@@ -103,6 +103,21 @@ def test_target_track_file_and_limits_file(run, tmp_path: Path) -> None:
     assert clip["target"] == "track of 3 points" and clip["residual_max"] < 1e-4
 
 
+def test_target_track_from_csv_is_the_json_track(run, tmp_path: Path) -> None:
+    """The same t,x,y,z rows as a .csv and as JSON give the same output bytes (as ik reads)."""
+    rows = [[0.0, -1, 1.7, 2], [1.0, 1, 1.4, 2], [2.0, 0, 1.6, 3]]
+    csv, js = tmp_path / "track.csv", tmp_path / "track.json"
+    csv.write_text("t,x,y,z\n" + "".join(",".join(map(str, r)) + "\n" for r in rows))
+    js.write_text(json.dumps({"times": [r[0] for r in rows], "points": [r[1:] for r in rows]}))
+    outs = []
+    for track in (csv, js):
+        out = tmp_path / f"out_{track.suffix[1:]}.glb"
+        res = run("look-at", SAMPLE, "-o", out, "--clip", "Idle", "--target-track", track)
+        assert res.code == 0, res.err
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
+
+
 def test_target_node_and_explicit_chain(run, tmp_path: Path) -> None:
     out = tmp_path / "out.glb"
     res = run("look-at", SAMPLE, "-o", out, "--clip", "Walk", "--target-node", "LeftToeBase",

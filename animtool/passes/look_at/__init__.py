@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from animtool.core import target_options as targets
 from animtool.core.aim import AXES, aim_rotation
 from animtool.core.aim import facing_axis as detect_forward
 from animtool.core.aim import parse_direction as parse_forward
@@ -104,8 +105,6 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
-TRACK_TYPE = "table { times = [s, ...], points = [[x, y, z], ...] }"
-TRACK_EXAMPLE = {"times": [0.0, 1.0], "points": [[0.0, 1.6, 2.0], [1.0, 1.6, 2.0]]}
 
 
 @dataclass(frozen=True)
@@ -136,23 +135,9 @@ class LookAtOptions:
 
     clip: str = option("", required=True, metavar="NAME", toml_default=None, example="Idle",
                        help="The clip to process.")
-    target: tuple[float, float, float] | None = option(
-        None, unit="scene units", exclusive="target", exclusive_required=True,
-        default_text="one of the three targets is required", example=[0.0, 1.6, 2.0],
-        help="A fixed world point to look at, [x, y, z] in scene units (glTF: +Y up, +Z "
-        "forward); one of target, target_node, target_track.")
-    target_node: str | None = option(
-        None, metavar="NODE", exclusive="target", default_text="see target", example="Target",
-        help="Look at this node's world position on every frame (animated by the clip, so a "
-        "moving node is followed). It must not move with the chain.")
-    target_track: TargetTrack | None = option(
-        None, parse=lambda v: parse_target_track(v), metavar="FILE", exclusive="target",
-        cli_parse="animtool.cli.readers:json_file", type_note=TRACK_TYPE,
-        default_text="see target", example=TRACK_EXAMPLE,
-        help="Look at points over time, linearly interpolated and held before the first and "
-        "after the last time. " + INLINE,
-        cli_help='Look at points over time: a JSON file {"times": [s, ...], "points": [[x, y, '
-        'z], ...]}, linearly interpolated and held before the first and after the last time.')
+    target: tuple[float, float, float] | None = targets.point("look at", [0.0, 1.6, 2.0])
+    target_node: str | None = targets.node("look at")
+    target_track: TargetTrack | None = targets.track("look at")
     chain: tuple[str, ...] = option(
         (), kind="value", parse=names_or_auto, to_field=auto_to_empty, toml_default="auto",
         metavar="auto|HEAD,NECK,...", type_note="'auto' or an array of bone names",
@@ -510,17 +495,6 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------- option forms
-def parse_target_track(value: Any) -> TargetTrack:
-    """A table ``{ times = [s, ...], points = [[x, y, z], ...] }`` (or the same JSON object)
-    as a :class:`TargetTrack`; ValueError says what was expected."""
-    try:
-        track = target_track_from_json(value)
-    except UsageError as exc:
-        raise ValueError(str(exc).removeprefix(f"{NAME}: ").removeprefix("target track: ")
-                         ) from None
-    return track
-
-
 def parse_limits(value: Any) -> dict[str, float]:
     """A table of bone name -> degrees in (0, 180] (the content of the command's --limits)."""
     if not isinstance(value, Mapping):
