@@ -278,6 +278,24 @@ def decode_data_uri(uri: str, pointer: str) -> bytes:
     return split_data_uri(uri, pointer)[1]
 
 
+def uri_refusal(uri: str) -> str:
+    """Why the URI rule refuses ``uri`` by its text alone (before any folder is looked at):
+    ``URI_INVALID`` (a NUL byte), ``URI_REMOTE`` (a scheme other than ``file:``, a network
+    path), ``URI_OUTSIDE_FOLDER`` (``file:``, an absolute path); ``""`` when it is a relative
+    path (which may still climb out with ``..``: :func:`resolve_local_uri` checks that)."""
+    decoded = unquote(uri)
+    if "\x00" in decoded:
+        return "URI_INVALID"
+    scheme = decoded.split(":", 1)[0].lower() if ":" in decoded else ""
+    if scheme and "/" not in scheme and len(scheme) > 1:
+        return "URI_OUTSIDE_FOLDER" if scheme == "file" else "URI_REMOTE"
+    if decoded.startswith(("//", "\\\\")):
+        return "URI_REMOTE"
+    if decoded.startswith(("/", "\\")):
+        return "URI_OUTSIDE_FOLDER"
+    return ""
+
+
 def resolve_local_uri(uri: str, base_dir: Path | None, pointer: str) -> Path:
     """The file a relative URI names, refusing anything outside ``base_dir``.
 
@@ -288,18 +306,10 @@ def resolve_local_uri(uri: str, base_dir: Path | None, pointer: str) -> Path:
     path, ``..``, a symlink out), ``BUFFER_FILE_MISSING`` (no folder: in-memory data).
     """
     decoded = unquote(uri)
-    if "\x00" in decoded:
+    kind = uri_refusal(uri)
+    if kind == "URI_INVALID":
         raise ContainerError(f"Refusing URI {_quote(uri)}: it contains a NUL byte", pointer,
                              kind="URI_INVALID")
-    scheme = decoded.split(":", 1)[0].lower() if ":" in decoded else ""
-    if scheme and "/" not in scheme and len(scheme) > 1:
-        kind = "URI_OUTSIDE_FOLDER" if scheme == "file" else "URI_REMOTE"
-    elif decoded.startswith(("//", "\\\\")):
-        kind = "URI_REMOTE"
-    elif decoded.startswith(("/", "\\")):
-        kind = "URI_OUTSIDE_FOLDER"
-    else:
-        kind = ""
     if kind:
         raise ContainerError(f"Refusing URI {_quote(uri)}: only relative paths inside the asset's "
                              "folder are read", pointer, kind=kind)

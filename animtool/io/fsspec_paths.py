@@ -225,11 +225,9 @@ def resolve_uri(uri: str) -> str | None:
     """The relative path (``/``-separated) a glTF URI names inside the asset's folder, or
     ``None`` when :func:`~animtool.io.container.resolve_local_uri`'s rule refuses it (a scheme
     such as ``http:``, an absolute path, a NUL byte, a ``..`` that leaves the folder)."""
-    decoded = unquote(uri)
-    scheme = decoded.split(":", 1)[0] if ":" in decoded else ""
-    if ("\x00" in decoded or (scheme and "/" not in scheme and len(scheme) > 1)
-            or decoded.startswith(("/", "\\"))):
+    if container.uri_refusal(uri):
         return None
+    decoded = unquote(uri)
     rel = posixpath.normpath(decoded)
     return None if rel == ".." or rel.startswith("../") else rel
 
