@@ -20,7 +20,7 @@ from animtool.pipeline import (
     StepFailed,
     StepReport,
     check_output,
-    parse_pipeline,
+    from_worker_data,
     run_file,
     run_pipeline,
 )
@@ -53,7 +53,7 @@ def _pipeline(data: dict[str, Any]) -> Pipeline:
     """The pipeline for ``data``, parsed once per worker."""
     key = json.dumps(data, sort_keys=True, default=str)
     if key not in _PIPELINES:
-        _PIPELINES[key] = parse_pipeline(data, "<batch pipeline>")
+        _PIPELINES[key] = from_worker_data(data, "<batch pipeline>")
     return _PIPELINES[key]
 
 

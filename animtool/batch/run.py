@@ -79,6 +79,7 @@ def run_batch(pipeline: Pipeline, inputs: Iterable[str | Path], out_dir: str | P
         else:
             todo.append(job)
     data = pipeline.data()
+    payload = pipeline.worker_data()  # data, and the modules of passes outside the default
 
     def report() -> BatchReport:
         files = [results.get(j.index) or FileResult(j.index, j.input, j.output, NOT_RUN,
@@ -92,11 +93,11 @@ def run_batch(pipeline: Pipeline, inputs: Iterable[str | Path], out_dir: str | P
         if not todo:
             pass
         elif scheduler is not None:
-            run_dask(data, todo, scheduler, on_result, progress.message)
+            run_dask(payload, todo, scheduler, on_result, progress.message)
         elif workers <= 1 or len(todo) == 1:
-            run_serial(data, todo, on_result)
+            run_serial(payload, todo, on_result)
         else:
-            run_pool(data, todo, min(workers, len(todo)), on_result, progress.message)
+            run_pool(payload, todo, min(workers, len(todo)), on_result, progress.message)
     except KeyboardInterrupt:
         progress.close()
         raise BatchInterrupted(report()) from None

@@ -18,7 +18,7 @@ from typing import Any
 
 from animtool.errors import AnimtoolError, UsageError
 from animtool.options import BadValue, OptionSpec, show, toml_value
-from animtool.pipeline.registry import PassSpec, Registry, registry
+from animtool.pipeline.registry import PASSES, PassSpec, Registry, registry
 
 __all__ = ["Pipeline", "PipelineError", "Step", "from_passes", "load_pipeline",
            "loads_pipeline", "parse_pipeline"]
@@ -77,6 +77,20 @@ class Pipeline:
         """The pipeline as TOML data (``{"pass": [...]}``); parsing it gives this pipeline."""
         return {"pass": [s.data() for s in self.steps]}
 
+    def extra_modules(self) -> tuple[str, ...]:
+        """The modules of this pipeline's passes that the default registry does not hold (a
+        pass registered with ``Registry(extra=...)``), in step order, each once."""
+        default = registry()
+        known = {name: entry.module for name, entry in default.entries.items()}
+        extra = [s.spec.module for s in self.steps if known.get(s.name) != s.spec.module]
+        return tuple(dict.fromkeys(extra))
+
+    def worker_data(self) -> dict[str, Any]:
+        """:meth:`data` plus, when there are any, the :meth:`extra_modules` under ``modules``:
+        what a worker process needs to parse this pipeline again (:func:`from_worker_data`)."""
+        extra = self.extra_modules()
+        return {**self.data(), "modules": list(extra)} if extra else self.data()
+
     def to_toml(self) -> str:
         lines = []
         for step in self.steps:
@@ -84,6 +98,13 @@ class Pipeline:
             lines += [f"{k} = {toml_value(v)}" for k, v in step.given.items()]
             lines.append("")
         return "\n".join(lines)
+
+
+def from_worker_data(data: Mapping[str, Any], source: str) -> Pipeline:
+    """The pipeline of :meth:`Pipeline.worker_data`, parsed with its extra pass modules."""
+    modules = tuple(data.get("modules", ()))
+    passes = {k: v for k, v in data.items() if k != "modules"}
+    return parse_pipeline(passes, source, Registry(PASSES, extra=modules) if modules else None)
 
 
 def load_pipeline(path: str | Path, registry_: Registry | None = None) -> Pipeline:

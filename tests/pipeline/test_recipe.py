@@ -4,6 +4,7 @@ command, the pipeline and ``passes --reference`` with no other file touched."""
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -87,3 +88,24 @@ def test_the_recipe_pass_is_in_the_cli_the_pipeline_and_the_reference(
     assert res.out == ref
 
     assert _status() == before  # no file of the repository touched
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_the_recipe_pass_runs_in_a_batch(recipe_registry: pl.Registry, tmp_path: Path,
+                                          monkeypatch: pytest.MonkeyPatch, jobs: int) -> None:
+    """A pass registered only through ``Registry(extra=...)`` is found by batch workers too."""
+    from animtool.batch import run_batch
+
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), *sys.path]))
+    p = pl.loads_pipeline('[[pass]]\nname = "retime"\nspeed = 2.0\nclip = ["Walk"]\n',
+                          registry_=recipe_registry)
+    inputs = []
+    for i in range(2):
+        inputs.append(tmp_path / f"in{i}.glb")
+        inputs[-1].write_bytes(SAMPLE.read_bytes())
+    report = run_batch(p, inputs, tmp_path / "out", jobs=jobs, quiet=True)
+    assert [f.status for f in report.files] == ["ok", "ok"], [f.error for f in report.files]
+    src = animtool.load(SAMPLE)
+    got = animtool.load(tmp_path / "out" / "in0.glb")
+    np.testing.assert_allclose(got.clip("Walk").tracks[0].times,
+                               src.clip("Walk").tracks[0].times / 2.0, atol=1e-6)
