@@ -12,6 +12,7 @@ behind a header::
     # date: 2026-12-23T23:10:00Z
     # machine: x86_64 cores=2 python 3.11.7 numpy 2.4.6
     # peers: gltfpack 1.3.0, gltf-transform 4.5.1, gltf-validator 2.0.0-dev.3.10, three 0.187.0
+    # load average at the start: 0.52 0.61 0.80
 
 A script that also writes the file itself (``bench_preview``) is overwritten by the stamped
 copy of what it printed. Peers are looked up
@@ -69,6 +70,14 @@ def commit_line() -> str:
     dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
                            capture_output=True, text=True).stdout.strip()
     return sha + (" + local changes" if dirty else "")
+
+
+def load_average() -> str:
+    """The 1, 5 and 15 minute load averages (how busy the machine was), or ``unknown``."""
+    try:
+        return " ".join(f"{v:.2f}" for v in os.getloadavg())
+    except (AttributeError, OSError):
+        return "unknown"
 
 
 def peers_prefix() -> Path:
@@ -132,7 +141,8 @@ def main() -> int:
                                                        os.environ.get("PYTHONPATH")]))}
     date = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     header = [f"# commit: {commit_line()}", f"# date: {date}",
-              f"# {machine_line(numpy=True)}", f"# peers: {peer_versions(prefix)}"]
+              f"# {machine_line(numpy=True)}", f"# peers: {peer_versions(prefix)}",
+              f"# load average at the start: {load_average()}"]
     if args.quick:
         header.append("# quick run (benchmarks/run_all.py --quick): not for the README")
     RESULTS.mkdir(exist_ok=True)
