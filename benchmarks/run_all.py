@@ -46,6 +46,7 @@ QUICK_ARGS: dict[str, list[str]] = {
     "bench_bvh": ["--frames", "600", "--repeat", "2"],
     "bench_compress": ["--bones", "30", "--frames", "2000"],
     "bench_core": ["--bones", "30", "--frames", "2000", "--repeat", "2"],
+    "bench_foot_lock": ["--repeat", "1"],
     "bench_ik": ["--frames", "1000"],
     "bench_look_at": ["--frames", "1000"],
     "bench_preview": ["--repeat", "1"],
