@@ -67,6 +67,7 @@ FEET: dict[str, tuple[tuple[str, str | None], ...]] = {
     "kaykit": (("foot.l", "toes.l"), ("foot.r", "toes.r")),
     "mannequiny": (("foot.l", "ball.l"), ("foot.r", "ball.r")),
     "cmu": (("LeftFoot", "LeftToeBase"), ("RightFoot", "RightToeBase")),
+    "wizard": (("Foot.L", None), ("Foot.R", None)),  # IK controllers under the root
 }
 
 
