@@ -141,7 +141,8 @@ class _Declared(click.ParamType):
                 ctx: click.Context | None) -> Any:
         o = self.o
         if o.cli_parse:
-            click.Path(exists=True, dir_okay=False).convert(value, param, ctx)
+            if str(value).strip().lower() != "auto":  # 'auto' is a word, not a file
+                click.Path(exists=True, dir_okay=False).convert(value, param, ctx)
             value = resolve(o.cli_parse)(str(value), f"{self.command}: {o.cli_name} "
                                                       f"{str(value)!r}")
         elif o.kind == "strings":

@@ -75,6 +75,20 @@ def track_file(text: str, where: str) -> Any:
     return {"times": times, "points": points}
 
 
+def toml_contacts_file(text: str, where: str) -> Any:
+    """Foot contacts: ``auto``, or the content of a TOML contacts file (what
+    ``--print-contacts`` writes)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    import tomllib
+
+    content = _text(Path(text), where)
+    try:
+        return tomllib.loads(content)
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"{where}: not TOML ({exc})") from None
+
+
 def toml_map_file(text: str, where: str) -> Any:
     """A bone map: ``auto``, or the content of a TOML map file (what ``--print-map`` writes)."""
     if text.strip().lower() == "auto":

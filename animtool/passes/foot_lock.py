@@ -47,9 +47,10 @@ IK residuals.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -68,11 +69,17 @@ from animtool.core.clip import (
     uniform_times,
 )
 from animtool.core.humanoid import find_humanoid
-from animtool.core.legs import Leg, controller_frames, find_legs
-from animtool.core.rig import skeleton_height
+from animtool.core.legs import Leg, controller_frames, find_legs, lowest_heights, toe_of
+from animtool.core.rig import rig_height, skeleton_height
 from animtool.core.skeleton import Skeleton
+from animtool.core.transform import trs_to_matrix
 from animtool.errors import PassError, UsageError
-from animtool.metrics import foot_skate
+from animtool.metrics.stance import (
+    Stance,
+    detect_stances,
+    stance_skate,
+    stances_from_intervals,
+)
 from animtool.options import auto_to_empty, names_or_auto, option, show, speed
 from animtool.units import Length
 
@@ -82,13 +89,15 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 MODES = ("auto", "travel", "in-place")
-DEFAULT_HEIGHT = Length(0.012, relative=True)  # 1.2% of rig height: 2.1 cm on a 1.75 m rig
-DEFAULT_SLOW = Length(0.2, relative=True)  # per second: 0.35 m/s on a 1.75 m rig
+DEFAULT_HEIGHT = Length(0.015, relative=True)  # 1.5% of rig height: 2.6 cm on a 1.75 m rig
+DEFAULT_SLOW = Length(0.6, relative=True)  # per second: 1.05 m/s on a 1.75 m rig
 DEFAULT_BLEND = 0.1  # s, easing in before and out after each contact
 DEFAULT_MIN_CONTACT = 0.05  # s, shorter low-and-slow runs are not contacts
 DEFAULT_SOFTEN = 0.995  # fraction of the leg's reach where the knee starts easing straight
-DEFAULT_RATE = 60.0  # Hz, the grid solved besides the clip's keys
-SLOW_GROUND = 0.5  # in place: slow is also anything within half the ground speed of it
+DEFAULT_RATE = 120.0  # Hz, the grid solved besides the clip's keys (where players sample)
+LEAVE_RATIO = 2.0  # a foot is up again above this many times ``height`` (hysteresis)
+CORRECTIONS = 4  # solves on a chain with non-uniform scales (each aims by the last error)
+RESUME_RATIO = 0.75  # a sliding foot is planted again below this fraction of ``slow``
 TRAVEL = 0.25  # of rig height: hips moving further than this over the ground travel
 UP = np.array([0.0, 1.0, 0.0])  # glTF +Y up
 UP.flags.writeable = False
@@ -118,7 +127,11 @@ class FootLockOptions:
         min_contact: seconds a foot must stay low and slow to count as planted (default 0.05).
         soften: fraction of the leg's reach where the knee starts easing straight, (0, 1]
             (default 0.995; 1: exact, the knee may pop straight).
-        rate: Hz of the grid solved besides the clip's keys (default 60).
+        rate: Hz of the grid solved besides the clip's keys (default 120).
+        contacts: ``None`` / ``"auto"`` (detected) or ``{clip: {foot: ((start, end), ...)}}``
+            seconds: the stances of the clips listed (the others are detected).
+        adjust_hips: lower the hips smoothly where a planted foot is out of reach.
+        print_contacts: the path the command writes the stances' TOML to (``None``: not).
     """
 
     clips: tuple[str, ...] = option(
@@ -140,7 +153,7 @@ class FootLockOptions:
         DEFAULT_HEIGHT,
         help="A foot is low when it is within this of its lowest point in the clip.")
     slow: Length = option(  # per second
-        DEFAULT_SLOW, kind="value", parse=speed, toml_default="20%/s", metavar="LEN/s",
+        DEFAULT_SLOW, kind="value", parse=speed, toml_default="60%/s", metavar="LEN/s",
         type_note="speed like '20%/s' (of rig height), '1.4m/s' or 1.4 (scene units/s)",
         range_note="> 0", help="A foot is slow when its speed over the ground (in place: "
         "relative to the ground, or within half the ground speed) is under this.")
@@ -164,6 +177,23 @@ class FootLockOptions:
         "knee may pop).")
     rate: float = option(DEFAULT_RATE, unit="Hz", minimum=0.0, min_open=True,  # Hz
                          help="Grid solved besides the clip's keys.")
+    contacts: Any = option(
+        None, kind="value", parse=lambda v: parse_contacts(v), metavar="auto|FILE",
+        default_text="auto", cli_parse="animtool.cli.readers:toml_contacts_file",
+        type_note="'auto' or a table clip = { foot = [[start, end], ...] } (seconds)",
+        example={"Walk": {"LeftFoot": [[0.0, 0.6], [1.0, 1.6]]}},
+        cli_help="The stances: auto (detected) or a TOML contacts file (what --print-contacts "
+        "writes: per clip and foot the stance intervals in seconds; clips it does not list "
+        "are detected).",
+        help="The stances: auto (detected) or a table per clip and foot of stance intervals "
+        "[start, end] in seconds (what --print-contacts writes); clips it does not list are "
+        "detected.")
+    adjust_hips: bool = option(
+        False, help="Lower the hips a little (smoothly) where a planted foot would otherwise "
+        "be out of the leg's reach.")
+    print_contacts: str | None = option(
+        None, kind="output", from_report="contacts_toml", metavar="PATH",
+        help="Write the stances used as TOML to PATH (to edit and give back with --contacts).")
 
     def __post_init__(self) -> None:
         for name in ("clips", "feet"):
@@ -212,6 +242,13 @@ class FootLockOptions:
             out.append(f"soften: expected a fraction in (0, 1], got {self.soften!r}")
         if not (_number(self.rate) and self.rate > 0):
             out.append(f"rate: expected a positive number of Hz, got {self.rate!r}")
+        if self.contacts not in (None, "auto"):
+            try:
+                parse_contacts(self.contacts)
+            except ValueError as exc:
+                out.append(f"contacts: {exc}")
+        if not isinstance(self.adjust_hips, bool):
+            out.append(f"adjust_hips: expected true or false, got {self.adjust_hips!r}")
         return out
 
 
@@ -223,11 +260,15 @@ def _number(v: Any) -> bool:
 # ---------------------------------------------------------------------------- report
 @dataclass
 class Contact:
+    """One stance of one foot: frames (inclusive) and seconds; ``ground_velocity``: the
+    ground's horizontal velocity under it (zero on travelling clips), scene units/s."""
+
     foot: str
     start_frame: int
     end_frame: int
     start: float  # s
     end: float  # s
+    ground_velocity: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -261,6 +302,8 @@ class ClipReport:
     keys_before: int = 0
     keys_after: int = 0
     seconds: float = 0.0
+    feet_skate: list[dict[str, Any]] = field(default_factory=list)  # per foot: before, after
+    hips_lowered: float = 0.0  # largest lowering of the hips by adjust_hips, scene units
 
     def as_dict(self) -> dict[str, Any]:
         out = dict(self.__dict__)
@@ -275,9 +318,10 @@ class FootLockReport:
     slow: float
     feet: list[dict[str, Any]]
     clips: list[ClipReport]
+    contacts_toml: str = ""  # the stances as a contacts file (what --print-contacts writes)
 
     def as_dict(self) -> dict[str, Any]:
-        out = {k: v for k, v in self.__dict__.items() if k != "clips"}
+        out = {k: v for k, v in self.__dict__.items() if k not in ("clips", "contacts_toml")}
         out["clips"] = [c.as_dict() for c in self.clips]
         return out
 
@@ -304,8 +348,10 @@ def run(asset: Asset, options: FootLockOptions | None = None
         usage.append(f"no clip named {', '.join(repr(n) for n in missing)}; the asset has {have}")
     sk = asset.scene
     legs: list[Leg] = []
+    selected = [c for c in asset.clips if not options.clips or c.name in options.clips]
     if not usage:
-        legs, why = find_legs(sk, options.feet, options.legs)
+        legs, why = find_legs(sk, options.feet, options.legs, _poses(sk, selected),
+                              rig_height(asset))
         if why and options.legs:
             usage += why  # legs named by hand: a usage error, each naming its bone
         elif why and options.feet and any(w.startswith("no bone named") for w in why):
@@ -317,26 +363,70 @@ def run(asset: Asset, options: FootLockOptions | None = None
     height = skeleton_height(asset, int(sk.nodes[legs[0].foot]))
     low = options.height.resolve(height)
     slow = options.slow.resolve(height)
+    contacts = _contact_table(parse_contacts(options.contacts), selected,
+                              [sk.names[leg.foot] for leg in legs])
     reports = []
     new_clips: dict[str, Clip] = {}
-    for clip in asset.clips:
-        if options.clips and clip.name not in options.clips:
-            continue
+    for clip in selected:
         began = time.perf_counter()
-        new, rep = _Lock(asset, clip, legs, options, height, low, slow).run()
+        new, rep = _Lock(asset, clip, legs, options, height, low, slow,
+                         contacts.get(clip.name)).run()
         rep.seconds = time.perf_counter() - began
         reports.append(rep)
         if new is not None:
             new_clips[clip.name] = new
     out = asset.with_clips([new_clips.get(c.name, c) for c in asset.clips])
-    return out, FootLockReport(height, low, slow, [leg.describe(sk) for leg in legs], reports)
+    report = FootLockReport(height, low, slow, [leg.describe(sk) for leg in legs], reports)
+    report.contacts_toml = contacts_toml(report)
+    return out, report
+
+
+STRUCTURE_RATE = 20.0  # Hz, the poses legs are found on by structure
+
+
+def _poses(sk: Skeleton, clips: list[Clip]) -> FloatArray:
+    """``(F, B, 4, 4)`` world poses of the clips at :data:`STRUCTURE_RATE` (the rest pose when
+    there is no clip)."""
+    parts = []
+    for clip in clips:
+        pose = clip.sample(sk, uniform_times(clip.start, clip.end, STRUCTURE_RATE))
+        parts.append(sk.world_matrices(pose.translation, pose.rotation, pose.scale))
+    return np.concatenate(parts) if parts else sk.rest_world_matrices()[None]
+
+
+def _contact_table(table: Any, clips: list[Clip], feet: list[str]
+                   ) -> dict[str, list[list[tuple[float, float]]]]:
+    """The contacts file's intervals per clip, per foot in leg order (clips it does not list
+    are detected); UsageError naming the clip or foot it lists that is not there."""
+    if not table or table == "auto":
+        return {}
+    problems = []
+    out: dict[str, list[list[tuple[float, float]]]] = {}
+    names = {c.name for c in clips}
+    for clip, by_foot in table.items():
+        if clip not in names:
+            problems.append(f"contacts: clip {clip!r} is not one of the clips processed "
+                            f"({', '.join(map(repr, sorted(names)))})")
+            continue
+        unknown = [f for f in by_foot if f not in feet]
+        if unknown:
+            problems.append(f"contacts: clip {clip!r}: no leg ends at "
+                            f"{', '.join(map(repr, unknown))} (the feet are "
+                            f"{', '.join(map(repr, feet))})")
+            continue
+        out[clip] = [list(by_foot.get(f, ())) for f in feet]
+    if problems:
+        raise UsageError(f"{NAME}: " + "; ".join(problems))
+    return out
 
 
 class _Lock:
     def __init__(self, asset: Asset, clip: Clip, legs: list[Leg], options: FootLockOptions,
-                 height: float, low: float, slow: float) -> None:
+                 height: float, low: float, slow: float,
+                 given: list[list[tuple[float, float]]] | None = None) -> None:
         self.asset, self.clip, self.legs, self.options = asset, clip, legs, options
         self.height, self.low, self.slow = height, low, slow
+        self.given = given
         self.sk = asset.scene
 
     def run(self) -> tuple[Clip | None, ClipReport]:
@@ -346,45 +436,50 @@ class _Lock:
         times = distinct_times(np.concatenate([clip.key_times(),
                                                uniform_times(clip.start, clip.end, opt.rate)]))
         pose = clip.sample(sk, times)
-        for leg in self.legs:
-            problem = scale_problem(leg.chain, pose)
-            if problem is not None:
-                raise PassError(f"{NAME}: clip {clip.name!r}: {problem}")
         world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
         feet = np.stack([world[:, leg.foot, :3, 3] for leg in self.legs], axis=1)  # (F, K, 3)
+        toes = self._toes(world)
         mode = opt.mode if opt.mode != "auto" else self._mode(world)
-        ground = self._ground_velocity(times, feet, mode)
-        contacts = self._contacts(times, feet, ground)
+        stances = self._stances(times, feet, toes, mode)
+        speeds = [float(np.linalg.norm(s.velocity)) for foot in stances for s in foot]
+        ground = (np.mean([s.velocity for foot in stances for s in foot], axis=0)
+                  if speeds else np.zeros(3))
         report = ClipReport(clip.name, "locked", mode=mode, frames=len(times),
-                            ground_speed=float(np.linalg.norm(ground)),
+                            ground_speed=float(np.median(speeds)) if speeds else 0.0,
                             ground_direction=(ground / max(np.linalg.norm(ground), 1e-300)
                                               ).tolist() if np.linalg.norm(ground) > 0
                             else [0.0, 0.0, 0.0])
-        if not any(len(c) for c in contacts):
+        for k, leg in enumerate(self.legs):
+            for st in stances[k]:
+                report.contacts.append(Contact(sk.names[leg.foot], st.start, st.end, st.t0,
+                                               st.t1, (st.velocity).tolist()))
+        if not any(len(c) for c in stances):
             report.status, report.reason = "skipped", "no foot contact found"
             return None, report
         tracks: list[Track] = []
         residuals: list[FloatArray] = []
         for k, leg in enumerate(self.legs):
-            if not len(contacts[k]):
+            if not len(stances[k]):
                 continue
-            weight, target = self._holds(times, feet[:, k], contacts[k], ground)
+            weight, target = self._holds(times, feet[:, k], toes[:, k], stances[k])
             new_tracks, res, names, resampled = self._solve_leg(leg, times, pose, world,
                                                                 weight, target)
             tracks += new_tracks
             residuals.append(res)
             report.changed += names
             report.resampled += resampled
-            for a, b in contacts[k]:
-                report.contacts.append(Contact(sk.names[leg.foot], int(a), int(b),
-                                               float(times[a]), float(times[b])))
         new_clip = replace_tracks(clip, tracks)
         after_pose = new_clip.sample(sk, times)
         after_world = sk.world_matrices(after_pose.translation, after_pose.rotation,
                                         after_pose.scale)
         after = np.stack([after_world[:, leg.foot, :3, 3] for leg in self.legs], axis=1)
-        report.skate_before = self._skate(times, feet, contacts, ground)
-        report.skate_after = self._skate(times, after, contacts, ground)
+        before_k = stance_skate(times, feet, stances, toes)
+        after_k = stance_skate(times, after, stances, self._toes(after_world))
+        report.feet_skate = [{"foot": sk.names[leg.foot], "stances": len(stances[k]),
+                              "before": float(before_k[k]), "after": float(after_k[k])}
+                             for k, leg in enumerate(self.legs)]
+        report.skate_before = float(before_k.sum())
+        report.skate_after = float(after_k.sum())
         report.skate_cut = (1.0 - report.skate_after / report.skate_before
                             if report.skate_before > 1e-9 * self.height else 0.0)
         res_all = np.concatenate(residuals) if residuals else np.zeros(1)
@@ -407,80 +502,82 @@ class _Lock:
         return "travel" if np.linalg.norm(flat[-1] - flat[0]) > TRAVEL * self.height \
             else "in-place"
 
-    def _ground_velocity(self, times: FloatArray, feet: FloatArray, mode: str) -> FloatArray:
-        if mode == "travel":
-            return np.zeros(3)
-        v = _velocity(times, feet)
-        flat_v = v - (v @ UP)[..., None] * UP
-        h = feet @ UP
-        planted = (h - h.min(axis=0)) < self.low  # first guess: low feet
-        mean = np.zeros(3)
-        for _ in range(3):  # then: feet low and slow relative to the last estimate
-            if not planted.any():
-                break
-            mean = flat_v[planted].mean(axis=0)
-            planted = self._planted(times, feet, mean)
-        if self.options.speed is None:
-            return mean
-        n = np.linalg.norm(mean)
-        direction = mean / n if n > 0 else np.array([0.0, 0.0, -1.0])  # feet glide back (-Z)
-        return direction * self.options.speed.resolve(self.height)
-
-    def _planted(self, times: FloatArray, feet: FloatArray,
-                 ground: FloatArray) -> NDArray[np.bool_]:
-        """``(F, K)``: each foot near its lowest height and slow relative to the ground."""
-        v = _velocity(times, feet) - ground
-        speed = np.linalg.norm(v - (v @ UP)[..., None] * UP, axis=-1)
-        h = feet @ UP
-        # in place, a planted foot may wander about the ground speed by half of it
-        slow = max(self.slow, SLOW_GROUND * float(np.linalg.norm(ground)))
-        return ((h - h.min(axis=0)) < self.low) & (speed < slow)
-
-    def _contacts(self, times: FloatArray, feet: FloatArray,
-                  ground: FloatArray) -> list[list[tuple[int, int]]]:
-        planted = self._planted(times, feet, ground)
-        out = []
-        for k in range(feet.shape[1]):
-            runs = _runs(planted[:, k])
-            out.append([(a, b) for a, b in runs
-                        if times[b] - times[a] >= self.options.min_contact - 1e-9])
+    def _toes(self, world: FloatArray) -> FloatArray:
+        """``(F, K, 3)`` each foot's end joint (NaN for feet without one, and controllers)."""
+        low = lowest_heights(world)
+        out = np.full((len(world), len(self.legs), 3), np.nan)
+        for k, leg in enumerate(self.legs):
+            toe = None if leg.controller else toe_of(self.sk, leg.foot, low)
+            if toe is not None:
+                out[:, k] = world[:, toe, :3, 3]
         return out
 
-    def _holds(self, times: FloatArray, foot: FloatArray, contacts: list[tuple[int, int]],
-               ground: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Per frame the weight ``(F,)`` and the hold point ``(F, 3)`` of the nearest contact."""
-        starts = np.array([times[a] for a, _ in contacts])
-        ends = np.array([times[b] for _, b in contacts])
-        mids = 0.5 * (starts + ends)
-        anchors = np.zeros((len(contacts), 3))
-        for c, (a, b) in enumerate(contacts):  # a loop over contacts, not frames
-            seg = slice(a, b + 1)
-            anchors[c] = (foot[seg] - np.outer(times[seg] - mids[c], ground)).mean(axis=0)
-        gap = np.maximum(starts[None] - times[:, None], times[:, None] - ends[None])  # (F, C)
-        gap = np.maximum(gap, 0.0)
-        nearest = np.argmin(gap, axis=1)
-        d = gap[np.arange(len(times)), nearest]
-        blend = self.options.blend
-        if blend > 0:
-            x = np.clip(1.0 - d / blend, 0.0, 1.0)
-            weight = x * x * (3.0 - 2.0 * x)
+    def _stances(self, times: FloatArray, feet: FloatArray, toes: FloatArray,
+                 mode: str) -> list[list[Stance]]:
+        opt, h = self.options, self.height
+        common: dict[str, Any] = {"toes": toes, "travel": mode == "travel",
+                                  "enter": self.low / h, "leave": LEAVE_RATIO * self.low / h,
+                                  "slow": self.slow / h}
+        if self.given is not None:
+            stances = stances_from_intervals(times, feet, h, self.given, **common)
         else:
-            weight = (d <= 0).astype(np.float64)
-        target = anchors[nearest] + np.outer(times - mids[nearest], ground)
-        # held over the ground only: the foot keeps its animated height (heel strike, roll)
-        target += np.outer((foot - target) @ UP, UP)
-        return weight, target
+            stances = detect_stances(times, feet, h, resume=RESUME_RATIO * self.slow / h,
+                                     min_duration=opt.min_contact, **common)
+        if opt.speed is not None and mode != "travel":  # the ground speed given
+            speed = opt.speed.resolve(h)
+            for foot in stances:
+                for i, st in enumerate(foot):
+                    n = float(np.linalg.norm(st.velocity))
+                    d = st.velocity / n if n > 0 else np.array([0.0, 0.0, -1.0])
+                    foot[i] = replace(st, velocity=d * speed)
+        return stances
 
-    def _skate(self, times: FloatArray, feet: FloatArray, contacts: list[list[tuple[int, int]]],
-               ground: FloatArray) -> float:
-        moving = feet - times[:, None, None] * ground  # the frame moving with the ground
-        flat = moving - (moving @ UP)[..., None] * UP
-        xz = flat[..., [0, 2]]
-        inside = np.ones(feet.shape[:2])
-        for k, runs in enumerate(contacts):
-            for a, b in runs:
-                inside[a:b + 1, k] = 0.0
-        return foot_skate(inside, xz, np.full(feet.shape[1], 0.5))
+    def _holds(self, times: FloatArray, foot: FloatArray, toe: FloatArray,
+               stances: list[Stance]) -> tuple[FloatArray, FloatArray]:
+        """Per frame the weight ``(F,)`` and the foot's goal ``(F, 3)``.
+
+        In each stance the planted point (the foot joint while it is down, else the toe) is
+        held over the ground, moving at the stance's ground velocity; when the planted point
+        changes (heel-strike to toe roll, toe-off), the new one is held where the held foot
+        puts it, so the correction is continuous. The foot keeps its animated height and
+        rotation: its goal is the animated foot moved horizontally by the correction, which
+        is kept at its end values outside the stance while the weight eases out."""
+        n = len(times)
+        toe = np.where(np.isfinite(toe), toe, foot)
+        total = np.zeros(n)
+        acc = np.zeros((n, 3))
+        blend = self.options.blend
+        for st in stances:
+            a, b = st.start, st.end
+            t = times[a:b + 1]
+            mid = 0.5 * (st.t0 + st.t1)
+            point = np.where(st.heel[:, None], foot[a:b + 1], toe[a:b + 1])
+            drift = np.outer(t - mid, st.velocity)
+            corr = np.zeros((b - a + 1, 3))
+            cuts = np.flatnonzero(np.diff(st.heel.astype(np.int8))) + 1
+            edges = [0, *cuts.tolist(), b - a + 1]
+            for i, (lo, hi) in enumerate(itertools.pairwise(edges)):  # planted-point changes
+                if i == 0:
+                    hold = (point[lo:hi] - drift[lo:hi]).mean(axis=0)
+                else:
+                    hold = point[lo] + corr[lo - 1] - drift[lo]
+                corr[lo:hi] = hold + drift[lo:hi] - point[lo:hi]
+            corr -= np.outer(corr @ UP, UP)
+            full = np.zeros((n, 3))
+            full[:a] = corr[0]
+            full[a:b + 1] = corr
+            full[b + 1:] = corr[-1]
+            gap = np.maximum(np.maximum(st.t0 - times, times - st.t1), 0.0)
+            if blend > 0:
+                x = np.clip(1.0 - gap / blend, 0.0, 1.0)
+                w = x * x * (3.0 - 2.0 * x)
+            else:
+                w = (gap <= 0).astype(np.float64)
+            total += w
+            acc += w[:, None] * full
+        weight = np.minimum(total, 1.0)
+        corr_all = acc / np.maximum(total, 1e-300)[:, None]
+        return weight, foot + corr_all
 
     # ------------------------------------------------------------------ solving
     def _solve_leg(self, leg: Leg, times: FloatArray, pose: Any, world: FloatArray,
@@ -500,16 +597,26 @@ class _Lock:
             goal = hold + (tip - world[idx, leg.foot, :3, 3])
         else:
             goal = hold
-        local = frames.to_local(goal)
         scale = np.cbrt(np.abs(np.linalg.det(frames.parent_inverse[:, :3, :3])))
-        result = ik.two_bone(frames.rotations, frames.offsets, frames.root, local,
-                             mid_axis=frames.bend_axes(), soften=float(self.options.soften),
-                             tolerance=1e-5 * self.height * scale)
+        axes = frames.bend_axes()
+        aim = goal
+        exact = scale_problem(leg.chain, sub_pose) is not None  # stretchy bones (mannequiny)
+        for _ in range(CORRECTIONS if exact else 1):
+            result = ik.two_bone(frames.rotations, frames.offsets, frames.root,
+                                 frames.to_local(aim), mid_axis=axes,
+                                 soften=float(self.options.soften),
+                                 tolerance=1e-5 * self.height * scale)
+            if not exact:
+                reached = frames.effector_world(result.rotations)
+                break
+            # a non-uniform scale on the chain: the solve treats it as uniform; aim again by
+            # the error of the exact forward kinematics
+            reached = _effector_fk(leg, sub_pose, world[idx], result.rotations)
+            aim = aim + (goal - reached)
         w = weight[idx]
         rotations = ik.blend(frames.rotations, result.rotations, w)
         full = w >= 1.0
-        reached = np.linalg.norm(frames.effector_world(result.rotations) - goal, axis=-1)
-        residual = reached[full]
+        residual = np.linalg.norm(reached - goal, axis=-1)[full]
         tracks: list[Track] = []
         names: list[str] = []
         resampled: list[str] = []
@@ -546,23 +653,21 @@ class _Lock:
         return tracks, residual, names, resampled
 
 
+def _effector_fk(leg: Leg, pose: Any, world: FloatArray, rotations: FloatArray) -> FloatArray:
+    """``(F, 3)`` world position of the leg's effector (the foot, or the shin's tip on
+    controller rigs) with the chain's local rotations ``(F, 2, 4)``, scales as they are."""
+    joints = leg.chain.joints
+    par = int(leg.chain.parent)
+    m = world[:, par] if par >= 0 else np.broadcast_to(np.eye(4), (len(rotations), 4, 4))
+    for j, bone in enumerate(joints):
+        m = m @ trs_to_matrix(pose.translation[:, bone], rotations[:, j], pose.scale[:, bone])
+    point = np.append(leg.tip, 1.0) if leg.tip is not None else \
+        np.concatenate([pose.translation[:, leg.foot], np.ones((len(m), 1))], axis=1)
+    return np.einsum("fij,fj->fi", m, np.broadcast_to(point, (len(m), 4)))[:, :3]
+
+
 def _take(pose: Any, idx: IntArray) -> Any:
     return Pose(pose.translation[idx], pose.rotation[idx], pose.scale[idx])
-
-
-def _velocity(times: FloatArray, p: FloatArray) -> FloatArray:
-    if len(times) < 2:
-        return np.zeros_like(p)
-    return np.gradient(p, times, axis=0)
-
-
-def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
-    """``(first, last)`` frame of every run of True in ``mask`` (inclusive)."""
-    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
-    d = np.diff(m)
-    starts = np.flatnonzero(d == 1)
-    ends = np.flatnonzero(d == -1) - 1
-    return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
 def _bake(clip: Clip, sk: Skeleton, bone: int, path: str, times: FloatArray,
@@ -631,6 +736,60 @@ def parse_legs(value: Any) -> tuple[tuple[str, str, str], ...]:
                              "pipeline also takes [thigh, shin, foot])")
         out.append(tuple(n.strip() for n in names))
     return tuple(out)  # type: ignore[return-value]
+
+
+def parse_contacts(value: Any) -> Any:
+    """``"auto"`` or a contacts table ``{clip: {foot: [[start, end], ...]}}`` (seconds; the
+    file's ``[contacts]`` table or the table itself) -> ``{clip: {foot: ((s, e), ...)}}``."""
+    if value is None or value == "auto":
+        return value
+    if isinstance(value, dict) and set(value) == {"contacts"}:
+        value = value["contacts"]
+    if not isinstance(value, dict):
+        raise ValueError(f"expected 'auto' or a table clip = {{ foot = [[start, end], ...] }} "
+                         f"(the file --print-contacts writes), got {show(value)}")
+    out: dict[str, dict[str, tuple[tuple[float, float], ...]]] = {}
+    for clip, feet in value.items():
+        where = f"/contacts/{clip}"
+        if not isinstance(feet, dict):
+            raise ValueError(f"at {where}: expected a table foot = [[start, end], ...], got "
+                             f"{show(feet)}")
+        out[clip] = {}
+        for foot, spans in feet.items():
+            if not isinstance(spans, list | tuple):
+                raise ValueError(f"at {where}/{foot}: expected an array of [start, end] "
+                                 f"seconds, got {show(spans)}")
+            got = []
+            for i, span in enumerate(spans):
+                ok = (isinstance(span, list | tuple) and len(span) == 2
+                      and all(_number(x) for x in span) and 0 <= span[0] <= span[1])
+                if not ok:
+                    raise ValueError(f"at {where}/{foot}/{i}: expected [start, end] seconds "
+                                     f"with 0 <= start <= end, got {show(span)}")
+                got.append((float(span[0]), float(span[1])))
+            out[clip][foot] = tuple(got)
+    return out
+
+
+def _toml_key(name: str) -> str:
+    return name if all(c.isalnum() or c in "_-" for c in name) and name else \
+        '"' + name.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def contacts_toml(report: FootLockReport) -> str:
+    """The stances of ``report`` as a contacts file (``--contacts`` reads it back)."""
+    lines = ["# foot-lock contacts: per clip and foot, the stance intervals [start, end] in "
+             "seconds.", "# Edit and give back with --contacts FILE.", ""]
+    for c in report.clips:
+        if not c.contacts and c.status != "locked":
+            continue
+        lines.append(f"[contacts.{_toml_key(c.name)}]")
+        for f in report.feet:
+            spans = [x for x in c.contacts if x.foot == f["foot"]]
+            text = ", ".join(f"[{x.start:.4f}, {x.end:.4f}]" for x in spans)
+            lines.append(f"{_toml_key(f['foot'])} = [{text}]")
+        lines.append("")
+    return "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------- command hooks
