@@ -210,15 +210,11 @@ def lowest_heights(world: FloatArray) -> FloatArray:
 
 
 def toe_of(sk: Skeleton, foot: int, low: FloatArray) -> int | None:
-    """The foot's end joint: down the foot's children, always the lowest (``low`` ``(B,)``
-    lowest heights); ``None`` for a foot without children."""
-    toe = None
-    b = foot
-    while len(sk.children(b)):
-        kids = [int(k) for k in sk.children(b)]
-        b = min(kids, key=lambda k: low[k])
-        toe = b
-    return toe
+    """The foot's toe: the lowest of its children (``low`` ``(B,)`` lowest heights; the ball
+    of the foot, about which it rolls at toe-off, not the toe's tip), ``None`` for a foot
+    without children."""
+    kids = [int(k) for k in sk.children(foot)]
+    return min(kids, key=lambda k: low[k]) if kids else None
 
 
 def structural_legs(sk: Skeleton, world: FloatArray, height: float) -> list[Leg]:

@@ -18,11 +18,10 @@ run over feet and stances only):
    (then refined over its frames slower than ``slow`` relative to it), never one figure for the
    whole clip; a walk that slows down keeps its stances. The planted point is the foot joint
    while it is down, else the toe. A down run is trimmed at both ends to where that point
-   moves slower than ``resume`` relative to the ground (the landing and the push-off); a speed
+   moves slower than ``resume`` relative to the ground (in place: or than the ground's own
+   speed, a swinging foot moving at about twice it) -- the landing and the push-off; a speed
    spike inside it (noisy capture) does not split it.
-4. **Minimum duration**: runs shorter than ``min_duration`` seconds are dropped, and so are
-   runs where the foot joint itself never comes down (the toe-off of a step the clip does not
-   show).
+4. **Minimum duration**: runs shorter than ``min_duration`` seconds are dropped.
 
 Heights are along +Y (glTF up). Lengths in scene units, speeds in scene units per second.
 """
@@ -37,9 +36,9 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-GROUND_PERCENTILE = 1.0  # % of frames below a foot's ground level (robust to single dips)
-ENTER = 0.015  # of rig height: a foot (or toe) this close to its ground comes down
-LEAVE = 0.03  # of rig height: it is up again when foot and toe are both above this
+GROUND_PERCENTILE = 5.0  # % of frames below a foot's ground level (robust to stray frames)
+ENTER = 0.015  # of rig height: a foot joint (or toe) this close to its ground comes down
+LEAVE = 0.0225  # of rig height: it is up again above this
 SLOW = 0.6  # rig heights per second relative to the ground: a faster planted point slides off
 RESUME = 0.45  # rig heights per second: a sliding point is planted again below this
 MIN_DURATION = 0.05  # s, shorter runs are not stances
@@ -56,8 +55,9 @@ class Stance:
         t0, t1: their times, seconds.
         velocity: ``(3,)`` the ground's horizontal velocity during the phase (zero on
             travelling clips), scene units per second.
-        heel: ``(end - start + 1,)`` True where the foot joint itself is down (else the toe
-            is the planted point).
+        heel: ``(end - start + 1,)`` True where the foot joint itself (the heel) is down.
+        toe: ``(end - start + 1,)`` True where the toe is down (never for a foot without a
+            toe). Every frame has one of them down.
     """
 
     start: int
@@ -66,6 +66,7 @@ class Stance:
     t1: float
     velocity: FloatArray
     heel: BoolArray
+    toe: BoolArray
 
     @property
     def duration(self) -> float:
@@ -126,30 +127,40 @@ def detect_stances(
         height: the rig height; ``enter``, ``leave`` are fractions of it, ``slow``, ``resume``
             fractions of it per second.
         toes: ``(F, K, 3)`` world positions of each foot's toe (end joint), or ``None``; a
-            row of NaN for a foot without one.
+            column of NaN for a foot without one.
         travel: ``True`` when the character moves over a still ground; ``False`` for in-place
             clips (the ground velocity is estimated per stance).
     """
-    t, heel, v_point, h, ht, has_toe = _planted_points(times, feet, height, toes, enter, leave)
+    t, heel, toe, v_point, h = _contact_points(times, feet, height, toes, enter, leave)
     out: list[list[Stance]] = []
     for k in range(h.shape[1]):
-        value = np.minimum(h[:, k], ht[:, k]) if has_toe[k] else h[:, k]
-        down = _close_gaps(t, hysteresis(value / height, enter, leave), min_duration)
+        down = _close_gaps(t, heel[:, k] | toe[:, k], min_duration)
         stances: list[Stance] = []
         for a, b in runs(down):
             seg = slice(a, b + 1)
             g = _ground(v_point[seg, k], travel, slow * height, heel[seg, k])
             rel = np.linalg.norm(v_point[seg, k] - g, axis=-1) / height
-            slow_at = np.flatnonzero(rel < resume)  # trimmed to where it is slow at the ends
+            # trimmed to where it is slow at the ends; in place, a planted foot moves at about
+            # the ground's velocity, a swinging one at about twice it: within the ground's
+            # own speed of it is planted
+            limit = max(resume, float(np.linalg.norm(g)) / height)
+            slow_at = np.flatnonzero(rel < limit)
             if not len(slow_at):
                 continue
             s, e = a + int(slow_at[0]), a + int(slow_at[-1])
-            if t[e] - t[s] < min_duration - 1e-9 or h[s:e + 1, k].min() >= enter * height:
-                continue  # too short, or the toe alone (the clip begins at toe-off)
-            stances.append(Stance(s, e, float(t[s]), float(t[e]), g.copy(),
-                                  heel[s:e + 1, k].copy()))
+            if t[e] - t[s] < min_duration - 1e-9:
+                continue
+            stances.append(_stance(t, s, e, g, heel[:, k], toe[:, k]))
         out.append(stances)
     return out
+
+
+def _stance(t: FloatArray, s: int, e: int, g: FloatArray, heel: BoolArray,
+            toe: BoolArray) -> Stance:
+    seg = slice(s, e + 1)
+    h, q = heel[seg].copy(), toe[seg].copy()
+    h |= ~(h | q)  # a frame of the stance with neither down (a gap closed): the heel holds
+    return Stance(s, e, float(t[s]), float(t[e]), g.copy(), h, q)
 
 
 def stances_from_intervals(
@@ -165,9 +176,9 @@ def stances_from_intervals(
     slow: float = SLOW,
 ) -> list[list[Stance]]:
     """Stances given as ``(t0, t1)`` seconds per foot (a user's contacts file): each from the
-    first frame at or after ``t0`` to the last at or before ``t1``; ground velocity, planted
-    point as :func:`detect_stances` finds them (no splitting, no minimum duration)."""
-    t, heel, v_point, _, _, _ = _planted_points(times, feet, height, toes, enter, leave)
+    first frame at or after ``t0`` to the last at or before ``t1``; ground velocity, heel and
+    toe as :func:`detect_stances` finds them (no trimming, no minimum duration)."""
+    t, heel, toe, v_point, _ = _contact_points(times, feet, height, toes, enter, leave)
     out: list[list[Stance]] = []
     for k, foot in enumerate(intervals):
         stances = []
@@ -177,39 +188,38 @@ def stances_from_intervals(
             if b < a:
                 continue
             g = _ground(v_point[a:b + 1, k], travel, slow * height, heel[a:b + 1, k])
-            stances.append(Stance(a, b, float(t[a]), float(t[b]), g, heel[a:b + 1, k].copy()))
+            stances.append(_stance(t, a, b, g, heel[:, k], toe[:, k]))
         out.append(stances)
     return out
 
 
-def _planted_points(times: FloatArray, feet: FloatArray, height: float,
+def _contact_points(times: FloatArray, feet: FloatArray, height: float,
                     toes: FloatArray | None, enter: float, leave: float
-                    ) -> tuple[FloatArray, BoolArray, FloatArray, FloatArray, FloatArray,
-                               BoolArray]:
-    """Times, where the foot joint is the planted point ``(F, K)``, the planted point's
-    horizontal velocity ``(F, K, 3)``, foot and toe heights above their grounds ``(F, K)``
-    and which feet have a toe ``(K,)``."""
+                    ) -> tuple[FloatArray, BoolArray, BoolArray, FloatArray, FloatArray]:
+    """Times; where the foot joint (heel) and the toe are down ``(F, K)`` each (hysteresis
+    on their heights above their own grounds; never for a foot without a toe); the planted
+    point's horizontal velocity ``(F, K, 3)`` (the heel's while it is down, else the toe's);
+    the foot joints' heights above their grounds ``(F, K)``."""
     t = np.asarray(times, dtype=np.float64)
     p = np.asarray(feet, dtype=np.float64)
     n_feet = p.shape[1]
     h = p @ UP
     h = h - ground_levels(h)
     vel = horizontal_velocity(t, p)
+    heel = np.stack([hysteresis(h[:, k] / height, enter, leave) for k in range(n_feet)],
+                    axis=1) if n_feet else np.zeros(h.shape, dtype=bool)
+    toe = np.zeros(h.shape, dtype=bool)
+    v_point = vel
     if toes is not None:
         q = np.asarray(toes, dtype=np.float64)
         has_toe = np.isfinite(q).all(axis=(0, 2))
         q = np.where(has_toe[None, :, None], q, p)
         ht = q @ UP
         ht = ht - ground_levels(ht)
-        vel_toe = horizontal_velocity(t, q)
-    else:
-        has_toe = np.zeros(n_feet, dtype=bool)
-        ht, vel_toe = h, vel
-    # the planted point: the foot joint while it is down (the heel lifts: the toe), always
-    # the foot joint for a foot without a toe
-    heel = (h < enter * height) | ~has_toe[None]
-    v_point = np.where(heel[..., None], vel, vel_toe)
-    return t, heel, v_point, h, ht, has_toe
+        for k in np.flatnonzero(has_toe):
+            toe[:, k] = hysteresis(ht[:, k] / height, enter, leave)
+        v_point = np.where(heel[..., None], vel, horizontal_velocity(t, q))
+    return t, heel, toe, v_point, h
 
 
 def _close_gaps(times: FloatArray, mask: BoolArray, gap: float) -> BoolArray:
@@ -246,23 +256,24 @@ def stance_mask(stances: list[list[Stance]], frames: int) -> BoolArray:
 
 def stance_skate(times: FloatArray, feet: FloatArray, stances: list[list[Stance]],
                  toes: FloatArray | None = None) -> FloatArray:
-    """``(K,)`` horizontal distance the planted point of each foot (the foot joint while it is
-    down, else the toe ``(F, K, 3)`` when given) travels inside its stances relative to the
-    ground (each stance's own ground velocity), scene units. Steps where the planted point
-    changes are not counted (the foot rolls from heel to toe there)."""
+    """``(K,)`` horizontal distance each foot's contact points travel inside its stances
+    relative to the ground (each stance's own ground velocity): the foot joint's path over
+    the frames its heel is down plus the toe's (``(F, K, 3)``, when given) over the frames
+    it is down, scene units."""
     t = np.asarray(times, dtype=np.float64)
     p = np.asarray(feet, dtype=np.float64)
-    q = p if toes is None else np.where(np.isfinite(toes), toes, p)
     out = np.zeros(p.shape[1])
     for k, foot in enumerate(stances):
         for s in foot:
             seg = slice(s.start, s.end + 1)
-            point = np.where(s.heel[:, None], p[seg, k], q[seg, k])
-            moving = point - np.outer(t[seg], s.velocity)
-            flat = moving - np.outer(moving @ UP, UP)
-            step = np.linalg.norm(np.diff(flat, axis=0), axis=-1)
-            same = s.heel[1:] == s.heel[:-1]
-            out[k] += float(step[same].sum())
+            points = [(p[seg, k], s.heel)]
+            if toes is not None and np.isfinite(toes[seg, k]).all():
+                points.append((toes[seg, k], s.toe))
+            for point, down in points:
+                moving = point - np.outer(t[seg], s.velocity)
+                flat = moving - np.outer(moving @ UP, UP)
+                step = np.linalg.norm(np.diff(flat, axis=0), axis=-1)
+                out[k] += float(step[down[1:] & down[:-1]].sum())
     return out
 
 

@@ -72,7 +72,7 @@ from animtool.core.humanoid import find_humanoid
 from animtool.core.legs import Leg, controller_frames, find_legs, lowest_heights, toe_of
 from animtool.core.rig import rig_height, skeleton_height
 from animtool.core.skeleton import Skeleton
-from animtool.core.transform import trs_to_matrix
+from animtool.core.transform import rotation_of, trs_to_matrix
 from animtool.errors import PassError, UsageError
 from animtool.metrics.stance import (
     Stance,
@@ -95,7 +95,8 @@ DEFAULT_BLEND = 0.1  # s, easing in before and out after each contact
 DEFAULT_MIN_CONTACT = 0.05  # s, shorter low-and-slow runs are not contacts
 DEFAULT_SOFTEN = 0.995  # fraction of the leg's reach where the knee starts easing straight
 DEFAULT_RATE = 120.0  # Hz, the grid solved besides the clip's keys (where players sample)
-LEAVE_RATIO = 2.0  # a foot is up again above this many times ``height`` (hysteresis)
+LEAVE_RATIO = 1.5  # a foot is up again above this many times ``height`` (hysteresis)
+HIPS_REACH = 0.98  # adjust_hips: a held foot within this fraction of its leg's length
 CORRECTIONS = 4  # solves on a chain with non-uniform scales (each aims by the last error)
 RESUME_RATIO = 0.75  # a sliding foot is planted again below this fraction of ``slow``
 TRAVEL = 0.25  # of rig height: hips moving further than this over the ground travel
@@ -458,12 +459,26 @@ class _Lock:
             return None, report
         tracks: list[Track] = []
         residuals: list[FloatArray] = []
-        for k, leg in enumerate(self.legs):
-            if not len(stances[k]):
-                continue
-            weight, target = self._holds(times, feet[:, k], toes[:, k], stances[k])
+        holds = {k: self._holds(times, feet[:, k], toes[:, k], stances[k])
+                 for k in range(len(self.legs)) if len(stances[k])}
+        forced = np.zeros(len(times), dtype=bool)
+        if opt.adjust_hips:
+            hips_track, drop = self._lower_hips(times, pose, world, holds)
+            if hips_track is not None:
+                tracks.append(hips_track)
+                report.changed.append(sk.names[self._hips()])
+                report.hips_lowered = float(drop.max())
+                pose = replace_tracks(clip, [hips_track]).sample(sk, times)
+                world = sk.world_matrices(pose.translation, pose.rotation, pose.scale)
+                forced = drop > 0
+        for k, (weight, target, turn) in holds.items():
+            leg = self.legs[k]
+            if forced.any():  # the hips moved: every leg is solved where they did
+                target = feet[:, k] + weight[:, None] * (target - feet[:, k])
+                turn = turn * weight[:, None]
+                weight = np.where(forced, 1.0, weight)
             new_tracks, res, names, resampled = self._solve_leg(leg, times, pose, world,
-                                                                weight, target)
+                                                                weight, target, turn)
             tracks += new_tracks
             residuals.append(res)
             report.changed += names
@@ -502,6 +517,69 @@ class _Lock:
         return "travel" if np.linalg.norm(flat[-1] - flat[0]) > TRAVEL * self.height \
             else "in-place"
 
+    def _hips(self) -> int:
+        """The bone the legs hang from: the humanoid's hips, else the legs' deepest common
+        ancestor."""
+        try:
+            hips = find_humanoid(self.sk).hips
+        except LookupError:
+            hips = None
+        if hips is not None and all(hips in self.sk.chain(int(leg.chain.joints[0]))[1:]
+                                    for leg in self.legs):
+            return int(hips)
+        lines = [[int(b) for b in self.sk.chain(int(leg.chain.joints[0]))[1:]]
+                 for leg in self.legs]
+        common = [b for b in lines[0] if all(b in line for line in lines[1:])]
+        return common[0] if common else lines[0][-1]
+
+    def _lower_hips(self, times: FloatArray, pose: Any, world: FloatArray,
+                    holds: dict[int, tuple[FloatArray, FloatArray, FloatArray]]
+                    ) -> tuple[Track | None, FloatArray]:
+        """The hips' translation track lowered where a held foot would be out of its leg's
+        reach, and the drop per frame ``(F,)`` (scene units, >= 0).
+
+        Per leg and frame the drop that brings the hold within :data:`HIPS_REACH` of the
+        leg's length (or of the animation's own reach, when its leg is straighter), times the
+        hold's weight; the largest over the legs, spread over ``blend`` before and after
+        (a running maximum) and smoothed by a running mean over the same span, so the hips
+        ease down and up again."""
+        sk = self.sk
+        drop = np.zeros(len(times))
+        for k, (weight, target, _) in holds.items():
+            leg = self.legs[k]
+            top, mid = (int(j) for j in leg.chain.joints)
+            p = world[:, top, :3, 3]
+            knee = world[:, mid, :3, 3]
+            if leg.tip is not None:
+                end = np.einsum("fij,j->fi", world[:, mid], np.append(leg.tip, 1.0))[:, :3]
+                goal = target + (end - world[:, leg.foot, :3, 3])
+            else:
+                end = world[:, leg.foot, :3, 3]
+                goal = target
+            length = np.linalg.norm(knee - p, axis=-1) + np.linalg.norm(end - knee, axis=-1)
+            own = np.linalg.norm(end - p, axis=-1)
+            reach = np.maximum(HIPS_REACH * length, np.minimum(own, length))
+            v = goal - p
+            vy = v @ UP
+            flat2 = np.sum(v * v, axis=-1) - vy * vy
+            need = np.where(np.linalg.norm(v, axis=-1) > reach,
+                            -vy - np.sqrt(np.maximum(reach * reach - flat2, 0.0)), 0.0)
+            drop = np.maximum(drop, np.maximum(need, 0.0) * weight)
+        if not drop.max(initial=0.0) > 1e-9 * self.height:
+            return None, np.zeros(len(times))
+        span = max(round(self.options.blend * self.options.rate), 1)
+        drop = _running(drop, span, np.max)
+        drop = _running(drop, span, np.mean)
+        drop = np.where(drop > 1e-9 * self.height, drop, 0.0)
+        hips = self._hips()
+        par = int(sk.parents[hips])
+        pw = world[:, par] if par >= 0 else np.broadcast_to(np.eye(4), (len(times), 4, 4))
+        move = np.linalg.solve(pw[:, :3, :3], (-drop[:, None] * UP)[..., None])[..., 0]
+        values = pose.translation[:, hips] + move
+        track, _ = _bake(self.clip, sk, hips, "translation", times, values, drop > 0,
+                         self.options.rate)
+        return track, drop
+
     def _toes(self, world: FloatArray) -> FloatArray:
         """``(F, K, 3)`` each foot's end joint (NaN for feet without one, and controllers)."""
         low = lowest_heights(world)
@@ -533,40 +611,35 @@ class _Lock:
         return stances
 
     def _holds(self, times: FloatArray, foot: FloatArray, toe: FloatArray,
-               stances: list[Stance]) -> tuple[FloatArray, FloatArray]:
-        """Per frame the weight ``(F,)`` and the foot's goal ``(F, 3)``.
+               stances: list[Stance]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Per frame the weight ``(F,)``, the foot's goal ``(F, 3)`` and the correction of
+        its world rotation ``(F, 3)`` (a rotation vector, radians, world axes).
 
-        In each stance the planted point (the foot joint while it is down, else the toe) is
-        held over the ground, moving at the stance's ground velocity; when the planted point
-        changes (heel-strike to toe roll, toe-off), the new one is held where the held foot
-        puts it, so the correction is continuous. The foot keeps its animated height and
-        rotation: its goal is the animated foot moved horizontally by the correction, which
-        is kept at its end values outside the stance while the weight eases out."""
+        The foot is a rigid body from its joint (the heel) to its toe. Through each stance
+        it is held on the ground, moving at the stance's ground velocity (still when the
+        clip travels): while only the heel is down the heel is held and the foot turns as
+        animated (heel-strike); while heel and toe are down both are held (the foot stays as
+        it came down, flat when the clip's foot is flat); while only the toe is down the toe
+        is held and the foot turns about it as animated (toe-off). Each phase starts where
+        the last left the foot, so the corrections are continuous; they keep their end values
+        outside the stance while the weight eases in and out over ``blend``. The heel keeps
+        its animated height: only horizontal corrections are applied."""
         n = len(times)
         toe = np.where(np.isfinite(toe), toe, foot)
         total = np.zeros(n)
         acc = np.zeros((n, 3))
+        acc_rot = np.zeros((n, 3))
         blend = self.options.blend
         for st in stances:
-            a, b = st.start, st.end
-            t = times[a:b + 1]
-            mid = 0.5 * (st.t0 + st.t1)
-            point = np.where(st.heel[:, None], foot[a:b + 1], toe[a:b + 1])
-            drift = np.outer(t - mid, st.velocity)
-            corr = np.zeros((b - a + 1, 3))
-            cuts = np.flatnonzero(np.diff(st.heel.astype(np.int8))) + 1
-            edges = [0, *cuts.tolist(), b - a + 1]
-            for i, (lo, hi) in enumerate(itertools.pairwise(edges)):  # planted-point changes
-                if i == 0:
-                    hold = (point[lo:hi] - drift[lo:hi]).mean(axis=0)
-                else:
-                    hold = point[lo] + corr[lo - 1] - drift[lo]
-                corr[lo:hi] = hold + drift[lo:hi] - point[lo:hi]
-            corr -= np.outer(corr @ UP, UP)
+            corr, rot = _stance_hold(times, foot, toe, st)
             full = np.zeros((n, 3))
-            full[:a] = corr[0]
-            full[a:b + 1] = corr
-            full[b + 1:] = corr[-1]
+            full[:st.start] = corr[0]
+            full[st.start:st.end + 1] = corr
+            full[st.end + 1:] = corr[-1]
+            full_rot = np.zeros((n, 3))
+            full_rot[:st.start] = rot[0]
+            full_rot[st.start:st.end + 1] = rot
+            full_rot[st.end + 1:] = rot[-1]
             gap = np.maximum(np.maximum(st.t0 - times, times - st.t1), 0.0)
             if blend > 0:
                 x = np.clip(1.0 - gap / blend, 0.0, 1.0)
@@ -575,13 +648,14 @@ class _Lock:
                 w = (gap <= 0).astype(np.float64)
             total += w
             acc += w[:, None] * full
+            acc_rot += w[:, None] * full_rot
         weight = np.minimum(total, 1.0)
-        corr_all = acc / np.maximum(total, 1e-300)[:, None]
-        return weight, foot + corr_all
+        div = np.maximum(total, 1e-300)[:, None]
+        return weight, foot + acc / div, acc_rot / div
 
     # ------------------------------------------------------------------ solving
     def _solve_leg(self, leg: Leg, times: FloatArray, pose: Any, world: FloatArray,
-                   weight: FloatArray, target: FloatArray
+                   weight: FloatArray, target: FloatArray, turn: FloatArray
                    ) -> tuple[list[Track], FloatArray, list[str], list[str]]:
         sk = self.sk
         on = weight > 0
@@ -640,8 +714,15 @@ class _Lock:
             values[idx] = local_t
             tr, res = _bake(self.clip, sk, leg.foot, "translation", times, values, on,
                             self.options.rate)
-        else:  # the foot keeps its animated world rotation
+        else:  # the foot keeps its animated world rotation, turned by the hold's correction
             kept = keep_world_rotation(frames, rotations)
+            c = quat.rotation_exp(turn[idx] * w[:, None])  # world axes
+            p = rotation_of(frames.parent_world)
+            before = ik.forward(rotations, frames.offsets, frames.root)[1][:, -1]
+            # chain-space correction P^-1 C P applied to the foot's chain-space rotation
+            c_chain = quat.mul(quat.conj(p), quat.mul(c, p))
+            kept = quat.normalize(quat.mul(quat.conj(before), quat.mul(
+                c_chain, quat.mul(before, kept))))
             values = pose.rotation[:, leg.foot].copy()
             values[idx] = kept
             tr, res = _bake(self.clip, sk, leg.foot, "rotation", times, values, on,
@@ -651,6 +732,64 @@ class _Lock:
         if res:
             resampled.append(sk.names[leg.foot])
         return tracks, residual, names, resampled
+
+
+def _running(x: FloatArray, span: int, reduce: Any) -> FloatArray:
+    """``reduce`` (``np.max``, ``np.mean``) of ``x`` ``(F,)`` over ``span`` samples each side
+    (edges padded with the end values)."""
+    padded = np.concatenate([np.full(span, x[0]), x, np.full(span, x[-1])])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * span + 1)
+    return np.asarray(reduce(windows, axis=-1), dtype=np.float64)
+
+
+def _stance_hold(times: FloatArray, foot: FloatArray, toe: FloatArray, st: Stance
+                 ) -> tuple[FloatArray, FloatArray]:
+    """One stance's horizontal correction of the foot joint ``(n, 3)`` and rotation vector
+    correction of the foot ``(n, 3)`` over its frames (see ``_Lock._holds``); a Python loop
+    over the stance's phases, vectorised within each."""
+    a, b = st.start, st.end
+    t = times[a:b + 1]
+    heel_pos, toe_pos = foot[a:b + 1], toe[a:b + 1]
+    d = toe_pos - heel_pos  # the foot's heel-to-toe offset as animated
+    g = st.velocity
+    phase = st.heel.astype(np.int8) + 2 * st.toe.astype(np.int8)  # 1 heel, 2 toe, 3 both
+    cuts = np.flatnonzero(np.diff(phase)) + 1
+    edges = [0, *cuts.tolist(), len(t)]
+    out = np.zeros((len(t), 3))  # the held heel
+    rot = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(t), 1))
+    for i, (lo, hi) in enumerate(itertools.pairwise(edges)):
+        kind = int(phase[lo])
+        tt = t[lo:hi]
+        if i == 0:
+            drift = np.outer(tt - tt.mean(), g)
+            if kind == 2:  # toe first
+                start_toe = (toe_pos[lo:hi] - drift).mean(axis=0) + drift
+                out[lo:hi] = start_toe - d[lo:hi]
+            else:
+                out[lo:hi] = (heel_pos[lo:hi] - drift).mean(axis=0) + drift
+                if kind == 3:
+                    rot[lo:hi] = quat.from_two_vectors(d[lo:hi], np.broadcast_to(
+                        d[lo], (hi - lo, 3)))
+            continue
+        prev_rot = rot[lo - 1]
+        prev_heel = out[lo - 1]
+        drift = np.outer(tt - t[lo - 1], g)
+        if kind == 2:  # toe-off: the toe held where the foot put it, the foot turns about it
+            held_toe = prev_heel + quat.rotate(prev_rot, d[lo - 1]) + drift
+            rot[lo:hi] = prev_rot
+            out[lo:hi] = held_toe - quat.rotate(np.broadcast_to(prev_rot, (hi - lo, 4)),
+                                                d[lo:hi])
+        else:
+            out[lo:hi] = prev_heel + drift
+            if kind == 3:  # flat: the toe stays where it came down
+                held = quat.rotate(prev_rot, d[lo - 1])
+                rot[lo:hi] = quat.from_two_vectors(d[lo:hi], np.broadcast_to(held,
+                                                                             (hi - lo, 3)))
+            else:
+                rot[lo:hi] = prev_rot
+    corr = out - heel_pos
+    corr -= np.outer(corr @ UP, UP)
+    return corr, quat.rotation_log(rot)
 
 
 def _effector_fk(leg: Leg, pose: Any, world: FloatArray, rotations: FloatArray) -> FloatArray:
