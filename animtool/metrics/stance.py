@@ -118,6 +118,7 @@ def detect_stances(
     slow: float = SLOW,
     resume: float = RESUME,
     min_duration: float = MIN_DURATION,
+    ground: FloatArray | None = None,
 ) -> list[list[Stance]]:
     """Per foot, its stances in time order.
 
@@ -130,8 +131,11 @@ def detect_stances(
             column of NaN for a foot without one.
         travel: ``True`` when the character moves over a still ground; ``False`` for in-place
             clips (the ground velocity is estimated per stance).
+        ground: ``(K,)`` the feet's ground levels (heights), when the motion given is too short
+            to show them (a transition window: the sources' levels); default: each foot's own
+            (:func:`ground_levels`; the toes always their own).
     """
-    t, heel, toe, v_point, h = _contact_points(times, feet, height, toes, enter, leave)
+    t, heel, toe, v_point, h = _contact_points(times, feet, height, toes, enter, leave, ground)
     out: list[list[Stance]] = []
     for k in range(h.shape[1]):
         down = _close_gaps(t, heel[:, k] | toe[:, k], min_duration)
@@ -194,7 +198,8 @@ def stances_from_intervals(
 
 
 def _contact_points(times: FloatArray, feet: FloatArray, height: float,
-                    toes: FloatArray | None, enter: float, leave: float
+                    toes: FloatArray | None, enter: float, leave: float,
+                    ground: FloatArray | None = None
                     ) -> tuple[FloatArray, BoolArray, BoolArray, FloatArray, FloatArray]:
     """Times; where the foot joint (heel) and the toe are down ``(F, K)`` each (hysteresis
     on their heights above their own grounds; never for a foot without a toe); the planted
@@ -204,7 +209,7 @@ def _contact_points(times: FloatArray, feet: FloatArray, height: float,
     p = np.asarray(feet, dtype=np.float64)
     n_feet = p.shape[1]
     h = p @ UP
-    h = h - ground_levels(h)
+    h = h - (ground_levels(h) if ground is None else np.asarray(ground, dtype=np.float64))
     vel = horizontal_velocity(t, p)
     heel = np.stack([hysteresis(h[:, k] / height, enter, leave) for k in range(n_feet)],
                     axis=1) if n_feet else np.zeros(h.shape, dtype=bool)

@@ -18,7 +18,6 @@ from animtool.core import quat, transform
 from animtool.core.clip import Clip
 from animtool.core.inertialize import inertial_offsets
 from animtool.core.locomotion import (
-    CONTACT_HEIGHT,
     ChannelVelocity,
     CharacterState,
     channel_velocity,
@@ -31,12 +30,12 @@ from animtool.core.state_blend import BlendedWindow
 from animtool.core.transform import invert_rigid
 from animtool.metrics import (
     box_overshoot,
-    foot_skate,
     offset_overshoot,
     peak_acceleration,
     seam_jump,
     velocity_changes,
 )
+from animtool.metrics.stance import detect_stances, ground_levels, stance_skate
 
 FloatArray = NDArray[np.float64]
 
@@ -217,17 +216,21 @@ def _overshoot(rig: Rig, q: TransitionQuality, method: str, a: Clip, b: Clip, cl
 
 def _foot_skate(rig: Rig, q: TransitionQuality, src: list[tuple[FloatArray, FloatArray]],
                 w_out: FloatArray, win: BlendedWindow) -> None:
-    """Foot skate in the window, and in A's and B's own windows."""
+    """Foot skate in the window, and in A's and B's own windows: the world-space travel of
+    each foot inside its stances (:func:`animtool.metrics.stance.detect_stances`, the one
+    detector foot_lock uses, on the ground levels of the two sources)."""
     joints = set(rig.joints.tolist())
     feet = [int(np.flatnonzero(rig.joints == f)[0]) for f in rig.feet if f in joints]
     if not feet:
         return
-    ground = np.minimum(src[0][1][:, feet, 1].min(axis=0), src[1][1][:, feet, 1].min(axis=0))
-    thr = ground + CONTACT_HEIGHT * rig.height
+    ground = np.minimum(ground_levels(src[0][1][:, feet, 1]),
+                        ground_levels(src[1][1][:, feet, 1]))
+    times = np.asarray(win.s, dtype=np.float64)
 
     def skate(world: FloatArray) -> float:
         p = world[..., :3, 3][:, rig.joints[feet]]
-        return foot_skate(p[..., 1], p[..., [0, 2]], thr)
+        stances = detect_stances(times, p, rig.height, ground=ground)
+        return float(stance_skate(times, p, stances).sum())
 
     q.foot_skate = skate(w_out)
     q.foot_skate_from = skate(win.sa.world)
