@@ -241,8 +241,9 @@ def ground_speed(points: np.ndarray, times: np.ndarray) -> np.ndarray:
 
 
 def foot_lock_png(before: Asset, after: Asset, report: Any) -> bytes:
-    """Per locked clip: foot heights and horizontal foot speeds before and after, contacts
-    shaded. ``report`` is a :class:`animtool.passes.foot_lock.FootLockReport`."""
+    """Per locked clip: foot heights and horizontal foot speeds before and after, the stances
+    found shaded per foot, and each foot's skate inside its stances before -> after in the
+    legend. ``report`` is a :class:`animtool.passes.foot_lock.FootLockReport`."""
     clips = [c for c in report.clips if c.status == "locked"]
     feet = [f["foot"] for f in report.feet]
     fig, axes = _figure(len(clips), 2, 13.0, 3.6)
@@ -253,8 +254,13 @@ def foot_lock_png(before: Asset, after: Asset, report: Any) -> bytes:
         pos_b = world(before, before.clip(c.name), t, feet)[..., :3, 3]  # (F, n, 3)
         pos_a = world(after, after.clip(c.name), t, feet)[..., :3, 3]
         sb, sa = ground_speed(pos_b, t), ground_speed(pos_a, t)
+        skates = {f["foot"]: f for f in getattr(c, "feet_skate", [])}
         for k, foot in enumerate(feet):
             color = FOOT_COLORS[k % len(FOOT_COLORS)]
+            fs = skates.get(foot)
+            many = "" if fs and fs["stances"] == 1 else "s"
+            note = (f" ({fs['stances']} stance{many}, skate {fs['before']:.3g} -> "
+                    f"{fs['after']:.3g})" if fs else "")
             for contact in (x for x in c.contacts if x.foot == foot):
                 for ax in row:
                     ax.axvspan(contact.start, contact.end, color=color, alpha=0.08, zorder=0)
@@ -262,8 +268,8 @@ def foot_lock_png(before: Asset, after: Asset, report: Any) -> bytes:
                              (row[1], sb[:, k], sa[:, k])):
                 ax.plot(t, b, color=color, linestyle="--", linewidth=1.1, alpha=0.6,
                         label=f"{foot} before")
-                ax.plot(t, a, color=color, linewidth=1.3, label=f"{foot} after")
-        _finish(row[0], f"{c.name}: foot height (contacts shaded)", "time (s)",
+                ax.plot(t, a, color=color, linewidth=1.3, label=f"{foot} after{note}")
+        _finish(row[0], f"{c.name}: foot height (stances shaded)", "time (s)",
                 "height y (scene units)")
         _finish(row[1], f"{c.name}: horizontal foot speed, skate {c.skate_before:.3g} -> "
                 f"{c.skate_after:.3g}", "time (s)", "scene units/s")

@@ -82,11 +82,18 @@ def toml_contacts_file(text: str, where: str) -> Any:
         return "auto"
     import tomllib
 
+    from animtool.passes.foot_lock import parse_contacts
+
     content = _text(Path(text), where)
     try:
-        return tomllib.loads(content)
+        table = tomllib.loads(content)
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"{where}: not TOML ({exc})") from None
+    try:
+        parse_contacts(table)
+    except ValueError as exc:
+        raise UsageError(f"{where}: {exc}") from None
+    return table
 
 
 def toml_map_file(text: str, where: str) -> Any:

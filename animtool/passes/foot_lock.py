@@ -10,39 +10,52 @@ it there, blending in and out around each contact; nothing above the hips moves.
 (the input's keys are kept; a LINEAR or STEP track is only given extra keys inside windows;
 CUBICSPLINE leg tracks are resampled to LINEAR and reported).
 
-How, per clip (vectorised over frames; Python loops over feet and contacts):
+How, per clip (vectorised over frames; Python loops over feet, stances and their phases):
 
-1. **Feet and legs**: the legs named (``legs``: thigh, shin, foot each), else the humanoid's
-   feet (:func:`animtool.core.humanoid.find_humanoid`) or the feet named. A foot that ends its
-   leg (``Hips > UpLeg > Leg > Foot``) is the effector of a two-bone chain of its grandparent
-   and parent. A foot controller beside the leg (Blender IK rigs such as Wizard.glb export
-   ``Foot.L`` as a child of the root) is paired with the leg on its side (a leg-named child of
-   the bone the legs hang from, down to its deepest bone); the chain's effector is then the
-   point of the shin that sits on the controller at rest, and the controller itself is held by
-   its translation. A named leg must be a parent line thigh -> shin -> foot, or thigh -> shin
-   with the foot a controller outside the shin's subtree (held as above); a bone that is not
-   there or breaks the line is a usage error naming it and the bones near it.
-2. **Contacts**: the foot's height above its lowest point in the clip is under ``height``
-   (default 1.2% of rig height) and its horizontal speed, relative to the ground, under ``slow``
-   (default 20% of rig height per second; in place, also anything within half the ground
-   speed of it); runs shorter than ``min_contact`` are dropped.
-3. **Travel or in place** (``mode``): a clip whose hips move more than a quarter of the rig
-   height over the ground travels (root motion on a root node or hips travel as in mocap): a
-   planted foot is held still in world space at its mean position over the contact. An in-place
-   clip's planted feet glide backward at the ground velocity (``speed`` if given, along the
-   feet's mean direction, else the mean velocity of the feet while low), so held points move
-   at exactly that velocity.
-4. **Solve** :func:`animtool.core.ik.two_bone` on every frame with weight: the knee stays in its
-   animated bend plane (pole from the animation, hinge about its animated bend axis), softened
-   near full extension (``soften``, default 0.995) so it never snaps straight. The foot keeps
-   its animated world rotation.
-5. **Blend**: weight 1 during a contact and smoothstep over ``blend`` seconds (default 0.1)
-   before and after; rotations are slerped from the input (the knee moves continuously).
+1. **Feet and legs**: the legs named (``legs``: thigh, shin, foot each), else the feet named,
+   else the humanoid's feet (:func:`animtool.core.humanoid.find_humanoid`) together with the
+   legs found by structure (:func:`animtool.core.legs.structural_legs`: the branches ending at
+   the lowest joints over the clips, so a quadruped's four legs, BVH rigs and rigs whose names
+   mean nothing are found; a low joint hanging beside the legs, an IK foot controller under
+   the root, is paired with the shin whose tip sits on it at rest). A foot that ends its leg
+   (``Hips > UpLeg > Leg > Foot``) is the effector of a two-bone chain of its grandparent and
+   parent; a foot controller beside the leg (Blender IK rigs such as Wizard.glb) makes the
+   chain's effector the point of the shin that sits on the controller at rest, and the
+   controller itself is held by its translation. A named leg must be a parent line thigh ->
+   shin -> foot, or thigh -> shin with the foot a controller outside the shin's subtree; a
+   bone that is not there or breaks the line is a usage error naming it and the bones near it.
+2. **Travel or in place** (``mode``): a clip whose hips move more than a quarter of the rig
+   height over the ground travels (root motion on a root node or hips travel as in mocap);
+   planted feet are held still in world space. An in-place clip's planted feet glide at the
+   ground velocity of their stance.
+3. **Stances** (:func:`animtool.metrics.stance.detect_stances`, shared with the transition
+   metric; or the ``contacts`` given, per clip and foot, in seconds): each foot joint (heel)
+   and its toe (the foot's lowest child) is down within ``height`` of its own ground level,
+   with hysteresis; a stance runs from heel-strike to toe-off, trimmed to where the planted
+   point is slow relative to the ground (``slow``; in place the ground velocity is estimated
+   per stance, ``speed`` overrides its magnitude); shorter than ``min_contact``: no stance.
+4. **Holds**: the foot is a rigid body from heel to toe. While only the heel is down the heel
+   is held and the foot turns as animated; while both are down both are held (the foot stays
+   as it came down: flat when the clip's foot is flat); while only the toe is down the toe is
+   held and the foot rolls about it as animated. Each phase starts where the last left the
+   foot, so the corrections are continuous; the heel keeps its animated height (corrections
+   are horizontal). With ``adjust_hips`` the hips are lowered (smoothly, by a running maximum
+   and mean over ``blend``) where a hold would be out of the leg's reach.
+5. **Solve** :func:`animtool.core.ik.two_bone` on the frames with weight (a 120 Hz grid and
+   the keys): the knee stays in its animated bend plane, softened near full extension
+   (``soften``, default 0.995) so it never snaps straight; the leg never reaches past its
+   length. A chain with non-uniform scales (stretchy bones) is solved as uniform, then aimed
+   again by the exact forward kinematics' error. The foot keeps its animated world rotation
+   turned by the hold's correction.
+6. **Blend**: weight 1 during a stance and smoothstep over ``blend`` seconds (default 0.1)
+   before and after, the corrections held at their end values; rotations are slerped from the
+   input (the knee moves continuously).
 
-The report gives per clip the contacts (per foot: start/end frames and times), the foot-skate
-distance during contacts (horizontal travel of the planted foot, world space or in the frame
-moving at the ground speed; :func:`animtool.metrics.foot_skate`) before and after, and the
-IK residuals.
+The report gives per clip the stances (per foot: start/end frames and times, ground velocity),
+the skate inside them before and after (:func:`animtool.metrics.stance.stance_skate`: the
+heel's travel while it is down and the toe's while it is down, relative to the ground), per
+foot and summed, the IK residuals and how far the hips were lowered; ``contacts_toml`` is the
+stances as a contacts file (``print_contacts``).
 """
 
 from __future__ import annotations
@@ -115,17 +128,18 @@ class FootLockOptions:
             the foot a child of the shin, or a foot controller outside the shin's subtree
             (Blender IK rigs, held by its translation); empty: found from ``feet``. Not with
             ``feet``.
-        height: a foot is low when its height above its lowest point in the clip is under
-            this (default 1.2% of rig height; scene units when absolute).
-        slow: a foot is slow when its horizontal speed relative to the ground is under this
-            many scene units per second (default 20% of rig height per second; in place, also
-            within half the ground speed of it).
+        height: a foot joint or toe comes down within this of its ground level, and is up
+            again above 1.5 times it (default 1.5% of rig height; scene units when absolute).
+        slow: a planted foot's horizontal speed relative to the ground stays under this many
+            scene units per second; stances are trimmed to below 3/4 of it (default 60% of
+            rig height per second; in place, also within the ground speed).
         speed: the ground speed of in-place clips, a length per second (scene units, or a
             fraction of rig height; default: estimated from the planted feet).
         mode: ``travel`` (planted feet still in world space), ``in-place`` (planted feet glide
             at the ground speed) or ``auto`` (default: by how far the hips move).
         blend: seconds of easing in before and out after each contact (default 0.1).
-        min_contact: seconds a foot must stay low and slow to count as planted (default 0.05).
+        min_contact: seconds a foot must stay down to count as planted, and the longest lift
+            inside a stance that does not split it (default 0.05).
         soften: fraction of the leg's reach where the knee starts easing straight, (0, 1]
             (default 0.995; 1: exact, the knee may pop straight).
         rate: Hz of the grid solved besides the clip's keys (default 120).
@@ -152,12 +166,14 @@ class FootLockOptions:
         "(Blender IK rigs) [default: found from feet].")
     height: Length = option(
         DEFAULT_HEIGHT,
-        help="A foot is low when it is within this of its lowest point in the clip.")
+        help="A foot (its joint or its toe) comes down within this of its own ground level "
+        "(a low percentile of its height in the clip); it is up again above 1.5 times this.")
     slow: Length = option(  # per second
         DEFAULT_SLOW, kind="value", parse=speed, toml_default="60%/s", metavar="LEN/s",
         type_note="speed like '20%/s' (of rig height), '1.4m/s' or 1.4 (scene units/s)",
-        range_note="> 0", help="A foot is slow when its speed over the ground (in place: "
-        "relative to the ground, or within half the ground speed) is under this.")
+        range_note="> 0", help="A planted foot moves slower than this relative to the ground "
+        "(in place: the ground's velocity is estimated per stance); a stance is trimmed at its "
+        "ends to where it is slower than 3/4 of this (in place: or than the ground speed).")
     speed: Length | None = option(  # per second
         None, kind="value", parse=speed, metavar="LEN/s",
         type_note="speed like '1.4m/s', '80%/s' or 1.4 (scene units/s)", range_note="> 0",
@@ -932,15 +948,18 @@ def contacts_toml(report: FootLockReport) -> str:
 
 
 # ---------------------------------------------------------------------------- command hooks
-COMMAND_HELP = """Remove foot sliding: detect foot contacts (a foot near its lowest height and
-slow) and hold each planted foot with two-bone IK on its leg, blending in and out.
+COMMAND_HELP = """Remove foot sliding: find each foot's stances (heel or toe near its own
+ground level, slow relative to the ground) and hold the planted foot with two-bone IK on
+its leg, heel-strike to toe-off, blending in and out.
 
 Travelling clips hold a planted foot still in world space; in-place clips make it glide
-at the clip's ground speed, so it matches an engine moving the character. Only the legs
-and feet change, and only around contacts. The legs are found from the feet; name them
-with --leg THIGH,SHIN,FOOT (once per leg) when the rig's names are not recognised. Exit 2
-for bad options, an unknown clip or bone, or a --leg that is not a leg; exit 1 when no
-feet or legs are found. Nothing is written on error.
+at the stance's ground speed, so it matches an engine moving the character. Only the legs
+and feet change (and the hips with --adjust-hips), and only around stances. Legs are found
+by name and by structure (quadrupeds, BVH and IK-controller rigs); name them with --leg
+THIGH,SHIN,FOOT (once per leg) when that fails. --print-contacts writes the stances as TOML
+to edit and give back with --contacts. Exit 2 for bad options, an unknown clip or bone, a
+bad contacts file, or a --leg that is not a leg; exit 1 when no feet or legs are found.
+Nothing is written on error.
 """
 PLOT = "animtool.before_after:foot_lock_png"
 
