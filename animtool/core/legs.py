@@ -263,7 +263,7 @@ def structural_legs(sk: Skeleton, world: FloatArray, height: float) -> list[Leg]
                         None, side_of(sk.names[f])))
     taken = {int(j) for leg in legs for j in leg.chain.joints}
     for c in controllers:
-        leg = _controller_leg(sk, c, pos, span, height, feet)
+        leg = _controller_leg(sk, c, pos, span, height, feet + controllers)
         if leg is not None and not taken & set(leg.chain.joints.tolist()):
             legs.append(leg)
             taken |= set(leg.chain.joints.tolist())
@@ -293,8 +293,9 @@ def _is_leg(span: FloatArray, top: int, mid: int, foot: int, height: float) -> b
 
 def _controller_leg(sk: Skeleton, ctrl: int, pos: FloatArray, span: FloatArray, height: float,
                     feet: list[int]) -> Leg | None:
-    """The leg a foot controller ``ctrl`` drives: the bone (not related to it) whose position
-    is nearest the controller's at rest; a leaf is the shin itself, else its parent is."""
+    """The leg a foot controller ``ctrl`` drives: the bone (not related to it, not one of the
+    ``feet`` and controllers) whose position is nearest the controller's at rest; a leaf is
+    the shin itself, else its parent is."""
     related = {int(x) for x in sk.chain(ctrl)}
     sub = sk.subtree(ctrl)
     related |= set(range(sub.start, sub.stop))
