@@ -109,7 +109,11 @@ DEFAULT_MIN_CONTACT = 0.05  # s, shorter low-and-slow runs are not contacts
 DEFAULT_SOFTEN = 0.995  # fraction of the leg's reach where the knee starts easing straight
 DEFAULT_RATE = 120.0  # Hz, the grid solved besides the clip's keys (where players sample)
 LEAVE_RATIO = 1.5  # a foot is up again above this many times ``height`` (hysteresis)
-HIPS_REACH = 0.98  # adjust_hips: a held foot within this fraction of its leg's length
+REACH = 0.93  # of a leg's length: a hold may always stretch the leg this far
+KNEE_SLACK = math.radians(2.0)  # beyond, the knee at most this much straighter than animated
+RELEASE = 1.0  # rig heights per second: the fastest a hold's correction eases in or out
+REACH_STEPS = 12  # projected steps moving a stance's hold within the leg's reach
+HIPS_REACH = REACH  # adjust_hips: the hips come down until the hold is within this
 CORRECTIONS = 4  # solves on a chain with non-uniform scales (each aims by the last error)
 RESUME_RATIO = 0.75  # a sliding foot is planted again below this fraction of ``slow``
 TRAVEL = 0.25  # of rig height: hips moving further than this over the ground travel
@@ -286,6 +290,8 @@ class Contact:
     start: float  # s
     end: float  # s
     ground_velocity: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    blend_in: float = 0.0  # s, easing in before ``start`` (``blend``, or longer for a large hold)
+    blend_out: float = 0.0  # s, easing out after ``end``
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -445,6 +451,8 @@ class _Lock:
         self.height, self.low, self.slow = height, low, slow
         self.given = given
         self.sk = asset.scene
+        self.blends: list[list[tuple[float, float]]] = []  # per leg held, per stance
+        self.toe_bones: dict[int, int] = {}  # foot bone -> its toe, found on the source
 
     def run(self) -> tuple[Clip | None, ClipReport]:
         clip, sk, opt = self.clip, self.sk, self.options
@@ -475,8 +483,12 @@ class _Lock:
             return None, report
         tracks: list[Track] = []
         residuals: list[FloatArray] = []
-        holds = {k: self._holds(times, feet[:, k], toes[:, k], stances[k])
+        holds = {k: self._holds(times, feet[:, k], toes[:, k], stances[k],
+                                self._reach(self.legs[k], world))
                  for k in range(len(self.legs)) if len(stances[k])}
+        eased = iter([b for per_leg in self.blends for b in per_leg])
+        for c in report.contacts:  # in leg and stance order, as the holds were made
+            c.blend_in, c.blend_out = next(eased)
         forced = np.zeros(len(times), dtype=bool)
         if opt.adjust_hips:
             hips_track, drop = self._lower_hips(times, pose, world, holds)
@@ -596,13 +608,19 @@ class _Lock:
                          self.options.rate)
         return track, drop
 
+    def _toe_bone(self, leg: Leg) -> int | None:
+        """The toe of a leg that is not a controller (the foot's lowest child over the clip)."""
+        return None if leg.controller else self.toe_bones.get(leg.foot)
+
     def _toes(self, world: FloatArray) -> FloatArray:
         """``(F, K, 3)`` each foot's end joint (NaN for feet without one, and controllers)."""
         low = lowest_heights(world)
         out = np.full((len(world), len(self.legs), 3), np.nan)
         for k, leg in enumerate(self.legs):
-            toe = None if leg.controller else toe_of(self.sk, leg.foot, low)
+            toe = self.toe_bones.get(leg.foot) if leg.foot in self.toe_bones else (
+                None if leg.controller else toe_of(self.sk, leg.foot, low))
             if toe is not None:
+                self.toe_bones[leg.foot] = toe
                 out[:, k] = world[:, toe, :3, 3]
         return out
 
@@ -626,8 +644,23 @@ class _Lock:
                     foot[i] = replace(st, velocity=d * speed)
         return stances
 
+    def _reach(self, leg: Leg, world: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The leg's top ``(F, 3)``, the offset from the foot to the chain's effector (zero,
+        or to the shin's tip on controller rigs) ``(F, 3)`` and the furthest the effector may
+        be from the top ``(F,)`` (:data:`REACH` of the leg's length, or the clip's own reach
+        where its leg is straighter), world units."""
+        top, mid = (int(j) for j in leg.chain.joints)
+        p, knee = world[:, top, :3, 3], world[:, mid, :3, 3]
+        foot = world[:, leg.foot, :3, 3]
+        if leg.tip is not None:
+            end = np.einsum("fij,j->fi", world[:, mid], np.append(leg.tip, 1.0))[:, :3]
+        else:
+            end = foot
+        return p, end - foot, reach_limit(p, knee, end)
+
     def _holds(self, times: FloatArray, foot: FloatArray, toe: FloatArray,
-               stances: list[Stance]) -> tuple[FloatArray, FloatArray, FloatArray]:
+               stances: list[Stance], reach: tuple[FloatArray, FloatArray, FloatArray]
+               ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Per frame the weight ``(F,)``, the foot's goal ``(F, 3)`` and the correction of
         its world rotation ``(F, 3)`` (a rotation vector, radians, world axes).
 
@@ -642,12 +675,15 @@ class _Lock:
         its animated height: only horizontal corrections are applied."""
         n = len(times)
         toe = np.where(np.isfinite(toe), toe, foot)
+        blends: list[tuple[float, float]] = []
         total = np.zeros(n)
         acc = np.zeros((n, 3))
         acc_rot = np.zeros((n, 3))
         blend = self.options.blend
         for st in stances:
             corr, rot = _stance_hold(times, foot, toe, st)
+            corr = corr + _reachable_shift(foot[st.start:st.end + 1] + corr,
+                                           *(r[st.start:st.end + 1] for r in reach))
             full = np.zeros((n, 3))
             full[:st.start] = corr[0]
             full[st.start:st.end + 1] = corr
@@ -656,17 +692,22 @@ class _Lock:
             full_rot[:st.start] = rot[0]
             full_rot[st.start:st.end + 1] = rot
             full_rot[st.end + 1:] = rot[-1]
-            gap = np.maximum(np.maximum(st.t0 - times, times - st.t1), 0.0)
+            # a large correction eases in and out over longer: at most RELEASE x height/s
+            b_in = max(blend, float(np.linalg.norm(corr[0])) / (RELEASE * self.height))
+            b_out = max(blend, float(np.linalg.norm(corr[-1])) / (RELEASE * self.height))
+            blends.append((b_in, b_out))
+            before, after = st.t0 - times, times - st.t1
             if blend > 0:
-                x = np.clip(1.0 - gap / blend, 0.0, 1.0)
+                x = np.clip(np.minimum(1.0 - before / b_in, 1.0 - after / b_out), 0.0, 1.0)
                 w = x * x * (3.0 - 2.0 * x)
             else:
-                w = (gap <= 0).astype(np.float64)
+                w = ((before <= 0) & (after <= 0)).astype(np.float64)
             total += w
             acc += w[:, None] * full
             acc_rot += w[:, None] * full_rot
         weight = np.minimum(total, 1.0)
         div = np.maximum(total, 1e-300)[:, None]
+        self.blends.append(blends)
         return weight, foot + acc / div, acc_rot / div
 
     # ------------------------------------------------------------------ solving
@@ -687,6 +728,7 @@ class _Lock:
             goal = hold + (tip - world[idx, leg.foot, :3, 3])
         else:
             goal = hold
+        goal = _within_reach(frames, goal)
         scale = np.cbrt(np.abs(np.linalg.det(frames.parent_inverse[:, :3, :3])))
         axes = frames.bend_axes()
         aim = goal
@@ -733,6 +775,10 @@ class _Lock:
         else:  # the foot keeps its animated world rotation, turned by the hold's correction
             kept = keep_world_rotation(frames, rotations)
             c = quat.rotation_exp(turn[idx] * w[:, None])  # world axes
+            toe = self._toe_bone(leg)
+            if toe is not None:  # never turn the toe lower under the heel than the clip does
+                d = world[idx, toe, :3, 3] - world[idx, leg.foot, :3, 3]
+                c = quat.mul(_keep_heading(quat.rotate(c, d), None, floor=d @ UP), c)
             p = rotation_of(frames.parent_world)
             before = ik.forward(rotations, frames.offsets, frames.root)[1][:, -1]
             # chain-space correction P^-1 C P applied to the foot's chain-space rotation
@@ -750,12 +796,88 @@ class _Lock:
         return tracks, residual, names, resampled
 
 
+def reach_limit(top: FloatArray, knee: FloatArray, end: FloatArray) -> FloatArray:
+    """``(F,)`` the furthest a leg's effector may be held from its top (positions ``(F, 3)``
+    of the top, the knee and the effector as animated): :data:`REACH` of the leg's length, or
+    as far as the knee :data:`KNEE_SLACK` straighter than animated reaches (a leg the clip
+    holds straight stays as straight; a hold never snaps a knee straight and back)."""
+    l1 = np.linalg.norm(knee - top, axis=-1)
+    l2 = np.linalg.norm(end - knee, axis=-1)
+    d = np.linalg.norm(end - top, axis=-1)
+    cos = np.clip((l1 * l1 + l2 * l2 - d * d) / np.maximum(2 * l1 * l2, 1e-300), -1.0, 1.0)
+    angle = np.minimum(np.arccos(cos) + KNEE_SLACK, np.pi)
+    slack = np.sqrt(np.maximum(l1 * l1 + l2 * l2 - 2 * l1 * l2 * np.cos(angle), 0.0))
+    return np.maximum(REACH * (l1 + l2), np.maximum(slack, d))
+
+
+def _within_reach(frames: Any, goal: FloatArray) -> FloatArray:
+    """The goals ``(F, 3)`` (world) pulled toward the leg's top onto the sphere of
+    :func:`reach_limit` where they lie beyond it: the hold gives way where the leg cannot
+    follow; continuous in time."""
+    pos = ik.forward(frames.rotations, frames.offsets, frames.root)[0]  # chain space
+    limit = reach_limit(pos[:, 0], pos[:, 1], pos[:, 2])
+    tgt = frames.to_local(goal)
+    v = tgt - frames.root
+    d = np.linalg.norm(v, axis=-1)
+    over = d > limit
+    if not over.any():
+        return goal
+    pulled = frames.root + v * (np.minimum(limit / np.where(d > 0, d, 1.0), 1.0))[:, None]
+    pulled_w = np.einsum("fij,fj->fi", frames.parent_world[:, :3, :3], pulled) \
+        + frames.parent_world[:, :3, 3]
+    return np.where(over[:, None], pulled_w, goal)
+
+
+def _reachable_shift(goal: FloatArray, top: FloatArray, offset: FloatArray,
+                     limit: FloatArray) -> FloatArray:
+    """``(3,)`` the horizontal shift of a whole stance's hold that brings its goals ``(n, 3)``
+    (plus ``offset`` to the effector) within ``limit`` ``(n,)`` of the leg's top ``(n, 3)``
+    where some are beyond it: projected steps, each by the mean excess of the frames beyond
+    (zero when all are within reach). The hold stays one point; where no shift serves every
+    frame, the frames left beyond are pulled in one by one when solving."""
+    shift = np.zeros(3)
+    for _ in range(REACH_STEPS):
+        v = goal + offset + shift - top
+        d = np.linalg.norm(v, axis=-1)
+        over = d > limit
+        if not over.any():
+            break
+        step = (v[over] / d[over, None] * (d[over] - limit[over])[:, None]).mean(axis=0)
+        step -= (step @ UP) * UP
+        if not np.linalg.norm(step) > 0:
+            break
+        shift -= step
+    return shift
+
+
 def _running(x: FloatArray, span: int, reduce: Any) -> FloatArray:
     """``reduce`` (``np.max``, ``np.mean``) of ``x`` ``(F,)`` over ``span`` samples each side
     (edges padded with the end values)."""
     padded = np.concatenate([np.full(span, x[0]), x, np.full(span, x[-1])])
     windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * span + 1)
     return np.asarray(reduce(windows, axis=-1), dtype=np.float64)
+
+
+def _keep_heading(d: FloatArray, held: FloatArray | None,
+                  floor: FloatArray | None = None) -> FloatArray:
+    """``(n, 4)`` the turns taking the heel-to-toe offsets ``d`` ``(n, 3)`` to the direction
+    of ``held`` ``(3,)`` (the toe stays where it came down; ``None``: their own), except that
+    the toe is never put lower under the heel than ``floor`` ``(n,)`` (default: the height
+    ``d`` gives it, as the clip does: never pushed into the floor)."""
+    length = np.linalg.norm(d, axis=-1)
+    if held is None:
+        want = d.copy()
+        heading = d - np.outer(d @ UP, UP)
+    else:
+        want = held / max(float(np.linalg.norm(held)), 1e-300) * length[:, None]
+        heading = np.broadcast_to(held - (held @ UP) * UP, d.shape)
+    rise = d @ UP if floor is None else floor
+    low = (want @ UP) < rise - 1e-12 * length
+    if low.any():
+        unit = heading / np.maximum(np.linalg.norm(heading, axis=-1, keepdims=True), 1e-300)
+        along = np.sqrt(np.maximum(length * length - rise * rise, 0.0))
+        want = np.where(low[:, None], along[:, None] * unit + rise[:, None] * UP, want)
+    return quat.from_two_vectors(d, want)
 
 
 def _stance_hold(times: FloatArray, foot: FloatArray, toe: FloatArray, st: Stance
@@ -784,8 +906,7 @@ def _stance_hold(times: FloatArray, foot: FloatArray, toe: FloatArray, st: Stanc
             else:
                 out[lo:hi] = (heel_pos[lo:hi] - drift).mean(axis=0) + drift
                 if kind == 3:
-                    rot[lo:hi] = quat.from_two_vectors(d[lo:hi], np.broadcast_to(
-                        d[lo], (hi - lo, 3)))
+                    rot[lo:hi] = _keep_heading(d[lo:hi], d[lo])
             continue
         prev_rot = rot[lo - 1]
         prev_heel = out[lo - 1]
@@ -798,9 +919,7 @@ def _stance_hold(times: FloatArray, foot: FloatArray, toe: FloatArray, st: Stanc
         else:
             out[lo:hi] = prev_heel + drift
             if kind == 3:  # flat: the toe stays where it came down
-                held = quat.rotate(prev_rot, d[lo - 1])
-                rot[lo:hi] = quat.from_two_vectors(d[lo:hi], np.broadcast_to(held,
-                                                                             (hi - lo, 3)))
+                rot[lo:hi] = _keep_heading(d[lo:hi], quat.rotate(prev_rot, d[lo - 1]))
             else:
                 rot[lo:hi] = prev_rot
     corr = out - heel_pos

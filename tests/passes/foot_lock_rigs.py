@@ -112,7 +112,7 @@ def controller_biped(path: Path) -> Path:
     rest = [(0, 0, 0), (0, 0, 0), (0, 1.0, 0), (0, 0.3, 0), (0, 0.3, 0)]
     hips = np.stack([np.zeros_like(times), np.full_like(times, BODY), SPEED * times], axis=1)
     tracks: list[tuple[int, str, np.ndarray]] = [(2, "translation", hips)]
-    for thigh, shin, ctrl, x, z, phase in CTRL_LEGS:
+    for thigh, shin, _ctrl, x, z, phase in CTRL_LEGS:
         top = len(names)
         names += [thigh, shin]
         parents += [2, top]

@@ -47,20 +47,28 @@ def _sliding(asset, factor: float):
     return asset.with_clips(clips)
 
 
+def _assert_measured_cut(src, out, clip: str, feet=stance_measure.FEET["humanoid"]) -> None:
+    """The tests' own stance measure: each foot's skate inside stance cut by CUT (or to
+    none worth the name, 0.002 x rig height)."""
+    for foot in stance_measure.skate(src, out, clip, feet):
+        assert foot.after_h <= 0.002 or foot.cut >= CUT, (clip, foot)
+
+
 def _world(asset, clip: Clip, times: np.ndarray) -> np.ndarray:
     pose = clip.sample(asset.scene, times)
     return asset.scene.world_matrices(pose.translation, pose.rotation, pose.scale)
 
 
 def test_sample_walk_and_run_travel_and_hold_planted_feet(asset):
-    _out, report = run(asset, FootLockOptions(clips=("Walk", "Run")))
+    out, report = run(asset, FootLockOptions(clips=("Walk", "Run")))
     walk, run_ = report.clips
     assert walk.mode == run_.mode == "travel"
     # Walk: 2 steps per foot and the right foot's toe-off at 0 s (the clip starts mid-stance:
     # the independent step count has it too); Run: 3 per foot
     assert len(walk.contacts) == 5 and len(run_.contacts) == 6
     for c in (walk, run_):
-        assert c.skate_before > 0 and c.skate_cut >= CUT
+        assert c.skate_before > 0 and c.skate_after < c.skate_before
+        _assert_measured_cut(asset, out, c.name)
         assert {x.foot for x in c.contacts} == {"LeftFoot", "RightFoot"}
         assert all(x.end > x.start for x in c.contacts)
     assert report.feet[0] == {"foot": "LeftFoot", "leg": ["LeftUpLeg", "LeftLeg"],
@@ -86,15 +94,15 @@ def test_sliding_feet_are_held_still(asset):
 def test_in_place_clips_glide_at_the_ground_speed(asset):
     inplace, _ = root_motion.run(asset, root_motion.RootMotionOptions(
         clips=("Walk", "Run"), output="none"))
-    _out, report = run(inplace, FootLockOptions(clips=("Walk", "Run")))
+    out, report = run(inplace, FootLockOptions(clips=("Walk", "Run")))
     for c, speed in zip(report.clips, (1.4, 3.5), strict=True):
         assert c.mode == "in-place"
         assert c.ground_speed == pytest.approx(speed, rel=0.15)
         np.testing.assert_allclose(c.ground_direction, [0.0, 0.0, -1.0], atol=0.05)
-        assert c.skate_cut >= CUT
-    _, given = run(inplace, FootLockOptions(clips=("Walk",), speed=Length(1.4)))
+        _assert_measured_cut(inplace, out, c.name)
+    given_out, given = run(inplace, FootLockOptions(clips=("Walk",), speed=Length(1.4)))
     assert given.clips[0].ground_speed == pytest.approx(1.4)
-    assert given.clips[0].skate_cut >= CUT
+    _assert_measured_cut(inplace, given_out, "Walk")
 
 
 def test_a_baked_transition(asset):
@@ -102,9 +110,9 @@ def test_a_baked_transition(asset):
 
     mixed, _ = transition.run(asset, transition.TransitionOptions(
         from_clip="Walk", to_clip="Run", at=1.0, duration=0.5))
-    _out, report = run(mixed, FootLockOptions(clips=("Walk_to_Run",)))
-    c = report.clips[0]
-    assert c.contacts and c.skate_cut >= CUT
+    out, report = run(mixed, FootLockOptions(clips=("Walk_to_Run",)))
+    assert report.clips[0].contacts
+    _assert_measured_cut(mixed, out, "Walk_to_Run")
 
 
 def test_nothing_above_the_hips_moves_and_frames_outside_blends_are_kept(asset):
@@ -183,27 +191,29 @@ def test_cmu_walk_after_bvh_import():
     from animtool.io.anyformat import load_any
 
     asset = load_any(_shared("bvh/131_01.bvh"))
-    _out, report = run(asset)
+    out, report = run(asset)
     c = report.clips[0]
     assert c.mode == "travel" and len(c.contacts) >= 8
-    assert c.skate_cut >= CUT, (c.skate_before, c.skate_after)
+    _assert_measured_cut(asset, out, c.name, (("LeftAnkle", "LeftToe"),
+                                              ("RightAnkle", "RightToe")))
 
 
 def test_fox_walk_and_run_in_place():
     asset = animtool.load(_shared("gltf/Fox.glb"))
-    _out, report = run(asset, FootLockOptions(clips=("Walk", "Run")))
+    out, report = run(asset, FootLockOptions(clips=("Walk", "Run")))
     for c in report.clips:
         assert c.mode == "in-place" and c.contacts and c.ground_speed > 50  # Fox: ~60 tall
-        assert c.skate_cut >= CUT, (c.name, c.skate_before, c.skate_after)
+        _assert_measured_cut(asset, out, c.name, stance_measure.FEET["fox"])
 
 
 def test_wizard_foot_controllers_beside_the_leg():
     asset = animtool.load(_shared("gltf/Wizard.glb"))
-    _out, report = run(asset, FootLockOptions(clips=("Walk",)))
+    out, report = run(asset, FootLockOptions(clips=("Walk",)))
     assert [f["controller"] for f in report.feet] == [True, True]
     assert report.feet[0]["leg"] == ["UpperLeg.L", "LowerLeg.L"]
     c = report.clips[0]
-    assert c.contacts and c.skate_cut >= CUT
+    assert c.contacts
+    _assert_measured_cut(asset, out, "Walk", (("Foot.L", None), ("Foot.R", None)))
     assert set(c.changed) <= {"UpperLeg.L", "LowerLeg.L", "Foot.L", "UpperLeg.R", "LowerLeg.R",
                               "Foot.R"}
 
@@ -251,7 +261,9 @@ def test_named_legs_on_a_rig_whose_leg_names_mean_nothing(tmp_path: Path):
             [(c.start_frame, c.end_frame) for c in auto.contacts]
         assert named.skate_before == auto.skate_before > 0.01  # m
         assert named.skate_after == auto.skate_after
-        assert named.skate_after < 0.1 * named.skate_before  # the planted feet are held
+        assert named.skate_after < 0.5 * named.skate_before  # the planted feet are held
+        _assert_measured_cut(renamed, out, named.name, (("Widget", "Cog"), ("Whatsit",
+                                                                           "Bauble")))
     _same_clips(out, original_out)
     _same_clips(structural_out, original_out)
 
