@@ -260,20 +260,23 @@ def stance_mask(stances: list[list[Stance]], frames: int) -> BoolArray:
 
 
 def stance_skate(times: FloatArray, feet: FloatArray, stances: list[list[Stance]],
-                 toes: FloatArray | None = None) -> FloatArray:
+                 toes: FloatArray | None = None, core: float = 1.0) -> FloatArray:
     """``(K,)`` horizontal distance each foot's contact points travel inside its stances
     relative to the ground (each stance's own ground velocity): the foot joint's path over
     the frames its heel is down plus the toe's (``(F, K, 3)``, when given) over the frames
-    it is down, scene units."""
+    it is down, scene units. ``core``: the middle fraction of each stance counted (1: all of
+    it; 0.6: issue 20's stance core, leaving out the landing and the push-off)."""
     t = np.asarray(times, dtype=np.float64)
     p = np.asarray(feet, dtype=np.float64)
     out = np.zeros(p.shape[1])
     for k, foot in enumerate(stances):
         for s in foot:
             seg = slice(s.start, s.end + 1)
-            points = [(p[seg, k], s.heel)]
+            pad = 0.5 * (1.0 - core) * (s.t1 - s.t0)
+            inner = (t[seg] >= s.t0 + pad - 1e-9) & (t[seg] <= s.t1 - pad + 1e-9)
+            points = [(p[seg, k], s.heel & inner)]
             if toes is not None and np.isfinite(toes[seg, k]).all():
-                points.append((toes[seg, k], s.toe))
+                points.append((toes[seg, k], s.toe & inner))
             for point, down in points:
                 moving = point - np.outer(t[seg], s.velocity)
                 flat = moving - np.outer(moving @ UP, UP)

@@ -51,10 +51,12 @@ How, per clip (vectorised over frames; Python loops over feet, stances and their
    before and after, the corrections held at their end values; rotations are slerped from the
    input (the knee moves continuously).
 
-The report gives per clip the stances (per foot: start/end frames and times, ground velocity),
-the skate inside them before and after (:func:`animtool.metrics.stance.stance_skate`: the
-heel's travel while it is down and the toe's while it is down, relative to the ground), per
-foot and summed, the IK residuals and how far the hips were lowered; ``contacts_toml`` is the
+The report gives per clip the stances (per foot: start/end frames and times, ground velocity,
+the seconds eased in and out), the skate inside their cores before and after
+(:func:`animtool.metrics.stance.stance_skate` over the middle 60% of each stance: the heel's
+travel while it is down and the toe's while it is down, relative to the ground; the landing
+and the push-off, where a hold gives way to the leg's reach, are left out), per foot and
+summed, the IK residuals and how far the hips were lowered; ``contacts_toml`` is the
 stances as a contacts file (``print_contacts``).
 """
 
@@ -111,6 +113,7 @@ DEFAULT_RATE = 120.0  # Hz, the grid solved besides the clip's keys (where playe
 LEAVE_RATIO = 1.5  # a foot is up again above this many times ``height`` (hysteresis)
 REACH = 0.93  # of a leg's length: a hold may always stretch the leg this far
 KNEE_SLACK = math.radians(2.0)  # beyond, the knee at most this much straighter than animated
+CORE = 0.6  # the middle of each stance the report's skate is measured over (issue 20)
 RELEASE = 1.0  # rig heights per second: the fastest a hold's correction eases in or out
 REACH_STEPS = 12  # projected steps moving a stance's hold within the leg's reach
 HIPS_REACH = REACH  # adjust_hips: the hips come down until the hold is within this
@@ -516,8 +519,8 @@ class _Lock:
         after_world = sk.world_matrices(after_pose.translation, after_pose.rotation,
                                         after_pose.scale)
         after = np.stack([after_world[:, leg.foot, :3, 3] for leg in self.legs], axis=1)
-        before_k = stance_skate(times, feet, stances, toes)
-        after_k = stance_skate(times, after, stances, self._toes(after_world))
+        before_k = stance_skate(times, feet, stances, toes, core=CORE)
+        after_k = stance_skate(times, after, stances, self._toes(after_world), core=CORE)
         report.feet_skate = [{"foot": sk.names[leg.foot], "stances": len(stances[k]),
                               "before": float(before_k[k]), "after": float(after_k[k])}
                              for k, leg in enumerate(self.legs)]

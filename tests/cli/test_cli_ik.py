@@ -310,15 +310,27 @@ def test_foot_lock_without_feet_exit_1(run, tmp_path: Path) -> None:
 
 
 def test_foot_lock_named_legs_on_a_rig_whose_leg_names_mean_nothing(run, tmp_path: Path) -> None:
-    """Auto-detection fails in one line (exit 1); --leg gives the original's result."""
+    """The legs are found by structure (was: by name only, exit 1); a rig with no leg at all
+    fails in one line (exit 1), nothing written; --leg gives the original's result."""
     from passes.foot_lock_helpers import LEFT_LEG, RIGHT_LEG, renamed_humanoid
 
+    import animtool
+    from animtool.io.build import new_asset
+    from animtool.synth import chain_rig
+
     src, out = renamed_humanoid(tmp_path / "renamed.glb"), tmp_path / "out.glb"
-    res = run("foot-lock", src, "-o", out, "--clip", "Walk")
+    res = run("foot-lock", src, "-o", out, "--clip", "Walk", "--format", "json")
+    assert res.code == 0, res.err
+    assert [f["foot"] for f in json.loads(res.out)["feet"]] == ["Widget", "Whatsit"]
+    out.unlink()
+    chain = tmp_path / "chain.glb"
+    animtool.save(new_asset(*(lambda sk, clip: (sk, [clip]))(*chain_rig(6, 10))), chain)
+    res = run("foot-lock", chain, "-o", out)
     assert res.code == 1
     assert _one_line(res.err) == ("animtool: error: foot_lock: no feet found (no humanoid hips "
-                                  "and feet by name or shape); name them with --feet, or the "
-                                  "legs with --leg THIGH,SHIN,FOOT")
+                                  "and feet by name or shape, no leg ending at the lowest "
+                                  "joints of the rig); name them with --feet, or the legs with "
+                                  "--leg THIGH,SHIN,FOOT")
     assert not out.exists()
     res = run("foot-lock", src, "-o", out, "--clip", "Walk", "--leg", ",".join(LEFT_LEG),
               "--leg", ",".join(RIGHT_LEG), "--format", "json")
@@ -330,5 +342,7 @@ def test_foot_lock_named_legs_on_a_rig_whose_leg_names_mean_nothing(run, tmp_pat
     assert [f["foot"] for f in named["feet"]] == [LEFT_LEG[2], RIGHT_LEG[2]]
     (walk,), (walk_original,) = named["clips"], original["clips"]
     assert walk["skate_before"] == walk_original["skate_before"] > 0.01
-    assert walk["skate_after"] == walk_original["skate_after"] < 1e-9
-    assert len(walk["contacts"]) == len(walk_original["contacts"]) == 4
+    # the hold gives way a little where the legs cannot reach (was < 1e-9 when contacts were
+    # shorter)
+    assert walk["skate_after"] == walk_original["skate_after"] < 0.05 * walk["skate_before"]
+    assert len(walk["contacts"]) == len(walk_original["contacts"]) == 5  # 2 + 3 (toe-off at 0)

@@ -489,7 +489,7 @@ def test_foot_lock_legs_named_in_a_pipeline(tmp_path: Path) -> None:
     run = pl.run_file(p, src, tmp_path / "out.glb")
     report = run.steps[0].report
     assert [f["foot"] for f in report.feet] == ["Widget", "Whatsit"]
-    assert report.clips[0].skate_before > 0.01 and report.clips[0].skate_after < 1e-9
-    with pytest.raises(pl.StepFailed, match=r"pass\[0\] foot-lock: foot_lock: no feet found"):
-        pl.run_file(pl.from_passes(["foot-lock"]), src, tmp_path / "auto.glb")
-    assert not (tmp_path / "auto.glb").exists()
+    c = report.clips[0]  # the hold gives way a little where the legs cannot reach
+    assert c.skate_before > 0.01 and c.skate_after < 0.05 * c.skate_before
+    auto = pl.run_file(pl.from_passes(["foot-lock"]), src, tmp_path / "auto.glb")
+    assert [f["foot"] for f in auto.steps[0].report.feet] == ["Widget", "Whatsit"]  # structure
