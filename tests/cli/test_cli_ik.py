@@ -346,3 +346,66 @@ def test_foot_lock_named_legs_on_a_rig_whose_leg_names_mean_nothing(run, tmp_pat
     # shorter)
     assert walk["skate_after"] == walk_original["skate_after"] < 0.05 * walk["skate_before"]
     assert len(walk["contacts"]) == len(walk_original["contacts"]) == 5  # 2 + 3 (toe-off at 0)
+
+
+# ---------------------------------------------------------------------------- contacts
+def test_foot_lock_print_contacts_and_give_them_back(run, tmp_path: Path) -> None:
+    """--print-contacts writes the stances as TOML; fed back with --contacts (one stance
+    removed by hand) the pass holds exactly those; 'auto' is the detector's."""
+    import tomllib
+
+    printed, out = tmp_path / "contacts.toml", tmp_path / "out.glb"
+    res = run("foot-lock", SAMPLE, "-o", out, "--clip", "Walk", "--print-contacts", printed,
+              "--format", "json")
+    assert res.code == 0, res.err
+    table = tomllib.loads(printed.read_text(encoding="utf-8"))["contacts"]["Walk"]
+    detected = json.loads(res.out)["clips"][0]["contacts"]
+    assert sorted(table) == ["LeftFoot", "RightFoot"]
+    assert sum(len(v) for v in table.values()) == len(detected) == 5
+    first = next(c for c in detected if c["foot"] == "LeftFoot")
+    assert table["LeftFoot"][0] == pytest.approx([first["start"], first["end"]], abs=1e-4)
+    table["LeftFoot"] = table["LeftFoot"][1:]  # edit: drop the first left stance
+    edited = tmp_path / "edited.toml"
+    edited.write_text("[contacts.Walk]\n" + "".join(
+        f"{foot} = {json.dumps(spans)}\n" for foot, spans in table.items()), encoding="utf-8")
+    res = run("foot-lock", SAMPLE, "-o", out, "--clip", "Walk", "--contacts", edited,
+              "--format", "json")
+    assert res.code == 0, res.err
+    given = json.loads(res.out)["clips"][0]["contacts"]
+    assert len(given) == 4 and [c["foot"] for c in given].count("LeftFoot") == 1
+    res = run("foot-lock", SAMPLE, "-o", out, "--clip", "Walk", "--contacts", "auto",
+              "--format", "json")
+    assert res.code == 0 and len(json.loads(res.out)["clips"][0]["contacts"]) == 5
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    ("[contacts.Walk]\nLeftFoot = [[0.5, 0.2]]\n",
+     "bad.toml': at /contacts/Walk/LeftFoot/0: expected [start, end] seconds with 0 <= start "
+     "<= end, got [0.5, 0.2]"),
+    ("[contacts.Walk]\nLeftFoot = 3\n",
+     "bad.toml': at /contacts/Walk/LeftFoot: expected an array of [start, end] seconds, got 3"),
+    ("x = [", "bad.toml': not TOML"),
+    ("[contacts.Walk]\nLeftFot = [[0.1, 0.2]]\n",
+     "foot_lock: contacts: clip 'Walk': no leg ends at 'LeftFot' (the feet are 'LeftFoot', "
+     "'RightFoot')"),
+    ("[contacts.Jog]\nLeftFoot = [[0.1, 0.2]]\n",
+     "foot_lock: contacts: clip 'Jog' is not one of the clips processed ('Walk')"),
+])
+def test_foot_lock_a_bad_contacts_file_is_one_error_line(run, tmp_path: Path, content: str,
+                                                         message: str) -> None:
+    bad, out = tmp_path / "bad.toml", tmp_path / "out.glb"
+    bad.write_text(content, encoding="utf-8")
+    res = run("foot-lock", SAMPLE, "-o", out, "--clip", "Walk", "--contacts", bad)
+    assert res.code == 2
+    assert message in _one_line(res.err)
+    assert not out.exists()
+
+
+def test_foot_lock_adjust_hips_lowers_only_where_a_hold_is_out_of_reach(run, tmp_path: Path
+                                                                        ) -> None:
+    out = tmp_path / "out.glb"
+    res = run("foot-lock", SAMPLE, "-o", out, "--clip", "Walk", "--adjust-hips", "--format",
+              "json")
+    assert res.code == 0, res.err
+    c = json.loads(res.out)["clips"][0]
+    assert 0.0 <= c["hips_lowered"] < 0.03  # m: slightly, on the sample's own walk
