@@ -1104,4 +1104,10 @@ def report_lines(d: dict[str, Any]) -> list[str]:
                      f"{c['skate_before']:12.4g}  {c['skate_after']:9.3g}  "
                      f"{100 * c['skate_cut']:5.1f}%  {c['residual_max']:9.3g}  "
                      f"{c['keys_before']}->{c['keys_after']}")
+        for f in c.get("feet_skate", []):
+            lines.append(f"    {f['foot']}: {f['stances']} stance"
+                         f"{'' if f['stances'] == 1 else 's'}, skate {f['before']:.4g} -> "
+                         f"{f['after']:.3g}")
+        if c.get("hips_lowered"):
+            lines.append(f"    hips lowered by up to {c['hips_lowered']:.3g}")
     return lines
