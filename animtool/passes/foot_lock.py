@@ -62,7 +62,6 @@ stances as a contacts file (``print_contacts``).
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -82,6 +81,15 @@ from animtool.core.clip import (
     distinct_times,
     replace_tracks,
     uniform_times,
+)
+from animtool.core.foot_hold import (
+    REACH,
+    keep_heading,
+    reach_limit,
+    reachable_shift,
+    running,
+    stance_hold,
+    within_reach,
 )
 from animtool.core.humanoid import find_humanoid
 from animtool.core.legs import Leg, controller_frames, find_legs, lowest_heights, toe_of
@@ -111,11 +119,8 @@ DEFAULT_MIN_CONTACT = 0.05  # s, shorter low-and-slow runs are not contacts
 DEFAULT_SOFTEN = 0.995  # fraction of the leg's reach where the knee starts easing straight
 DEFAULT_RATE = 120.0  # Hz, the grid solved besides the clip's keys (where players sample)
 LEAVE_RATIO = 1.5  # a foot is up again above this many times ``height`` (hysteresis)
-REACH = 0.93  # of a leg's length: a hold may always stretch the leg this far
-KNEE_SLACK = math.radians(2.0)  # beyond, the knee at most this much straighter than animated
 CORE = 0.6  # the middle of each stance the report's skate is measured over (issue 20)
 RELEASE = 1.0  # rig heights per second: the fastest a hold's correction eases in or out
-REACH_STEPS = 12  # projected steps moving a stance's hold within the leg's reach
 HIPS_REACH = REACH  # adjust_hips: the hips come down until the hold is within this
 CORRECTIONS = 4  # solves on a chain with non-uniform scales (each aims by the last error)
 RESUME_RATIO = 0.75  # a sliding foot is planted again below this fraction of ``slow``
@@ -599,8 +604,8 @@ class _Lock:
         if not drop.max(initial=0.0) > 1e-9 * self.height:
             return None, np.zeros(len(times))
         span = max(round(self.options.blend * self.options.rate), 1)
-        drop = _running(drop, span, np.max)
-        drop = _running(drop, span, np.mean)
+        drop = running(drop, span, np.max)
+        drop = running(drop, span, np.mean)
         drop = np.where(drop > 1e-9 * self.height, drop, 0.0)
         hips = self._hips()
         par = int(sk.parents[hips])
@@ -684,8 +689,8 @@ class _Lock:
         acc_rot = np.zeros((n, 3))
         blend = self.options.blend
         for st in stances:
-            corr, rot = _stance_hold(times, foot, toe, st)
-            corr = corr + _reachable_shift(foot[st.start:st.end + 1] + corr,
+            corr, rot = stance_hold(times, foot, toe, st)
+            corr = corr + reachable_shift(foot[st.start:st.end + 1] + corr,
                                            *(r[st.start:st.end + 1] for r in reach))
             full = np.zeros((n, 3))
             full[:st.start] = corr[0]
@@ -731,7 +736,7 @@ class _Lock:
             goal = hold + (tip - world[idx, leg.foot, :3, 3])
         else:
             goal = hold
-        goal = _within_reach(frames, goal)
+        goal = within_reach(frames, goal)
         scale = np.cbrt(np.abs(np.linalg.det(frames.parent_inverse[:, :3, :3])))
         axes = frames.bend_axes()
         aim = goal
@@ -781,7 +786,7 @@ class _Lock:
             toe = self._toe_bone(leg)
             if toe is not None:  # never turn the toe lower under the heel than the clip does
                 d = world[idx, toe, :3, 3] - world[idx, leg.foot, :3, 3]
-                c = quat.mul(_keep_heading(quat.rotate(c, d), None, floor=d @ UP), c)
+                c = quat.mul(keep_heading(quat.rotate(c, d), None, floor=d @ UP), c)
             p = rotation_of(frames.parent_world)
             before = ik.forward(rotations, frames.offsets, frames.root)[1][:, -1]
             # chain-space correction P^-1 C P applied to the foot's chain-space rotation
@@ -797,137 +802,6 @@ class _Lock:
         if res:
             resampled.append(sk.names[leg.foot])
         return tracks, residual, names, resampled
-
-
-def reach_limit(top: FloatArray, knee: FloatArray, end: FloatArray) -> FloatArray:
-    """``(F,)`` the furthest a leg's effector may be held from its top (positions ``(F, 3)``
-    of the top, the knee and the effector as animated): :data:`REACH` of the leg's length, or
-    as far as the knee :data:`KNEE_SLACK` straighter than animated reaches (a leg the clip
-    holds straight stays as straight; a hold never snaps a knee straight and back)."""
-    l1 = np.linalg.norm(knee - top, axis=-1)
-    l2 = np.linalg.norm(end - knee, axis=-1)
-    d = np.linalg.norm(end - top, axis=-1)
-    cos = np.clip((l1 * l1 + l2 * l2 - d * d) / np.maximum(2 * l1 * l2, 1e-300), -1.0, 1.0)
-    angle = np.minimum(np.arccos(cos) + KNEE_SLACK, np.pi)
-    slack = np.sqrt(np.maximum(l1 * l1 + l2 * l2 - 2 * l1 * l2 * np.cos(angle), 0.0))
-    return np.maximum(REACH * (l1 + l2), np.maximum(slack, d))
-
-
-def _within_reach(frames: Any, goal: FloatArray) -> FloatArray:
-    """The goals ``(F, 3)`` (world) pulled toward the leg's top onto the sphere of
-    :func:`reach_limit` where they lie beyond it: the hold gives way where the leg cannot
-    follow; continuous in time."""
-    pos = ik.forward(frames.rotations, frames.offsets, frames.root)[0]  # chain space
-    limit = reach_limit(pos[:, 0], pos[:, 1], pos[:, 2])
-    tgt = frames.to_local(goal)
-    v = tgt - frames.root
-    d = np.linalg.norm(v, axis=-1)
-    over = d > limit
-    if not over.any():
-        return goal
-    pulled = frames.root + v * (np.minimum(limit / np.where(d > 0, d, 1.0), 1.0))[:, None]
-    pulled_w = np.einsum("fij,fj->fi", frames.parent_world[:, :3, :3], pulled) \
-        + frames.parent_world[:, :3, 3]
-    return np.where(over[:, None], pulled_w, goal)
-
-
-def _reachable_shift(goal: FloatArray, top: FloatArray, offset: FloatArray,
-                     limit: FloatArray) -> FloatArray:
-    """``(3,)`` the horizontal shift of a whole stance's hold that brings its goals ``(n, 3)``
-    (plus ``offset`` to the effector) within ``limit`` ``(n,)`` of the leg's top ``(n, 3)``
-    where some are beyond it: projected steps, each by the mean excess of the frames beyond
-    (zero when all are within reach). The hold stays one point; where no shift serves every
-    frame, the frames left beyond are pulled in one by one when solving."""
-    shift = np.zeros(3)
-    for _ in range(REACH_STEPS):
-        v = goal + offset + shift - top
-        d = np.linalg.norm(v, axis=-1)
-        over = d > limit
-        if not over.any():
-            break
-        step = (v[over] / d[over, None] * (d[over] - limit[over])[:, None]).mean(axis=0)
-        step -= (step @ UP) * UP
-        if not np.linalg.norm(step) > 0:
-            break
-        shift -= step
-    return shift
-
-
-def _running(x: FloatArray, span: int, reduce: Any) -> FloatArray:
-    """``reduce`` (``np.max``, ``np.mean``) of ``x`` ``(F,)`` over ``span`` samples each side
-    (edges padded with the end values)."""
-    padded = np.concatenate([np.full(span, x[0]), x, np.full(span, x[-1])])
-    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * span + 1)
-    return np.asarray(reduce(windows, axis=-1), dtype=np.float64)
-
-
-def _keep_heading(d: FloatArray, held: FloatArray | None,
-                  floor: FloatArray | None = None) -> FloatArray:
-    """``(n, 4)`` the turns taking the heel-to-toe offsets ``d`` ``(n, 3)`` to the direction
-    of ``held`` ``(3,)`` (the toe stays where it came down; ``None``: their own), except that
-    the toe is never put lower under the heel than ``floor`` ``(n,)`` (default: the height
-    ``d`` gives it, as the clip does: never pushed into the floor)."""
-    length = np.linalg.norm(d, axis=-1)
-    if held is None:
-        want = d.copy()
-        heading = d - np.outer(d @ UP, UP)
-    else:
-        want = held / max(float(np.linalg.norm(held)), 1e-300) * length[:, None]
-        heading = np.broadcast_to(held - (held @ UP) * UP, d.shape)
-    rise = d @ UP if floor is None else floor
-    low = (want @ UP) < rise - 1e-12 * length
-    if low.any():
-        unit = heading / np.maximum(np.linalg.norm(heading, axis=-1, keepdims=True), 1e-300)
-        along = np.sqrt(np.maximum(length * length - rise * rise, 0.0))
-        want = np.where(low[:, None], along[:, None] * unit + rise[:, None] * UP, want)
-    return quat.from_two_vectors(d, want)
-
-
-def _stance_hold(times: FloatArray, foot: FloatArray, toe: FloatArray, st: Stance
-                 ) -> tuple[FloatArray, FloatArray]:
-    """One stance's horizontal correction of the foot joint ``(n, 3)`` and rotation vector
-    correction of the foot ``(n, 3)`` over its frames (see ``_Lock._holds``); a Python loop
-    over the stance's phases, vectorised within each."""
-    a, b = st.start, st.end
-    t = times[a:b + 1]
-    heel_pos, toe_pos = foot[a:b + 1], toe[a:b + 1]
-    d = toe_pos - heel_pos  # the foot's heel-to-toe offset as animated
-    g = st.velocity
-    phase = st.heel.astype(np.int8) + 2 * st.toe.astype(np.int8)  # 1 heel, 2 toe, 3 both
-    cuts = np.flatnonzero(np.diff(phase)) + 1
-    edges = [0, *cuts.tolist(), len(t)]
-    out = np.zeros((len(t), 3))  # the held heel
-    rot = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (len(t), 1))
-    for i, (lo, hi) in enumerate(itertools.pairwise(edges)):
-        kind = int(phase[lo])
-        tt = t[lo:hi]
-        if i == 0:
-            drift = np.outer(tt - tt.mean(), g)
-            if kind == 2:  # toe first
-                start_toe = (toe_pos[lo:hi] - drift).mean(axis=0) + drift
-                out[lo:hi] = start_toe - d[lo:hi]
-            else:
-                out[lo:hi] = (heel_pos[lo:hi] - drift).mean(axis=0) + drift
-                if kind == 3:
-                    rot[lo:hi] = _keep_heading(d[lo:hi], d[lo])
-            continue
-        prev_rot = rot[lo - 1]
-        prev_heel = out[lo - 1]
-        drift = np.outer(tt - t[lo - 1], g)
-        if kind == 2:  # toe-off: the toe held where the foot put it, the foot turns about it
-            held_toe = prev_heel + quat.rotate(prev_rot, d[lo - 1]) + drift
-            rot[lo:hi] = prev_rot
-            out[lo:hi] = held_toe - quat.rotate(np.broadcast_to(prev_rot, (hi - lo, 4)),
-                                                d[lo:hi])
-        else:
-            out[lo:hi] = prev_heel + drift
-            if kind == 3:  # flat: the toe stays where it came down
-                rot[lo:hi] = _keep_heading(d[lo:hi], quat.rotate(prev_rot, d[lo - 1]))
-            else:
-                rot[lo:hi] = prev_rot
-    corr = out - heel_pos
-    corr -= np.outer(corr @ UP, UP)
-    return corr, quat.rotation_log(rot)
 
 
 def _effector_fk(leg: Leg, pose: Any, world: FloatArray, rotations: FloatArray) -> FloatArray:
