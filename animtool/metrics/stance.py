@@ -42,6 +42,7 @@ LEAVE = 0.0225  # of rig height: it is up again above this
 SLOW = 0.6  # rig heights per second relative to the ground: a faster planted point slides off
 RESUME = 0.45  # rig heights per second: a sliding point is planted again below this
 MIN_DURATION = 0.05  # s, shorter runs are not stances
+HEEL_DOWN = 2.0 / 3.0  # of ``enter``: the heel is the planted point (beside the toe) below it
 UP = np.array([0.0, 1.0, 0.0])
 UP.flags.writeable = False
 
@@ -136,6 +137,7 @@ def detect_stances(
             (:func:`ground_levels`; the toes always their own).
     """
     t, heel, toe, v_point, h = _contact_points(times, feet, height, toes, enter, leave, ground)
+    phase = _heel_phase(h, toe, height, enter, leave)
     out: list[list[Stance]] = []
     for k in range(h.shape[1]):
         down = _close_gaps(t, heel[:, k] | toe[:, k], min_duration)
@@ -154,7 +156,7 @@ def detect_stances(
             s, e = a + int(slow_at[0]), a + int(slow_at[-1])
             if t[e] - t[s] < min_duration - 1e-9:
                 continue
-            stances.append(_stance(t, s, e, g, heel[:, k], toe[:, k]))
+            stances.append(_stance(t, s, e, g, phase[:, k], toe[:, k]))
         out.append(stances)
     return out
 
@@ -182,7 +184,8 @@ def stances_from_intervals(
     """Stances given as ``(t0, t1)`` seconds per foot (a user's contacts file): each from the
     first frame at or after ``t0`` to the last at or before ``t1``; ground velocity, heel and
     toe as :func:`detect_stances` finds them (no trimming, no minimum duration)."""
-    t, heel, toe, v_point, _ = _contact_points(times, feet, height, toes, enter, leave)
+    t, heel, toe, v_point, h = _contact_points(times, feet, height, toes, enter, leave)
+    phase = _heel_phase(h, toe, height, enter, leave)
     out: list[list[Stance]] = []
     for k, foot in enumerate(intervals):
         stances = []
@@ -192,7 +195,7 @@ def stances_from_intervals(
             if b < a:
                 continue
             g = _ground(v_point[a:b + 1, k], travel, slow * height, heel[a:b + 1, k])
-            stances.append(_stance(t, a, b, g, heel[:, k], toe[:, k]))
+            stances.append(_stance(t, a, b, g, phase[:, k], toe[:, k]))
         out.append(stances)
     return out
 
@@ -225,6 +228,18 @@ def _contact_points(times: FloatArray, feet: FloatArray, height: float,
             toe[:, k] = hysteresis(ht[:, k] / height, enter, leave)
         v_point = np.where(heel[..., None], vel, horizontal_velocity(t, q))
     return t, heel, toe, v_point, h
+
+
+def _heel_phase(h: FloatArray, toe: BoolArray, height: float, enter: float,
+                leave: float) -> BoolArray:
+    """``(F, K)`` where the heel is the planted point of a stance: it is down (heights ``h``
+    ``(F, K)`` above its ground) within :data:`HEEL_DOWN` of ``enter`` while the foot's toe is
+    down too (a toe-first landing pivots on the toe until the heel is really down); a foot
+    without a toe down is planted on its joint."""
+    n = h.shape[1]
+    tight = np.stack([hysteresis(h[:, k] / height, HEEL_DOWN * enter, leave)
+                      for k in range(n)], axis=1) if n else np.zeros(h.shape, dtype=bool)
+    return np.where(toe.any(axis=0)[None], tight, True)
 
 
 def _close_gaps(times: FloatArray, mask: BoolArray, gap: float) -> BoolArray:
@@ -288,6 +303,7 @@ def stance_skate(times: FloatArray, feet: FloatArray, stances: list[list[Stance]
 __all__ = [
     "ENTER",
     "GROUND_PERCENTILE",
+    "HEEL_DOWN",
     "LEAVE",
     "MIN_DURATION",
     "RESUME",
