@@ -5,8 +5,9 @@ anyone who needs "is this foot on the ground". Per foot, vectorised over frames 
 run over feet and stances only):
 
 1. **Ground level**: each foot's own, a low percentile (:data:`GROUND_PERCENTILE`) of its
-   height over the clip, so one noisy frame does not set it; the toe (the foot's end joint,
-   when there is one) has its own.
+   height over the clip, so one noisy frame does not set it (or the levels given, for a motion
+   too short to show them: a transition window); the toe (the ball of the foot, the foot's
+   lowest child, when there is one) has its own.
 2. **Down**: the foot is down while the foot joint or the toe is near its ground level, with
    hysteresis: a run starts when one of them comes within ``enter`` of its ground and ends when
    both are above ``leave`` (so jitter about one threshold does not split a stance). A foot is
@@ -22,6 +23,12 @@ run over feet and stances only):
    speed, a swinging foot moving at about twice it) -- the landing and the push-off; a speed
    spike inside it (noisy capture) does not split it.
 4. **Minimum duration**: runs shorter than ``min_duration`` seconds are dropped.
+5. **Phases** (:class:`Stance` ``heel`` and ``toe``): per frame of a stance, whether the heel
+   (within :data:`HEEL_DOWN` of ``enter``, so a toe-first landing pivots on the toe until the
+   heel is really down) and the toe are down: heel-strike, flat, toe-off.
+
+:func:`stance_skate` is the skate inside the stances (the heel's path while it is down, the
+toe's while it is down, relative to each stance's ground), over the whole stance or its core.
 
 Heights are along +Y (glTF up). Lengths in scene units, speeds in scene units per second.
 """
