@@ -156,7 +156,8 @@ class FootLockOptions:
             (default 0.995; 1: exact, the knee may pop straight).
         rate: Hz of the grid solved besides the clip's keys (default 120).
         contacts: ``None`` / ``"auto"`` (detected) or ``{clip: {foot: ((start, end), ...)}}``
-            seconds: the stances of the clips listed (the others are detected).
+            seconds: the stances of the clips listed (the others are detected; a foot a
+            listed clip does not list has no stance in it).
         adjust_hips: lower the hips smoothly where a planted foot is out of reach.
         print_contacts: the path the command writes the stances' TOML to (``None``: not).
     """
