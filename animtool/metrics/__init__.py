@@ -229,20 +229,6 @@ def velocity_jumps(positions: FloatArray, times: FloatArray) -> FloatArray:
     return np.linalg.norm(velocity_changes(positions, times), axis=-1)
 
 
-def foot_skate(heights: FloatArray, ground_xz: FloatArray, threshold: FloatArray) -> float:
-    """Horizontal distance feet slide while near the ground.
-
-    ``heights`` ``(F, K)`` foot heights above their ground, ``ground_xz`` ``(F, K, 2)`` their
-    ground-plane positions, ``threshold`` ``(K,)``: a foot is in contact over a frame interval
-    when it is below the threshold at both ends. Sum over feet, scene units.
-    """
-    if len(heights) < 2:
-        return 0.0
-    contact = (heights[1:] < threshold) & (heights[:-1] < threshold)
-    step = np.linalg.norm(np.diff(ground_xz, axis=0), axis=-1)
-    return float(np.sum(step * contact))
-
-
 def segment_distance(points: FloatArray, start: FloatArray, end: FloatArray) -> FloatArray:
     """Distance ``(...)`` of points ``(..., C)`` from the segments ``[start, end]``
     ``(..., C)`` (broadcast; a zero-length segment is its point). Units of the inputs."""

@@ -50,7 +50,6 @@ from animtool.core import quat
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, Track, dense_tracks, key_rate, uniform_times
 from animtool.core.locomotion import (
-    CONTACT_HEIGHT,
     TRAVEL_TURN,
     clip_phase,
     motion_rig,
@@ -60,7 +59,8 @@ from animtool.core.locomotion import (
 from animtool.core.rig import Rig, animated_paths, common_skeleton, similar_names
 from animtool.core.skeleton import Skeleton
 from animtool.errors import UsageError
-from animtool.metrics import foot_skate, velocity_jumps
+from animtool.metrics import velocity_jumps
+from animtool.metrics.stance import detect_stances, ground_levels, stance_skate
 from animtool.options import option
 
 NAME = "blend"
@@ -464,21 +464,23 @@ def _measure(rig: Rig, clips: list[Clip], clip: Clip, times: FloatArray, rate: f
     report.max_jump = float(velocity_jumps(out[:, joints], times).max(initial=0.0))
     feet = rig.feet
 
-    def skate(points: FloatArray, ground: FloatArray) -> float:
+    def skate(points: FloatArray, t: FloatArray, ground: FloatArray) -> float:
+        """Travel of the feet inside their stances (the detector foot_lock uses)."""
         p = points[:, feet]
-        return foot_skate(p[..., 1], p[..., [0, 2]], ground + CONTACT_HEIGHT * rig.height)
+        stances = detect_stances(t, p, rig.height, ground=ground)
+        return float(stance_skate(t, p, stances).sum())
 
     sources = []
     for c in clips:
         t = uniform_times(c.start, c.end, rate)
         pts = world(c, t)
-        sources.append(pts)
+        sources.append((t, pts))
         report.source_max_jump = max(report.source_max_jump, float(
             velocity_jumps(pts[:, joints], t).max(initial=0.0)))
     if len(feet):
-        ground = np.min([p[:, feet, 1].min(axis=0) for p in sources], axis=0)
-        report.foot_skate = skate(out, ground)
-        report.foot_skate_sources = [skate(p, ground) for p in sources]
+        ground = np.min([ground_levels(p[:, feet, 1]) for _, p in sources], axis=0)
+        report.foot_skate = skate(out, times, ground)
+        report.foot_skate_sources = [skate(p, t, ground) for t, p in sources]
 
 
 __all__ = ["NAME", "SYNCS", "BlendOptions", "BlendReport", "blend", "mix_rotations", "run"]

@@ -114,7 +114,7 @@ from animtool.core.rig import Rig, common_skeleton
 from animtool.core.state_blend import BlendedWindow, blend_states
 from animtool.core.transform import invert_rigid, rotation_of
 from animtool.errors import UsageError
-from animtool.metrics import foot_skate, velocity_changes, velocity_jumps
+from animtool.metrics import velocity_changes, velocity_jumps
 from animtool.metrics.transition import TransitionQuality, measure_transition
 from animtool.options import option, seconds_or_auto
 
@@ -734,7 +734,6 @@ __all__ = [
     "common_skeleton",
     "curve_weight",
     "damped_offset",
-    "foot_skate",
     "locomotion_phase",
     "pose_cost",
     "quintic_offset",

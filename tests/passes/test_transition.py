@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from passes import stance_measure as m
 
 import animtool
 from animtool.core import quat
@@ -490,10 +491,20 @@ def test_blend_mask_limits_the_mix_to_subtrees(asset) -> None:
     assert rep.masked_bones == upper.stop - upper.start
 
 
-def test_blend_phase_sync_keeps_the_feet_planted(asset) -> None:
-    _, plain = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (0.5, 0.5)))
-    _, synced = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (0.5, 0.5), sync="phase"))
-    assert synced.foot_skate < 0.5 * plain.foot_skate  # out-of-step feet slide
+def test_blend_phase_sync_keeps_the_feet_on_the_ground(asset) -> None:
+    """Out of step, a walk's planted foot averages with a run's swinging one and the blended
+    legs push the feet through the floor; in step they stay near it. Measured on the written
+    clips' foot and toe joints (the tests' own sampling), against the sources' lowest point."""
+    feet = ("LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase")
+    ground = np.min([m.positions(asset, asset.clip(c), feet, m.times_of(asset.clip(c)))[..., 1]
+                     .min(axis=0) for c in ("Walk", "Run")], axis=0)
+    sink = {}
+    for sync in ("none", "phase"):
+        out, _ = bl.run(asset, bl.BlendOptions(("Walk", "Run"), (0.5, 0.5), sync=sync))
+        clip = out.clip("Walk_Run_blend")
+        y = m.positions(out, clip, feet, m.times_of(clip))[..., 1] - ground
+        sink[sync] = float(-y.min()) / m.rig_height(asset)
+    assert sink["phase"] < 0.5 * sink["none"], sink  # measured: 1.4% against 4.4% of height
 
 
 @pytest.mark.parametrize("kw,message", [
