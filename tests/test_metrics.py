@@ -202,3 +202,17 @@ def test_trial_measure_matches_exact() -> None:
     assert exact.max == pytest.approx(clip_error(skel, ref, cand).max, rel=1e-12)
     np.testing.assert_allclose(trial2.vertex, exact.vertex, atol=1e-6)
     np.testing.assert_allclose(trial1.vertex, exact.vertex, atol=1e-6)
+
+
+def test_trial_measurements_of_candidates_sharing_tracks() -> None:
+    """Trials keep each candidate track's samples: a second candidate that shares some tracks
+    with the first and replaces others is measured as if from scratch."""
+    skel, ref = chain_rig(6, 30, seed=9)
+    _, cand = chain_rig(6, 30, seed=10)
+    mixed = cand.with_tracks([*ref.tracks[:3], *cand.tracks[3:]])
+    times = measure_times(ref, cand)
+    shell = ShellReference(skel, ref, 0.03, times)
+    for clip in (cand, mixed, cand, ref):
+        trial = shell.error(clip, exact=False)
+        np.testing.assert_allclose(trial.vertex, clip_error(skel, ref, clip, times=times).vertex,
+                                   atol=1e-6)

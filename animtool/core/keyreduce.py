@@ -15,7 +15,7 @@ measures the result again on a dense grid.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -143,3 +143,92 @@ def track_error_at_keys(
     approx = np.where(exact[:, None], values[kept[i]], approx)
     approx = np.where((times >= kt[-1])[:, None], values[kept[-1]], approx)  # clamped after
     return error(approx, reference)
+
+
+def reduce_keys_many(
+    times: Sequence[FloatArray],
+    values: Sequence[FloatArray],
+    reference: Sequence[FloatArray],
+    tolerances: Sequence[float],
+    mode: str,
+    error: ErrorFn,
+    constant: bool = False,
+    max_rounds: int = 64,
+) -> list[IntArray]:
+    """:func:`reduce_keys` on many curves at once: the kept key indices of each curve.
+
+    The curves are concatenated and reduced in the same rounds (each curve's first and last
+    keys are fixed, so no segment spans two curves): the result equals one
+    :func:`reduce_keys` call per curve, with one set of numpy calls per round for all of them.
+
+    Args:
+        times, values, reference: per curve ``(K_i,)``, ``(K_i, C)``, ``(K_i, C)`` as in
+            :func:`reduce_keys` (every curve the same width ``C``).
+        tolerances: per curve, in the unit of ``error``.
+        constant: a curve whose first value stays within its tolerance of every reference
+            key becomes that one key (``[0]``).
+    """
+    counts = np.array([len(t) for t in times], dtype=np.int64)
+    if len(counts) == 0:
+        return []
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    t_all = np.concatenate([np.asarray(t, dtype=np.float64) for t in times])
+    v_all = np.concatenate([np.asarray(v, dtype=np.float64) for v in values])
+    r_all = np.concatenate([np.asarray(r, dtype=np.float64) for r in reference])
+    tol_key = np.repeat(np.asarray(tolerances, dtype=np.float64), counts)
+    curve = np.repeat(np.arange(len(counts)), counts)
+    single = np.zeros(len(counts), dtype=bool)
+    if constant:
+        first = v_all[starts[curve]]
+        worst = np.maximum.reduceat(error(first, r_all), starts)
+        single = (counts > 1) & (worst <= np.asarray(tolerances, dtype=np.float64))
+    fixed = np.zeros(len(t_all), dtype=bool)
+    fixed[starts] = True
+    fixed[starts + counts - 1] = True
+    active = ~single[curve]
+    kept = np.flatnonzero(active)
+    for _ in range(max_rounds):
+        n = len(kept)
+        if n <= 2:
+            break
+        a, c, b = kept[:-2], kept[1:-1], kept[2:]
+        movable = np.flatnonzero(~fixed[c])
+        if len(movable) == 0:
+            break
+        am, bm = a[movable], b[movable]
+        lengths = bm - am - 1
+        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        total = int(lengths.sum())
+        seg = np.repeat(np.arange(len(movable)), lengths)
+        m = am[seg] + 1 + (np.arange(total) - offsets[seg])
+        ta = t_all[am[seg]]
+        td = t_all[bm[seg]] - ta
+        u = np.where(td > 0, (t_all[m] - ta) / np.where(td > 0, td, 1.0), 0.0)
+        approx = interpolate(mode, v_all[am[seg]], v_all[bm[seg]], u)
+        err = error(approx, r_all[m])
+        cand_err = np.maximum.reduceat(err, offsets)
+        ok = cand_err <= tol_key[c[movable]]
+        if not ok.any():
+            break
+        e = np.full(n - 2, np.inf)
+        e[movable[ok]] = cand_err[ok]
+        left = np.concatenate([[np.inf], e[:-1]])
+        right = np.concatenate([e[1:], [np.inf]])
+        remove = np.isfinite(e) & (e < left) & (e <= right)
+        # a curve that loses no key this round never will: its keys are fixed from now on
+        changed = np.zeros(len(counts), dtype=bool)
+        changed[curve[c[remove]]] = True
+        settled = c[movable]
+        fixed[settled[~changed[curve[settled]]]] = True
+        keep_mask = np.ones(n, dtype=bool)
+        keep_mask[1:-1] = ~remove
+        kept = kept[keep_mask]
+    kept_curve = curve[kept]
+    out: list[IntArray] = []
+    bounds = np.searchsorted(kept_curve, np.arange(len(counts) + 1))
+    for i in range(len(counts)):
+        if single[i]:
+            out.append(np.array([0], dtype=np.int64))
+        else:
+            out.append(kept[bounds[i]:bounds[i + 1]] - starts[i])
+    return out

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core.clip import Clip, uniform_times
+from animtool.core.clip import Clip, Pose, Track, uniform_times
 from animtool.core.skeleton import Skeleton
 
 FloatArray = NDArray[np.float64]
@@ -29,6 +29,7 @@ DEFAULT_RATE = 120.0  # Hz, the dense grid the error is measured on besides the 
 DEFAULT_SHELL = 0.03  # scene units (3 cm on a metre-scale rig), ACL's default shell distance
 BLOCK_TIMES = 2048  # times per block: bounds memory to ~B x 2048 x 300 bytes
 CACHE_BYTES = 320 << 20  # reference vertices (float32) kept between measurements up to this
+SAMPLE_CACHE_BYTES = 128 << 20  # candidate tracks' samples kept between trial measurements
 
 
 @dataclass(frozen=True)
@@ -148,11 +149,43 @@ class ShellReference:
         self._cache: dict[int, tuple[NDArray[np.float32], NDArray[np.float32]]] | None = (
             {} if cache and len(self.times) * nb * 12 * 4 <= CACHE_BYTES else None
         )
+        # with ``cache``, trial measurements keep each candidate track's samples (per block;
+        # tracks are immutable, so identity is the key): candidates of one search share most
+        # of their tracks, and only the changed ones are sampled again
+        self._samples: dict[tuple[Track, int], NDArray[np.float64]] | None = (
+            {} if cache else None)
+        self._sample_bytes = 0
 
-    def _world(self, clip: Clip, block: FloatArray) -> FloatArray:
-        pose = clip.sample(self.skeleton, block)
+    def _world(self, clip: Clip, block: FloatArray, start: int | None = None) -> FloatArray:
+        pose = (clip.sample(self.skeleton, block) if start is None or self._samples is None
+                else self._cached_pose(clip, block, start))
         world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
         return world if self.bones is None else world[:, self.bones]
+
+    def _cached_pose(self, clip: Clip, block: FloatArray, start: int) -> Pose:
+        """:meth:`Clip.sample` with each track's samples of this block memoised."""
+        assert self._samples is not None
+        sk = self.skeleton
+        f = len(block)
+        out = {
+            "translation": np.repeat(sk.rest_translation[None], f, axis=0),
+            "rotation": np.repeat(sk.rest_rotation[None], f, axis=0),
+            "scale": np.repeat(sk.rest_scale[None], f, axis=0),
+        }
+        for tr in clip.tracks:
+            if tr.path == "weights":
+                continue
+            bone = sk.bone_of_node(tr.node)
+            if bone is None:
+                continue
+            values = self._samples.get((tr, start))
+            if values is None:
+                values = tr.sample(block)
+                if self._sample_bytes + values.nbytes <= SAMPLE_CACHE_BYTES:
+                    self._samples[(tr, start)] = values
+                    self._sample_bytes += values.nbytes
+            out[tr.path][:, bone] = values
+        return Pose(out["translation"], out["rotation"], out["scale"])
 
     def _reference_block(self, start: int, block: FloatArray,
                          exact: bool) -> tuple[FloatArray, FloatArray]:
@@ -175,7 +208,8 @@ class ShellReference:
         for start in range(0, len(times), BLOCK_TIMES):
             block = times[start:start + BLOCK_TIMES]
             ref_pts, scale = self._reference_block(start, block, exact)
-            cand_pts = transform_points(self._world(candidate, block), scale)
+            cand_pts = transform_points(
+                self._world(candidate, block, None if exact else start), scale)
             vertex[start:start + len(block)] = np.linalg.norm(cand_pts - ref_pts,
                                                               axis=-1).max(axis=-1)
         weights = weights_error(self.reference, candidate, times, self.default_weights)

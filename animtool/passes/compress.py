@@ -314,6 +314,20 @@ class _TrackPlan:
     stages: set[str]
 
 
+@dataclass
+class _Job:
+    """A track waiting for key reduction: its tolerance, error and candidate formats."""
+
+    track: Track  # as it will be reduced (a cubic one already made LINEAR)
+    tol: float
+    mode: str
+    error: keyreduce.ErrorFn
+    reference: FloatArray
+    stages: set[str]
+    candidates: list[tuple[OutputFormat, FloatArray]]  # (format, quantized values)
+    kept: list[NDArray[np.int64] | None]  # per candidate, filled by the batched reduction
+
+
 class _Context:
     """Per-asset state: the node tree, rest values and clip-independent settings."""
 
@@ -512,26 +526,40 @@ class _Context:
         tree = self.tree
         sub = clip.key_times()
         reach = self._reach_cache(clip)
-        tracks: list[Track] = []
         stages: set[str] = set()
         sharing: dict[bytes, int] = {}
         for tr in clip.tracks:
             key = tr.times.tobytes()
             sharing[key] = sharing.get(key, 0) + 1
         self._sharing = sharing
+        # plans memoised per (track, budget); the others are planned together, so the key
+        # reduction of every track runs in one set of numpy calls per round
+        slots: list[Track | _TrackPlan | None] = []
+        pending: list[tuple[int, Track, float, int | None]] = []
         for tr in clip.tracks:
             b = tree.bone_of_node(tr.node)
             if tr.path == "weights":
                 tol = self.options.weights_tolerance * weight_factor
             elif b is None:
-                tracks.append(tr)
+                slots.append(tr)
                 continue
             else:
-                tol = budgets[b]
-            plan = self._track(tr, tol, reach, b)
-            stages |= plan.stages
-            if plan.track is not None:
-                tracks.append(plan.track)
+                tol = float(budgets[b])
+            plan = self._plans.get((tr, float(tol)))
+            if plan is None:
+                pending.append((len(slots), tr, float(tol), b))
+            slots.append(plan)
+        for (i, tr, tol, _), plan in zip(pending, self._plan_tracks(pending, reach),
+                                         strict=True):
+            slots[i] = self._plans[(tr, tol)] = plan
+        tracks: list[Track] = []
+        for slot in slots:
+            if isinstance(slot, Track):
+                tracks.append(slot)
+            elif slot is not None:
+                stages |= slot.stages
+                if slot.track is not None:
+                    tracks.append(slot.track)
         tracks = _keep_range(clip, tracks, sub)
         return clip.with_tracks(tracks), stages
 
@@ -556,17 +584,39 @@ class _Context:
         self._reach[clip.name] = out
         return out
 
-    def _track(self, tr: Track, budget: float, reach: dict[str, FloatArray],
-               bone: int | None) -> _TrackPlan:
-        """Compress one track within its budget (world units, or weights units); memoised."""
-        key = (tr, float(budget))
-        plan = self._plans.get(key)
-        if plan is None:
-            plan = self._plans[key] = self._track_uncached(tr, budget, reach, bone)
-        return plan
+    def _plan_tracks(self, pending: list[tuple[int, Track, float, int | None]],
+                     reach: dict[str, FloatArray]) -> list[_TrackPlan]:
+        """Compress tracks within their budgets (world units, or weights units): ``pending``
+        holds ``(slot, track, budget, bone)``; the plans come back in its order."""
+        plans: list[_TrackPlan | None] = []
+        jobs: list[tuple[int, _Job]] = []
+        for _, tr, budget, bone in pending:
+            prepared = self._prepare(tr, budget, reach, bone)
+            if isinstance(prepared, _Job):
+                jobs.append((len(plans), prepared))
+                plans.append(None)
+            else:
+                plans.append(prepared)
+        groups: dict[tuple[Any, ...], list[tuple[_Job, int]]] = {}
+        for _, job in jobs:
+            for ci, (_, values) in enumerate(job.candidates):
+                groups.setdefault((job.mode, job.error, values.shape[1]), []).append((job, ci))
+        for (mode, error, _), members in groups.items():
+            kept = keyreduce.reduce_keys_many(
+                [job.track.times for job, _ in members],
+                [job.candidates[ci][1] for job, ci in members],
+                [job.reference for job, _ in members], [job.tol for job, _ in members],
+                mode, error, constant=True)
+            for (job, ci), k in zip(members, kept, strict=True):
+                job.kept[ci] = k
+        for i, job in jobs:
+            plans[i] = self._choose(job)
+        return [plan for plan in plans if plan is not None]
 
-    def _track_uncached(self, tr: Track, budget: float, reach: dict[str, FloatArray],
-                        bone: int | None) -> _TrackPlan:
+    def _prepare(self, tr: Track, budget: float, reach: dict[str, FloatArray],
+                 bone: int | None) -> _TrackPlan | _Job:
+        """A track's plan when it needs no key reduction (kept, dropped, cubic), else the
+        job: its tolerance and the quantized values of every format within it."""
         stages: set[str] = set()
         if tr.path == "rotation":
             tol = budget / reach["reach"][bone]  # radians
@@ -606,7 +656,7 @@ class _Context:
             if error(np.broadcast_to(rest, reference.shape), reference).max() <= tol:
                 stages.add("drop-rest")
                 return _TrackPlan(None, stages)
-        best: tuple[float, Track] | None = None
+        candidates: list[tuple[OutputFormat, FloatArray]] = []
         passed: dict[str | None, int] = {}  # filter -> bit levels that passed so far
         for fmt in self._formats(tr, reference):
             if fmt.filter is not None and passed.get(fmt.filter, 0) >= FILTER_LEVELS_TRIED:
@@ -620,9 +670,19 @@ class _Context:
                 continue
             if fmt.filter is not None:
                 passed[fmt.filter] = passed.get(fmt.filter, 0) + 1
-            kept = self._reduce(tr.times, values, reference, tol, mode, error)
-            shared_by = self._sharing.get(tr.times.tobytes(), 1)
-            every = np.arange(tr.key_count)
+            candidates.append((fmt, values))
+        return _Job(tr, float(tol), mode, error, reference, stages, candidates,
+                    [None] * len(candidates))
+
+    def _choose(self, job: _Job) -> _TrackPlan:
+        """The cheapest of a job's candidates, each with its reduced keys or all of them."""
+        tr = job.track
+        stages = set(job.stages)
+        best: tuple[float, Track] | None = None
+        shared_by = self._sharing.get(tr.times.tobytes(), 1)
+        every = np.arange(tr.key_count)
+        for (fmt, values), kept in zip(job.candidates, job.kept, strict=True):
+            assert kept is not None
             cost = self._cost(kept, tr, fmt, values)
             # keeping every key shares the time accessor with the other tracks on those times
             full_cost = self._cost(every, tr, fmt, values, share=shared_by)
@@ -642,13 +702,6 @@ class _Context:
         if chosen.output_format.component_type != FLOAT:
             stages.add("quantize")
         return _TrackPlan(chosen, stages)
-
-    def _reduce(self, times: FloatArray, values: FloatArray, reference: FloatArray, tol: float,
-                mode: str, error: keyreduce.ErrorFn) -> NDArray[np.int64]:
-        if len(times) > 1 and error(np.broadcast_to(values[:1], reference.shape),
-                                    reference).max() <= tol:
-            return np.array([0])
-        return keyreduce.reduce_keys(times, values, reference, tol, mode, error)
 
     def _formats(self, tr: Track, values: FloatArray) -> list[OutputFormat]:
         if self.options.meshopt and tr.interpolation != "CUBICSPLINE":

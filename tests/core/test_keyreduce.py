@@ -19,6 +19,7 @@ from animtool.core.keyreduce import (
     interpolate,
     max_abs_error,
     reduce_keys,
+    reduce_keys_many,
     rotation_error,
     track_error_at_keys,
 )
@@ -229,6 +230,37 @@ def test_quantized_candidates_within_tolerance_of_reference(seed: int, k: int) -
     _check_kept(kept, k)
     err = track_error_at_keys(times, kept, stored, ref, "slerp", rotation_error)
     assert err.max() <= tol + 1e-9
+
+
+@given(seed=st.integers(0, 2**32 - 1), curves=st.integers(1, 8),
+       mode=st.sampled_from(["linear", "slerp", "step"]), constant=st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_many_curves_at_once_equal_one_call_each(seed: int, curves: int, mode: str,
+                                                 constant: bool) -> None:
+    """The batched reduction keeps exactly the keys one reduce_keys call per curve keeps
+    (and the first key alone where the curve's first value holds everywhere)."""
+    rng = np.random.default_rng(seed)
+    times, values, refs, tols = [], [], [], []
+    error = rotation_error if mode == "slerp" else distance_error
+    for _ in range(curves):
+        k = int(rng.integers(1, 60))
+        times.append(np.cumsum(rng.uniform(0.01, 1.0, k)))
+        if mode == "slerp":
+            v = quat.normalize(np.cumsum(rng.normal(size=(k, 4)) * 0.05, axis=0) + quat.IDENTITY)
+        else:
+            v = np.cumsum(rng.normal(size=(k, 3)) * 0.05, axis=0)
+        values.append(v)
+        refs.append(v + rng.normal(size=v.shape) * 1e-3)
+        tols.append(float(rng.choice([1e-3, 0.01, 0.05, 0.2, 1.0])))
+    got = reduce_keys_many(times, values, refs, tols, mode, error, constant=constant)
+    for t, v, r, tol, kept in zip(times, values, refs, tols, got, strict=True):
+        flat = len(t) > 1 and error(np.broadcast_to(v[:1], r.shape), r).max() <= tol
+        expected = np.array([0]) if constant and flat else reduce_keys(t, v, r, tol, mode, error)
+        np.testing.assert_array_equal(kept, expected)
+
+
+def test_many_curves_of_none() -> None:
+    assert reduce_keys_many([], [], [], [], "linear", distance_error) == []
 
 
 def test_module_exports() -> None:
