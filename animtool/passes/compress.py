@@ -86,7 +86,10 @@ _VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1
 MESHOPT_QUAT_BITS = (6, 8, 10, 12, 14, 16)  # quaternion filter bits tried, per track
 MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bits tried
 MESHOPT_ROTATION_EXP_BITS = (18, 21)  # for rotations finer than the quaternion filter's 16 bits
-FILTER_LEVELS_TRIED = 2  # bit levels of a filter tried, from the first (fewest bits) that fits
+# bit levels of a filter tried, from the first (fewest bits) that fits: a second quaternion
+# level can leave room for key reduction; a second exponential one never won (CesiumMan, Fox,
+# Wizard, greenman, CMU 09_01); nor did FLOAT or exponential rotations beside a fitting filter
+FILTER_LEVELS = {"QUATERNION": 2, "EXPONENTIAL": 1}
 
 
 @dataclass(frozen=True)
@@ -346,6 +349,9 @@ class _Context:
         self._plans: dict[tuple[Track, float], _TrackPlan] = {}
         self._sharing: dict[bytes, int] = {}  # key-time arrays of the clip -> tracks using them
         self._sizes: dict[Track, tuple[float, float]] = {}  # estimated (values, times) bytes
+        # (track, format, kept keys) -> (values, times) bytes; the values of a (track, format)
+        # are always its quantized ones, so the keys kept decide the size
+        self._costs: dict[tuple[Track, OutputFormat, bytes], tuple[float, float]] = {}
 
     # ------------------------------------------------------------------ clip level
     def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
@@ -659,8 +665,10 @@ class _Context:
         candidates: list[tuple[OutputFormat, FloatArray]] = []
         passed: dict[str | None, int] = {}  # filter -> bit levels that passed so far
         for fmt in self._formats(tr, reference):
-            if fmt.filter is not None and passed.get(fmt.filter, 0) >= FILTER_LEVELS_TRIED:
+            if fmt.filter is not None and passed.get(fmt.filter, 0) >= FILTER_LEVELS[fmt.filter]:
                 continue  # more bits only cost more bytes per key
+            if passed and (fmt.filter == "EXPONENTIAL" or fmt == OutputFormat()):
+                continue  # a filter fits: plain floats and wider rows cannot win
             qkey = (tr, fmt)
             values = self._quantized.get(qkey)
             if values is None:
@@ -746,6 +754,18 @@ class _Context:
         """Bytes the track takes with keys ``kept``; its key times are shared by ``share``
         tracks (0: a time accessor of its own). With meshopt, the real encoded size.
         ``split``: return ``(value bytes, time bytes)`` instead."""
+        memo = (tr, fmt, kept.tobytes())
+        sizes = self._costs.get(memo)
+        if sizes is None:
+            sizes = self._costs[memo] = self._cost_uncached(kept, tr, fmt, values)
+        plain_values, plain_times = sizes
+        if split:
+            return plain_values, plain_times
+        return plain_values + (plain_times / share if share else plain_times)
+
+    def _cost_uncached(self, kept: NDArray[np.int64], tr: Track, fmt: OutputFormat,
+                       values: FloatArray) -> tuple[float, float]:
+        """``(value bytes, time bytes)`` of :meth:`_cost`."""
         keys = len(kept)
         per_value = _VALUE_BYTES[fmt.component_type] * tr.width
         if tr.path != "weights":
@@ -769,9 +789,7 @@ class _Context:
                 plain_values = min(plain_values, codec.packed_bytes(rows))
             times = tr.times[kept].astype("<f4").view(np.uint8).reshape(keys, 4)
             plain_times = min(plain_times, codec.packed_bytes(times))
-        if split:
-            return plain_values, plain_times
-        return plain_values + (plain_times / share if share else plain_times)
+        return plain_values, plain_times
 
     def _rest_value(self, tr: Track) -> FloatArray | None:
         if tr.path == "weights":
