@@ -204,6 +204,53 @@ def sample_track(
     return out
 
 
+def sample_tracks(tracks: Sequence[Track], times: ArrayLike) -> list[FloatArray]:
+    """Each track evaluated at ``times`` ``(F,)``: ``(F, C)`` per track, exactly
+    :meth:`Track.sample`'s values; LINEAR tracks of a path with two keys or more are
+    evaluated together (one interval search per track, the arithmetic for all at once)."""
+    t = np.asarray(times, dtype=np.float64).reshape(-1)
+    out: list[FloatArray | None] = [None] * len(tracks)
+    groups: dict[tuple[str, int], list[int]] = {}
+    for n, tr in enumerate(tracks):
+        if tr.interpolation == "LINEAR" and tr.key_count >= 2 and len(tracks) > 1:
+            groups.setdefault((tr.path, tr.width), []).append(n)
+        else:
+            out[n] = tr.sample(t)
+    for (path, _), members in groups.items():
+        for n, values in zip(members, _sample_linear([tracks[n] for n in members], path, t),
+                             strict=True):
+            out[n] = values
+    return [o for o in out if o is not None]
+
+
+def _sample_linear(tracks: Sequence[Track], path: str, t: FloatArray) -> list[FloatArray]:
+    """:func:`sample_track` of LINEAR tracks with >= 2 keys, the arithmetic batched."""
+    counts = np.array([tr.key_count for tr in tracks])
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    keys = np.concatenate([tr.times for tr in tracks])
+    points = np.concatenate([tr.values for tr in tracks])
+    local = np.stack([np.searchsorted(tr.times, t, side="right") for tr in tracks]) - 1
+    i = np.clip(local, 0, (counts - 2)[:, None]) + first[:, None]  # (N, F) global index
+    t0 = keys[i]
+    td = keys[i + 1] - t0
+    u = np.clip(np.where(td > 0, (t - t0) / np.where(td > 0, td, 1.0), 0.0), 0.0, 1.0)
+    before = t <= keys[first][:, None]
+    after = t >= keys[first + counts - 1][:, None]
+    inner = (u > 0.0) & ~before & ~after
+    last = (first + counts - 1)[:, None]
+    out = points[np.where(after, last, np.where(before, first[:, None], i))]  # (N, F, C)
+    if inner.any():
+        ii = i[inner]
+        ui = u[inner]
+        a = points[ii]
+        b = points[ii + 1]
+        if path == "rotation":
+            out[inner] = quat.slerp(a, b, ui)
+        else:
+            out[inner] = (1.0 - ui[:, None]) * a + ui[:, None] * b
+    return list(out)
+
+
 @dataclass(frozen=True, eq=False)
 class Pose:
     """Dense local TRS of a skeleton: ``translation (F, B, 3)``, ``rotation (F, B, 4)`` xyzw,
@@ -368,12 +415,10 @@ class Clip:
             "rotation": np.repeat(skeleton.rest_rotation[None], f, axis=0),
             "scale": np.repeat(skeleton.rest_scale[None], f, axis=0),
         }
-        for tr in self.tracks:
-            if tr.path == "weights":
-                continue
-            bone = skeleton.bone_of_node(tr.node)
-            if bone is not None:
-                out[tr.path][:, bone] = tr.sample(t)
+        on = [(tr, b) for tr in self.tracks if tr.path != "weights"
+              and (b := skeleton.bone_of_node(tr.node)) is not None]
+        for (tr, bone), values in zip(on, sample_tracks([tr for tr, _ in on], t), strict=True):
+            out[tr.path][:, bone] = values
         return Pose(out["translation"], out["rotation"], out["scale"])
 
     def with_tracks(self, tracks: Iterable[Track], name: str | None = None) -> Clip:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core.clip import Clip, Pose, Track, uniform_times
+from animtool.core.clip import Clip, Pose, Track, sample_tracks, uniform_times
 from animtool.core.skeleton import Skeleton
 
 FloatArray = NDArray[np.float64]
@@ -172,15 +172,14 @@ class ShellReference:
             "rotation": np.repeat(sk.rest_rotation[None], f, axis=0),
             "scale": np.repeat(sk.rest_scale[None], f, axis=0),
         }
-        for tr in clip.tracks:
-            if tr.path == "weights":
-                continue
-            bone = sk.bone_of_node(tr.node)
-            if bone is None:
-                continue
+        on = [(tr, b) for tr in clip.tracks if tr.path != "weights"
+              and (b := sk.bone_of_node(tr.node)) is not None]
+        missing = [tr for tr, _ in on if (tr, start) not in self._samples]
+        fresh = dict(zip(missing, sample_tracks(missing, block), strict=True))
+        for tr, bone in on:
             values = self._samples.get((tr, start))
             if values is None:
-                values = tr.sample(block)
+                values = fresh[tr]
                 if self._sample_bytes + values.nbytes <= SAMPLE_CACHE_BYTES:
                     self._samples[(tr, start)] = values
                     self._sample_bytes += values.nbytes

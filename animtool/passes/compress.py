@@ -470,8 +470,22 @@ class _Context:
             if b is not None:
                 node_bytes[b] += tr.values.nbytes
         factor = factor.copy()
+        reach = self._reach_cache(clip)
         for _ in range(REFINE_ROUNDS):
             improved = False
+            # every trial's tracks planned at once (one node's budget changes per trial, and
+            # its tracks' plans do not depend on the other nodes'): the builds then find them
+            pending = []
+            for tr in clip.tracks:
+                b = tree.bone_of_node(tr.node)
+                if b is None or tr.path == "weights" or node_bytes[b] == 0:
+                    continue
+                tol = float(budgets[b] * (factor[b] * REFINE_FACTOR))
+                if (tr, tol) not in self._plans:
+                    pending.append((0, tr, tol, b))
+            for (_, tr, tol, _), plan in zip(pending, self._plan_tracks(pending, reach),
+                                             strict=True):
+                self._plans[(tr, tol)] = plan
             for j in np.argsort(-node_bytes):
                 if node_bytes[j] == 0:
                     break

@@ -33,12 +33,19 @@ from core.core_helpers import (
     read_float_accessor,
     unit,
 )
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import animtool
 from animtool.core import quat
-from animtool.core.clip import Clip, Track, bake_tracks, sample_track, uniform_times
+from animtool.core.clip import (
+    Clip,
+    Track,
+    bake_tracks,
+    sample_track,
+    sample_tracks,
+    uniform_times,
+)
 from animtool.core.skeleton import Skeleton
 
 INTERPOLATION_TEST = "InterpolationTest/interpolation_test.gltf"
@@ -478,3 +485,27 @@ def test_real_clip_sample_agrees_with_its_tracks():
             assert bone is not None
             np.testing.assert_array_equal(arrays[tr.path][:, bone], tr.sample(times))
         assert np.all(np.isfinite(pose.rotation))
+
+
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6))
+@settings(max_examples=60, deadline=None)
+def test_sample_tracks_equals_each_track_sampled(seed: int, n: int) -> None:
+    """The batched sampler gives each track's own samples bit for bit: LINEAR rotations and
+    translations of 1-30 keys (with repeated key times), STEP and CUBICSPLINE among them,
+    at times before, between, on and after the keys."""
+    rng = np.random.default_rng(seed)
+    tracks = []
+    for j in range(n):
+        k = int(rng.integers(1, 30))
+        times = np.sort(np.round(rng.uniform(0, 2, k), 1 if j % 2 else 6))
+        path = ("rotation", "translation")[int(rng.integers(0, 2))]
+        interp = ("LINEAR", "LINEAR", "STEP", "CUBICSPLINE")[int(rng.integers(0, 4))]
+        width = 4 if path == "rotation" else 3
+        shape = (k, 3, width) if interp == "CUBICSPLINE" else (k, width)
+        values = rng.normal(size=shape)
+        if path == "rotation":
+            values = values / np.linalg.norm(values, axis=-1, keepdims=True)
+        tracks.append(Track(j, path, times, values, interp))
+    at = np.concatenate([rng.uniform(-0.5, 2.5, 40), tracks[0].times])
+    for tr, got in zip(tracks, sample_tracks(tracks, at), strict=True):
+        np.testing.assert_array_equal(got, tr.sample(at))
