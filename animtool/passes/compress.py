@@ -88,8 +88,10 @@ MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bi
 MESHOPT_ROTATION_EXP_BITS = (18, 21)  # for rotations finer than the quaternion filter's 16 bits
 # bit levels of a filter tried, from the first (fewest bits) that fits: a second quaternion
 # level can leave room for key reduction; a second exponential one never won (CesiumMan, Fox,
-# Wizard, greenman, CMU 09_01); nor did FLOAT or exponential rotations beside a fitting filter
+# Wizard, greenman, CMU 09_01); nor did exponential rotations beside a fitting quaternion one, nor
+# FLOAT beside a fitting filter on tracks of more than 5 keys (InterpolationTest: 5 keys, FLOAT)
 FILTER_LEVELS = {"QUATERNION": 2, "EXPONENTIAL": 1}
+FLOAT_MAX_KEYS = 8  # with meshopt, FLOAT is still tried beside a fitting filter up to these keys
 
 
 @dataclass(frozen=True)
@@ -346,6 +348,12 @@ class _Context:
         # leave a node's budget unchanged reuse its tracks instead of recomputing them
         self._reference: dict[Track, FloatArray] = {}
         self._quantized: dict[tuple[Track, OutputFormat], FloatArray] = {}
+        self._quantized_error: dict[tuple[Track, OutputFormat], float] = {}  # max, vs reference
+        # budget-independent per track: the error of the rest value, the LINEAR version of a
+        # cubic track and its error, a cubic track's quantized versions and their errors
+        self._rest_error: dict[Track, float] = {}
+        self._linear: dict[Track, tuple[Track, float]] = {}
+        self._cubic_formats: dict[Track, list[tuple[Track, float]]] = {}
         self._plans: dict[tuple[Track, float], _TrackPlan] = {}
         self._sharing: dict[bytes, int] = {}  # key-time arrays of the clip -> tracks using them
         self._sizes: dict[Track, tuple[float, float]] = {}  # estimated (values, times) bytes
@@ -671,9 +679,13 @@ class _Context:
             self._reference[tr] = reference
         if reference is not tr.values and not np.array_equal(reference, tr.values):
             stages.add("hemisphere")
-        rest = self._rest_value(tr)
-        if rest is not None and not self.options.keep_constant:
-            if error(np.broadcast_to(rest, reference.shape), reference).max() <= tol:
+        if not self.options.keep_constant:
+            rest_error = self._rest_error.get(tr)
+            if rest_error is None:
+                rest = self._rest_value(tr)
+                rest_error = self._rest_error[tr] = np.inf if rest is None else float(
+                    error(np.broadcast_to(rest, reference.shape), reference).max())
+            if rest_error <= tol:
                 stages.add("drop-rest")
                 return _TrackPlan(None, stages)
         candidates: list[tuple[OutputFormat, FloatArray]] = []
@@ -681,14 +693,17 @@ class _Context:
         for fmt in self._formats(tr, reference):
             if fmt.filter is not None and passed.get(fmt.filter, 0) >= FILTER_LEVELS[fmt.filter]:
                 continue  # more bits only cost more bytes per key
-            if passed and (fmt.filter == "EXPONENTIAL" or fmt == OutputFormat()):
-                continue  # a filter fits: plain floats and wider rows cannot win
+            if passed and (fmt.filter == "EXPONENTIAL" or (
+                    fmt == OutputFormat() and tr.key_count > FLOAT_MAX_KEYS)):
+                continue  # a filter fits: wider rows cannot win, nor floats beyond a few keys
             qkey = (tr, fmt)
             values = self._quantized.get(qkey)
             if values is None:
                 values = self._quantized[qkey] = self._quantize(reference, fmt, tr.path)
-            lossless = fmt == OutputFormat()  # float32 storage of float32 data
-            if not lossless and error(values, reference).max() > tol * QUANTIZATION_SHARE:
+                # float32 storage of float32 data is lossless
+                self._quantized_error[qkey] = (0.0 if fmt == OutputFormat() else
+                                               float(error(values, reference).max()))
+            if self._quantized_error[qkey] > tol * QUANTIZATION_SHARE:
                 continue
             if fmt.filter is not None:
                 passed[fmt.filter] = passed.get(fmt.filter, 0) + 1
@@ -832,30 +847,34 @@ class _Context:
             return None
         if not formats or np.abs(values).max() > 1.0:
             return None
-        dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
-                                                                  self.options.rate * 2)]))
-        exact = tr.sample(dense)
-        for component_type in formats:
-            stored = quantize_unit_range(values, component_type)
-            if tr.path == "rotation":
-                stored[:, 1] = quantize_rotations(values[:, 1], component_type)
-            candidate = Track(tr.node, tr.path, tr.times, stored, "CUBICSPLINE",
-                              OutputFormat(component_type, True))
-            if error(candidate.sample(dense), exact).max() <= tol:
-                return candidate
-        return None
+        tried = self._cubic_formats.get(tr)
+        if tried is None:  # budget-independent: each format's track and its error, once
+            dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
+                                                                      self.options.rate * 2)]))
+            exact = tr.sample(dense)
+            tried = self._cubic_formats[tr] = []
+            for component_type in formats:
+                stored = quantize_unit_range(values, component_type)
+                if tr.path == "rotation":
+                    stored[:, 1] = quantize_rotations(values[:, 1], component_type)
+                candidate = Track(tr.node, tr.path, tr.times, stored, "CUBICSPLINE",
+                                  OutputFormat(component_type, True))
+                tried.append((candidate, float(error(candidate.sample(dense), exact).max())))
+        return next((candidate for candidate, err in tried if err <= tol), None)
 
     def _cubic_to_linear(self, tr: Track, tol: float, error: keyreduce.ErrorFn) -> Track | None:
-        dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
-                                                                  self.options.rate * 2)]))
-        exact = tr.sample(dense)
-        keys = tr.key_values
-        if tr.path == "rotation":
-            keys = quat.normalize(keys)
-        approx = sample_track(tr.times, keys, "LINEAR", tr.path, dense)
-        if error(approx, exact).max() > tol:
-            return None
-        return Track(tr.node, tr.path, tr.times, keys, "LINEAR", OutputFormat())
+        cached = self._linear.get(tr)
+        if cached is None:  # one LINEAR track per cubic one, so the caches below it hit
+            dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
+                                                                      self.options.rate * 2)]))
+            exact = tr.sample(dense)
+            keys = tr.key_values
+            if tr.path == "rotation":
+                keys = quat.normalize(keys)
+            approx = sample_track(tr.times, keys, "LINEAR", tr.path, dense)
+            cached = self._linear[tr] = (Track(tr.node, tr.path, tr.times, keys, "LINEAR",
+                                               OutputFormat()), float(error(approx, exact).max()))
+        return cached[0] if cached[1] <= tol else None
 
 
 def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:
