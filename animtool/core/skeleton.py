@@ -185,9 +185,12 @@ class Skeleton:
         return transform.forward_kinematics(self.parents, self.rest_local_matrices(),
                                             levels=self._levels)
 
-    def world_matrices(self, t: FloatArray, r: FloatArray, s: FloatArray) -> FloatArray:
-        """``(F, B, 4, 4)`` world matrices of dense local poses ``(F, B, 3|4|3)``."""
-        return transform.forward_kinematics_trs(self.parents, t, r, s, levels=self._levels)
+    def world_matrices(self, t: FloatArray, r: FloatArray, s: FloatArray,
+                       compiled: bool | None = None) -> FloatArray:
+        """``(F, B, 4, 4)`` world matrices of dense local poses ``(F, B, 3|4|3)``;
+        ``compiled`` as in :func:`animtool.core.transform.forward_kinematics_trs`."""
+        return transform.forward_kinematics_trs(self.parents, t, r, s, levels=self._levels,
+                                                compiled=compiled)
 
     def rig_height(self) -> float:
         """A length scale of the rig, in scene units.

@@ -173,6 +173,11 @@ def forward_kinematics(
     return world[0] if single else world
 
 
+def fk_kernel_available() -> bool:
+    """True when the compiled FK kernel can be used (numba is installed)."""
+    return bool(_fk_kernel.AVAILABLE)
+
+
 def forward_kinematics_trs(
     parents: ArrayLike,
     t: ArrayLike,

@@ -126,7 +126,9 @@ class ShellReference:
     Works in blocks of :data:`BLOCK_TIMES` times so memory stays bounded. With ``cache``, the
     reference's vertices are kept between calls as float32 when they fit in
     :data:`CACHE_BYTES`: fast for trial measurements, good to ~1e-7 of the scene's extent.
-    ``error(candidate, exact=True)`` always recomputes them in float64.
+    ``error(candidate, exact=True)`` always recomputes them in float64. ``compiled`` chooses
+    the FK kernel of trial measurements (``exact=False``) as in
+    :func:`animtool.core.transform.forward_kinematics_trs`; exact ones choose per call.
     """
 
     def __init__(
@@ -138,8 +140,10 @@ class ShellReference:
         bones: NDArray[np.int64] | None = None,
         default_weights: Sequence[Sequence[float] | None] = (),
         cache: bool = True,
+        compiled: bool | None = None,
     ) -> None:
         self.skeleton = skeleton
+        self.compiled = compiled  # FK kernel choice of trial measurements (None: per call)
         self.reference = reference
         self.shell = shell
         self.times = np.asarray(times, dtype=np.float64)
@@ -159,7 +163,8 @@ class ShellReference:
     def _world(self, clip: Clip, block: FloatArray, start: int | None = None) -> FloatArray:
         pose = (clip.sample(self.skeleton, block) if start is None or self._samples is None
                 else self._cached_pose(clip, block, start))
-        world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
+        world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale,
+                                             compiled=None if start is None else self.compiled)
         return world if self.bones is None else world[:, self.bones]
 
     def _cached_pose(self, clip: Clip, block: FloatArray, start: int) -> Pose:

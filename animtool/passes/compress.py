@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core import codec, keyreduce, quat
+from animtool.core import codec, keyreduce, quat, transform
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, OutputFormat, Track, sample_track, uniform_times
 from animtool.core.quantize import quantize_rotations, quantize_unit_range
@@ -79,6 +79,9 @@ SEARCH_RATE = 30.0  # Hz of the grid (besides every key) the budget search measu
 REFINE_ROUNDS = 2  # passes over single nodes, largest first, doubling one budget at a time
 REFINE_FACTOR = 2.0
 REFINE_MAX_SAMPLES = 200_000  # measured times x nodes up to which a clip gets those passes
+TRIALS_PER_CLIP = 10  # trial measurements a clip's search takes, roughly (for the FK choice)
+FK_KERNEL_WORTH = 1_500_000  # bone-frames of trial FK above which loading the kernel (~1 s)
+# pays: numpy's FK runs ~1.3 M bone-frames/s on small calls, the kernel 20+ M
 SHARE_EXPONENT = 0.25  # node budget = bound / (animated nodes on its longest chain) ** this
 REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
 
@@ -342,6 +345,7 @@ class _Context:
         self.bound = bound
         self.shell = shell
         self.tree: Skeleton = asset.scene
+        self.compiled_fk = _compiled_fk(asset, options)
         self._reach: dict[str, dict[str, FloatArray]] = {}
         # per track (identity keys, which also keep the track alive): continuous reference
         # values, quantized values per format, and finished plans per budget: attempts that
@@ -383,7 +387,8 @@ class _Context:
         searches = [times] if len(coarse) >= 0.8 * len(times) else [coarse, times]
         for search_times in searches:
             best, tries = self._search(clip, ShellReference(tree, clip, self.shell, search_times,
-                                                            default_weights=weights))
+                                                            default_weights=weights,
+                                                            compiled=self.compiled_fk))
             attempt += tries
             if best is None:
                 continue
@@ -875,6 +880,17 @@ class _Context:
             cached = self._linear[tr] = (Track(tr.node, tr.path, tr.times, keys, "LINEAR",
                                                OutputFormat()), float(error(approx, exact).max()))
         return cached[0] if cached[1] <= tol else None
+
+
+def _compiled_fk(asset: Asset, options: CompressOptions) -> bool | None:
+    """True (the compiled FK kernel for every trial measurement) when the asset's search is
+    expected to run enough FK to repay loading the kernel, else None (chosen per call)."""
+    if not transform.fk_kernel_available():
+        return None
+    frames = sum(len(measure_times(c, None, min(options.rate, SEARCH_RATE))) for c in asset.clips
+                 if c.tracks)
+    work = frames * asset.scene.bone_count * TRIALS_PER_CLIP
+    return True if work >= FK_KERNEL_WORTH else None
 
 
 def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:
