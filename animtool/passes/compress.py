@@ -941,6 +941,14 @@ Drops tracks that equal the rest pose, collapses constant tracks, removes keys t
 interpolation reproduces, and stores rotations as normalized SHORT or BYTE; the result is
 decoded and measured against IN on every key and a 120 Hz grid, and any clip over the bound
 is rebuilt tighter (or kept as it came). Timing and interpolation meaning never change.
+
+The bound (--max-error) is on virtual vertices: three per joint, --shell scene units from it
+along each of its local axes, carried to world space by the joint's world matrix (ACL's rigid
+shell). The error of a clip is the largest distance between a vertex of IN and the same vertex
+of the output, over every key time of either clip and a 120 Hz grid over the clip. Morph
+weights are bounded by --weights-tolerance. Relative lengths (%) are of the rig height: the
+extent along +Y of the tallest skeleton's rest-pose joints (its largest extent when it lies
+flat), else of the node tree.
 """
 PLOT = "animtool.before_after:compress_draw"
 
