@@ -33,7 +33,7 @@ from animtool.core.clip import Clip, StoredArray, Track
 from animtool.errors import InputError, OutputError
 from animtool.io import container
 from animtool.io import meshopt as mo
-from animtool.io.accessors import FLOAT, SHORT, encode
+from animtool.io.accessors import COMPONENT_DTYPES, FLOAT, SHORT, encode
 from animtool.io.source import ALLOWED_OUTPUT
 
 # Extensions whose JSON may reference accessors or buffer views, and which this writer renumbers.
@@ -331,17 +331,22 @@ def _add_output(tr: Track, new_data: _NewData) -> int:
         fmt_type, normalized = FLOAT, False
     else:
         fmt_type, normalized = fmt.component_type, fmt.normalized and fmt.component_type != FLOAT
-    flat = tr.values.reshape(-1, tr.width)
-    if tr.path == "weights":
-        flat = flat.reshape(-1, 1)
+    keys = tr.values.reshape(-1, tr.width)  # one key per row (weights: one per target)
+    flat = keys.reshape(-1, 1) if tr.path == "weights" else keys
     filtered = None
     if new_data.compress and tr.interpolation != "CUBICSPLINE":
         if fmt.filter == "QUATERNION" and fmt_type == SHORT and normalized:
-            filtered = (mo.quaternion_rows_for(flat, fmt.bits), "QUATERNION")
+            filtered = (mo.quaternion_rows_for(keys, fmt.bits), "QUATERNION")
         elif fmt.filter == "EXPONENTIAL" and fmt_type == FLOAT:
-            filtered = (mo.exponential_rows(flat, fmt.bits), "EXPONENTIAL")
+            # a key's values share an exponent, as the compressor chose them (the decoded
+            # bytes are the accessor's elements either way)
+            filtered = (mo.exponential_rows(keys, fmt.bits), "EXPONENTIAL")
+    # weights are SCALAR (2-byte elements when quantized); one key's weights make a codec row
+    # when that is a multiple of 4 bytes, so a meshopt stream delta-codes them key to key
+    row_bytes = (tr.width * COMPONENT_DTYPES[fmt_type].itemsize
+                 if new_data.compress and tr.path == "weights" and filtered is None else None)
     return new_data.add(flat, fmt_type, normalized, _OUTPUT_TYPE[tr.path], filtered,
-                        order=(tr.node, tr.path))
+                        order=(tr.node, tr.path), row_bytes=row_bytes)
 
 
 class _NewData:
@@ -369,12 +374,19 @@ class _NewData:
         self._same: dict[tuple[Any, ...], int] = {}
 
     def add(self, values: np.ndarray, component_type: int, normalized: bool, type_: str,
-            filtered: tuple[np.ndarray, str] | None = None, order: Any = ()) -> int:
+            filtered: tuple[np.ndarray, str] | None = None, order: Any = (),
+            row_bytes: int | None = None) -> int:
         """Index of a new accessor holding ``values`` ``(N, C)``; filtered rows when given.
 
         ``order``: where the rows go in a packed view (sorted by it, then by arrival), so
-        similar tracks (one node's across clips) sit together and delta-code well."""
+        similar tracks (one node's across clips) sit together and delta-code well.
+        ``row_bytes``: the codec row of unfiltered data, when not one element (a multiple of 4
+        that divides the data: the decoded bytes are the same, the codec sees wider rows)."""
         data, lo, hi = encode(values, component_type, normalized)
+        if row_bytes is not None and data and (row_bytes % 4 or len(data) % row_bytes):
+            row_bytes = None
+        if row_bytes is not None and filtered is None and data:
+            filtered = (np.frombuffer(data, np.uint8).reshape(-1, row_bytes), None)
         same = (type_, component_type, normalized, data,
                 None if filtered is None else (filtered[1], filtered[0].tobytes()))
         if self.dedupe and same in self._same:

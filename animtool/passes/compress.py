@@ -764,11 +764,17 @@ class _Context:
                 return [OutputFormat(SHORT, True), OutputFormat()]
             return [OutputFormat(BYTE, True), OutputFormat(SHORT, True), OutputFormat()]
         if tr.path == "weights":
+            # with meshopt, FLOAT weights under the exponential filter too: a key's weights
+            # share an exponent and delta-code key to key (finer steps than UNSIGNED_BYTE's)
+            filtered = ([OutputFormat(FLOAT, False, "EXPONENTIAL", b) for b in MESHOPT_EXP_BITS]
+                        if self.options.meshopt and tr.interpolation != "CUBICSPLINE" else [])
             if values.min() >= 0 and values.max() <= 1:
-                return [OutputFormat(UNSIGNED_BYTE, True), OutputFormat(UNSIGNED_SHORT, True),
-                        OutputFormat()]
+                return [*filtered, OutputFormat(UNSIGNED_BYTE, True),
+                        OutputFormat(UNSIGNED_SHORT, True), OutputFormat()]
             if values.min() >= -1 and values.max() <= 1:
-                return [OutputFormat(BYTE, True), OutputFormat(SHORT, True), OutputFormat()]
+                return [*filtered, OutputFormat(BYTE, True), OutputFormat(SHORT, True),
+                        OutputFormat()]
+            return [*filtered, OutputFormat()]
         return [OutputFormat()]
 
     @staticmethod
