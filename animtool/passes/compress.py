@@ -356,6 +356,7 @@ class _Context:
         # budget-independent per track: the error of the rest value, the LINEAR version of a
         # cubic track and its error, a cubic track's quantized versions and their errors
         self._rest_error: dict[Track, float] = {}
+        self._written: dict[Track, Track] = {}  # tracks kept as they are, with stored times
         self._linear: dict[Track, tuple[Track, float]] = {}
         self._cubic_formats: dict[Track, list[tuple[Track, float]]] = {}
         self._plans: dict[tuple[Track, float], _TrackPlan] = {}
@@ -372,7 +373,10 @@ class _Context:
             return clip, ClipReport(clip.name, 0, 0, 0, 0, size, size, 0.0, 0.0, 0.0, 0, [],
                                     kept_original=True)
         tree = self.tree
-        times = measure_times(clip, None, self.options.rate)
+        # the candidates' keys sit at the input's key times as the file stores them (float32),
+        # which are measured too when they differ (BVH, in-memory input), as a reader sees them
+        stored = as_stored(clip.key_times())
+        times = np.union1d(measure_times(clip, None, self.options.rate), stored)
         weights = self.asset.default_weights
         reference = ShellReference(tree, clip, self.shell, times, default_weights=weights,
                                    cache=False)  # for exact measurements only
@@ -383,7 +387,8 @@ class _Context:
         # time; only when that fails is the search run again on every time
         best: tuple[Clip, ClipError, set[str]] | None = None
         attempt = 0
-        coarse = measure_times(clip, None, min(self.options.rate, SEARCH_RATE))
+        coarse = np.union1d(measure_times(clip, None, min(self.options.rate, SEARCH_RATE)),
+                            stored)
         searches = [times] if len(coarse) >= 0.8 * len(times) else [coarse, times]
         for search_times in searches:
             best, tries = self._search(clip, ShellReference(tree, clip, self.shell, search_times,
@@ -669,7 +674,7 @@ class _Context:
             if linear is None:
                 quantized = self._cubic_quantized(tr, tol, error)
                 if quantized is None:
-                    return _TrackPlan(tr, stages)
+                    return _TrackPlan(self._as_written(tr), stages)
                 return _TrackPlan(quantized, stages | {"quantize"})
             tr = linear
             tol *= 0.5
@@ -731,7 +736,8 @@ class _Context:
             if len(kept) > 1 and full_cost <= cost * REDUCTION_MIN_GAIN:
                 kept = every
                 cost = full_cost
-            candidate = Track(tr.node, tr.path, tr.times[kept], values[kept], tr.interpolation,
+            candidate = Track(tr.node, tr.path, as_stored(tr.times[kept]), values[kept],
+                              tr.interpolation,
                               fmt)
             if best is None or cost < best[0]:
                 best = (cost, candidate)
@@ -842,6 +848,15 @@ class _Context:
         return {"translation": self.tree.rest_translation, "rotation": self.tree.rest_rotation,
                 "scale": self.tree.rest_scale}[tr.path][b]
 
+    def _as_written(self, tr: Track) -> Track:
+        """``tr`` with its key times as the file stores them (itself when they already are)."""
+        out = self._written.get(tr)
+        if out is None:
+            stored = as_stored(tr.times)
+            out = self._written[tr] = tr if np.array_equal(stored, tr.times) else Track(
+                tr.node, tr.path, stored, tr.values, tr.interpolation, tr.output_format)
+        return out
+
     def _cubic_quantized(self, tr: Track, tol: float, error: keyreduce.ErrorFn) -> Track | None:
         """A CUBICSPLINE rotation or weights track stored as normalized integers, tangents
         included (one accessor holds both, so they share its type), when every stored number
@@ -868,7 +883,7 @@ class _Context:
                 stored = quantize_unit_range(values, component_type)
                 if tr.path == "rotation":
                     stored[:, 1] = quantize_rotations(values[:, 1], component_type)
-                candidate = Track(tr.node, tr.path, tr.times, stored, "CUBICSPLINE",
+                candidate = Track(tr.node, tr.path, as_stored(tr.times), stored, "CUBICSPLINE",
                                   OutputFormat(component_type, True))
                 tried.append((candidate, float(error(candidate.sample(dense), exact).max())))
         return next((candidate for candidate, err in tried if err <= tol), None)
@@ -899,6 +914,13 @@ def _compiled_fk(asset: Asset, options: CompressOptions) -> bool | None:
     return True if work >= FK_KERNEL_WORTH else None
 
 
+def as_stored(times: FloatArray) -> FloatArray:
+    """Key times as the file stores them (float32, the only type glTF allows for animation
+    input), back in float64: the compressor builds and measures candidates on these, so an
+    input with finer times (BVH, an in-memory asset) is measured as it will be written."""
+    return np.asarray(times, dtype=np.float64).astype(np.float32).astype(np.float64)
+
+
 def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:
     """Make sure the compressed clip starts and ends when the original did.
 
@@ -909,7 +931,7 @@ def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[
     """
     if not clip.tracks:
         return tracks
-    start, end = clip.start, clip.end
+    start, end = (float(v) for v in as_stored(np.array([clip.start, clip.end])))
     cur_start = min((t.start for t in tracks), default=np.inf)
     cur_end = max((t.end for t in tracks), default=-np.inf)
     if cur_start <= start and cur_end >= end:
@@ -924,7 +946,8 @@ def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[
         orig = next((t for t in clip.tracks if (t.node, t.path) not in kept), clip.tracks[0])
         interp = "LINEAR" if orig.interpolation == "CUBICSPLINE" else orig.interpolation
         fmt = orig.output_format if orig.interpolation != "CUBICSPLINE" else OutputFormat()
-        base = Track(orig.node, orig.path, orig.times[:1], orig.key_values[:1], interp, fmt)
+        base = Track(orig.node, orig.path, as_stored(orig.times[:1]), orig.key_values[:1], interp,
+                     fmt)
         i = len(tracks)
         tracks.append(base)
     times = base.times

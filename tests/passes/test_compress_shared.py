@@ -10,18 +10,29 @@ truth about the file, and no new Khronos validator errors or warnings.
 from __future__ import annotations
 
 import khronos
+import numpy as np
 import pytest
 from passes.compress_helpers import (
+    BOUND_SLACK,
     SHARED_GLTF,
     animation_fingerprint,
     asset_id,
     check_guarantee,
+    errors,
     read_document,
     shared_assets,
 )
 
+import animtool
+from animtool.core.clip import Track
 from animtool.io.summary import clip_bytes
-from animtool.passes.compress import DEFAULT_WEIGHTS_TOLERANCE, rig_height
+from animtool.passes.compress import (
+    DEFAULT_WEIGHTS_TOLERANCE,
+    CompressOptions,
+    rig_height,
+    run,
+)
+from animtool.units import Length
 
 ASSETS = shared_assets()
 ASSET_PARAMS = [pytest.param(p, id=asset_id(p)) for p in ASSETS] or [
@@ -98,3 +109,28 @@ def test_total_size_ratio(compressed_shared, capsys: pytest.CaptureFixture[str])
     with capsys.disabled():
         print("\n" + table)
     assert ratio < SIZE_RATIO_LIMIT, table
+
+
+CMU = SHARED_GLTF.parent / "bvh" / "131_01.bvh"
+
+
+@pytest.mark.skipif(not CMU.exists(), reason=f"CMU clip not found at {CMU}")
+def test_float64_key_times_are_measured_as_written() -> None:
+    """A BVH clip keeps float64 key times (every 5th frame of CMU 131_01: 24 Hz);
+    the file stores float32 ones, up to 4e-7 s away, and a stored key's non-unit quaternion
+    shows at its own time. The written file, decoded, holds the ACL-metric bound against the
+    float64 input on every key of both clips and a 120 Hz grid, with no clip kept as it came."""
+    asset = animtool.load(CMU)
+    clip = asset.clips[0]
+    clip = clip.with_tracks([Track(t.node, t.path, t.times[::5], t.values[::5], t.interpolation)
+                             for t in clip.tracks])
+    asset = asset.with_clips([clip])
+    assert not np.array_equal(clip.key_times().astype(np.float32), clip.key_times())
+    for meshopt in (False, True):
+        options = CompressOptions(max_error=Length(1e-4), shell=Length(0.03), meshopt=meshopt)
+        result, report = run(asset, options)
+        loaded = animtool.load_bytes(animtool.to_bytes(
+            result, meshopt="required" if meshopt else None))
+        (err,) = errors(asset, loaded, report.shell)
+        assert not report.clips[0].kept_original
+        assert err.max <= report.max_error * (1 + BOUND_SLACK), (meshopt, err.max)
