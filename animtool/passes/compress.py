@@ -16,7 +16,8 @@ Stages, in order, per track (each says whether it is lossy):
 4. **Quantization** (lossy within budget): rotation outputs to normalized BYTE or SHORT (core
    glTF; every loader reads them), whichever is smaller within half the track budget; weights
    to normalized (UNSIGNED_)SHORT when in range; translation and scale stay FLOAT, as the spec
-   requires.
+   requires. With ``meshopt``, the filters' values instead (quaternion filter at 6-16 bits,
+   exponential filter for translation, scale and weights), what a reader decodes exactly.
 5. **Keyframe reduction** (lossy within budget): LINEAR and STEP tracks lose every key that
    interpolation reproduces within the track budget (STEP stays STEP).
 
@@ -112,7 +113,8 @@ class CompressOptions:
         rate: Hz of the dense grid the error is measured on, besides every key.
         max_attempts: rebuilds with tighter budgets before a clip is kept as it came.
         meshopt: choose values for EXT_meshopt_compression filters (QUATERNION for rotations,
-            bits per track from the budget; EXPONENTIAL for translation and scale); the writer
+            bits per track from the budget; EXPONENTIAL for translation, scale and morph
+            weights, a key's weights sharing an exponent); the writer
             must then be asked for meshopt output. ``rotation_bits`` (4-16) fixes the bits.
         meshopt_fallback: with ``meshopt``: the writer keeps plain data beside the compressed
             streams (the extension is then optional); used by :func:`write_mode` only.
@@ -139,9 +141,9 @@ class CompressOptions:
     max_attempts: int = 12
     meshopt: bool = option(
         False, help="Write EXT_meshopt_compression buffer views: quaternion filter with bits "
-        "per track from the budget, exponential filter for translation and scale, times "
-        "unfiltered (needs animtool[meshopt]; the extension is required). Only on the last "
-        "pass.")
+        "per track from the budget, exponential filter for translation, scale and morph "
+        "weights, times unfiltered (needs animtool[meshopt]; the extension is required). "
+        "Only on the last pass.")
     meshopt_fallback: bool = option(
         False, help="With meshopt: keep plain data beside the compressed streams, so readers "
         "without the extension still load the file (the extension is then optional).")
