@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from animtool.core import quat
 from animtool.core.clip import Clip, Pose, Track, sample_tracks, uniform_times
 from animtool.core.skeleton import Skeleton
 
@@ -30,6 +31,8 @@ DEFAULT_SHELL = 0.03  # scene units (3 cm on a metre-scale rig), ACL's default s
 BLOCK_TIMES = 2048  # times per block: bounds memory to ~B x 2048 x 300 bytes
 CACHE_BYTES = 320 << 20  # reference vertices (float32) kept between measurements up to this
 SAMPLE_CACHE_BYTES = 128 << 20  # candidate tracks' samples kept between trial measurements
+INCREMENTAL_MAX_SHARE = 0.5  # bones changed above which a trial measurement runs the full FK
+_TRS_SLOT = {"translation": 0, "rotation": 1, "scale": 2}
 
 
 @dataclass(frozen=True)
@@ -159,13 +162,52 @@ class ShellReference:
         self._samples: dict[tuple[Track, int], NDArray[np.float64]] | None = (
             {} if cache else None)
         self._sample_bytes = 0
+        # per block: the last trial's tracks per bone (T, R, S), world matrices and errors
+        self._last: dict[int, tuple[list[list[Track | None]], FloatArray, FloatArray]] = {}
 
-    def _world(self, clip: Clip, block: FloatArray, start: int | None = None) -> FloatArray:
-        pose = (clip.sample(self.skeleton, block) if start is None or self._samples is None
-                else self._cached_pose(clip, block, start))
-        world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale,
-                                             compiled=None if start is None else self.compiled)
+    def _world(self, clip: Clip, block: FloatArray) -> FloatArray:
+        pose = clip.sample(self.skeleton, block)
+        world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
         return world if self.bones is None else world[:, self.bones]
+
+    def _trial_block(self, candidate: Clip, block: FloatArray, start: int,
+                     ref_pts: FloatArray, scale: FloatArray) -> FloatArray:
+        """``(T, B)`` per-bone error of a trial candidate on one block of times.
+
+        Incremental: the world matrices and errors of the block's last trial are kept with the
+        tracks that made them; bones whose tracks (or an ancestor's) are the same objects keep
+        them, and only the others are carried down the hierarchy again (a search's trials
+        mostly change one node's tracks)."""
+        sk = self.skeleton
+        slots: list[list[Track | None]] = [[None, None, None] for _ in range(sk.bone_count)]
+        for tr in candidate.tracks:
+            bone = sk.bone_of_node(tr.node) if tr.path != "weights" else None
+            if bone is not None:
+                slots[bone][_TRS_SLOT[tr.path]] = tr
+        pose = self._cached_pose(candidate, block, start)
+        last = self._last.get(start)
+        dirty = None
+        if last is not None:
+            changed = np.array([any(a is not b for a, b in zip(now, before, strict=True))
+                                for now, before in zip(slots, last[0], strict=True)])
+            dirty = changed
+            for level in sk.levels[1:]:
+                dirty[level] |= dirty[sk.parents[level]]
+            if dirty.mean() > INCREMENTAL_MAX_SHARE:
+                dirty = None
+        if dirty is None or last is None:
+            world = sk.world_matrices(pose.translation, pose.rotation, pose.scale,
+                                      compiled=self.compiled)
+            err = np.linalg.norm(transform_points(world, scale) - ref_pts, axis=-1).max(axis=-1)
+        else:
+            world, err = last[1].copy(), last[2].copy()
+            moved = np.flatnonzero(dirty)
+            if len(moved):
+                _carry_down(sk, pose, world, dirty)
+                cand = transform_points(world[:, moved], scale[:, moved])
+                err[:, moved] = np.linalg.norm(cand - ref_pts[:, moved], axis=-1).max(axis=-1)
+        self._last[start] = (slots, world, err)
+        return err
 
     def _cached_pose(self, clip: Clip, block: FloatArray, start: int) -> Pose:
         """:meth:`Clip.sample` with each track's samples of this block memoised."""
@@ -212,12 +254,31 @@ class ShellReference:
         for start in range(0, len(times), BLOCK_TIMES):
             block = times[start:start + BLOCK_TIMES]
             ref_pts, scale = self._reference_block(start, block, exact)
-            cand_pts = transform_points(
-                self._world(candidate, block, None if exact else start), scale)
+            if not exact and self._samples is not None and self.bones is None:
+                vertex[start:start + len(block)] = self._trial_block(candidate, block, start,
+                                                                     ref_pts, scale)
+                continue
+            cand_pts = transform_points(self._world(candidate, block), scale)
             vertex[start:start + len(block)] = np.linalg.norm(cand_pts - ref_pts,
                                                               axis=-1).max(axis=-1)
         weights = weights_error(self.reference, candidate, times, self.default_weights)
         return ClipError(times, vertex, weights)
+
+
+def _carry_down(sk: Skeleton, pose: Pose, world: FloatArray, dirty: NDArray[np.bool_]) -> None:
+    """World matrices ``world`` ``(T, B, 4, 4)`` of the ``dirty`` bones recomputed in place
+    from ``pose`` (the others, their parents included, are taken as they are), level by
+    level as the FK does: rotations as given, scale applied before rotation."""
+    for depth, level in enumerate(sk.levels):
+        bones = level[dirty[level]]
+        if not len(bones):
+            continue
+        local = np.zeros((len(pose.translation), len(bones), 4, 4))
+        local[..., :3, :3] = quat.to_matrix(pose.rotation[:, bones]) * pose.scale[:, bones,
+                                                                                   None, :]
+        local[..., :3, 3] = pose.translation[:, bones]
+        local[..., 3, 3] = 1.0
+        world[:, bones] = local if depth == 0 else world[:, sk.parents[bones]] @ local
 
 
 def weights_error(
