@@ -359,6 +359,8 @@ class _Context:
         # cubic track and its error, a cubic track's quantized versions and their errors
         self._rest_error: dict[Track, float] = {}
         self._written: dict[Track, Track] = {}  # tracks kept as they are, with stored times
+        self._static: dict[Clip, tuple[list[int | None], dict[bytes, int],
+                                       tuple[float, float]]] = {}
         self._linear: dict[Track, tuple[Track, float]] = {}
         self._cubic_formats: dict[Track, list[tuple[Track, float]]] = {}
         self._plans: dict[tuple[Track, float], _TrackPlan] = {}
@@ -563,21 +565,14 @@ class _Context:
 
     # ------------------------------------------------------------------ track level
     def _build(self, clip: Clip, budgets: FloatArray, weight_factor: float) -> tuple[Clip, set]:
-        tree = self.tree
-        sub = clip.key_times()
         reach = self._reach_cache(clip)
         stages: set[str] = set()
-        sharing: dict[bytes, int] = {}
-        for tr in clip.tracks:
-            key = tr.times.tobytes()
-            sharing[key] = sharing.get(key, 0) + 1
-        self._sharing = sharing
+        bones, self._sharing, span = self._clip_static(clip)
         # plans memoised per (track, budget); the others are planned together, so the key
         # reduction of every track runs in one set of numpy calls per round
         slots: list[Track | _TrackPlan | None] = []
         pending: list[tuple[int, Track, float, int | None]] = []
-        for tr in clip.tracks:
-            b = tree.bone_of_node(tr.node)
+        for tr, b in zip(clip.tracks, bones, strict=True):
             if tr.path == "weights":
                 tol = self.options.weights_tolerance * weight_factor
             elif b is None:
@@ -600,8 +595,23 @@ class _Context:
                 stages |= slot.stages
                 if slot.track is not None:
                     tracks.append(slot.track)
-        tracks = _keep_range(clip, tracks, sub)
+        tracks = _keep_range(clip, tracks, span)
         return clip.with_tracks(tracks), stages
+
+    def _clip_static(self, clip: Clip) -> tuple[list[int | None], dict[bytes, int],
+                                                tuple[float, float]]:
+        """What every build of ``clip`` needs and no budget changes: each track's bone, how
+        many tracks share each key-time array, and the clip's start and end as stored."""
+        static = self._static.get(clip)
+        if static is None:
+            sharing: dict[bytes, int] = {}
+            for tr in clip.tracks:
+                key = tr.times.tobytes()
+                sharing[key] = sharing.get(key, 0) + 1
+            start, end = (float(v) for v in as_stored(np.array([clip.start, clip.end])))
+            static = self._static[clip] = ([self.tree.bone_of_node(tr.node)
+                                            for tr in clip.tracks], sharing, (start, end))
+        return static
 
     def _reach_cache(self, clip: Clip) -> dict[str, FloatArray]:
         """World reach (farthest descendant + shell) and parent world scale per node."""
@@ -923,7 +933,7 @@ def as_stored(times: FloatArray) -> FloatArray:
     return np.asarray(times, dtype=np.float64).astype(np.float32).astype(np.float64)
 
 
-def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:
+def _keep_range(clip: Clip, tracks: list[Track], span: tuple[float, float]) -> list[Track]:
     """Make sure the compressed clip starts and ends when the original did.
 
     When dropping and collapsing moved the first or last key, the longest remaining non-cubic
@@ -933,7 +943,7 @@ def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[
     """
     if not clip.tracks:
         return tracks
-    start, end = (float(v) for v in as_stored(np.array([clip.start, clip.end])))
+    start, end = span  # the clip's, as stored
     cur_start = min((t.start for t in tracks), default=np.inf)
     cur_end = max((t.end for t in tracks), default=-np.inf)
     if cur_start <= start and cur_end >= end:
