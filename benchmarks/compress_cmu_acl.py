@@ -10,6 +10,11 @@ loader converts CMU units to metres) and ``--meshopt``; output bytes are
 the animation data of the written file (meshopt views by their share of the compressed
 length), read back from the bytes; the error is the pass's own post-write measurement
 (``check_written``) on every key and a 120 Hz grid.
+
+ACL's CMU set is not these files as they are: it is the Unity-store FBX conversion, 2534 clips
+of 44 bones sampled at 24 FPS (nfrechette.github.io, "Animation Compression Library: Paragon
+Results"), where the BVH files here are 120 Hz with 31 joints. ``--every 5`` keeps every 5th
+frame (24 Hz) for a closer anchor; raw TRS is then counted on the kept frames.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import time
 from pathlib import Path
 
 import animtool
+from animtool.core.clip import Track
 from animtool.core.storage import clip_bytes
 from animtool.passes import compress as C
 from animtool.units import Length
@@ -32,12 +38,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--core", action="store_true", help="core glTF instead of --meshopt")
+    parser.add_argument("--every", type=int, default=1,
+                        help="keep every Nth frame (5: 24 Hz, the rate of ACL's CMU set)")
     args = parser.parse_args()
     kind = "core glTF" if args.core else "meshopt"
-    lines = [f"ACL metric: max_error 0.1 mm, shell 0.03 m, {kind}; ACL on CMU: {ACL_RATIO}:1"]
+    rate = f", every {args.every} frames" if args.every > 1 else ""
+    lines = [f"ACL metric: max_error 0.1 mm, shell 0.03 m, {kind}{rate}; ACL on CMU: "
+             f"{ACL_RATIO}:1"]
     raw_total = out_total = 0
     for path in sorted(BVH.glob("*.bvh")):
         asset = animtool.load(path)
+        if args.every > 1:
+            asset = asset.with_clips([c.with_tracks([
+                Track(t.node, t.path, t.times[::args.every], t.values[::args.every],
+                      t.interpolation) for t in c.tracks]) for c in asset.clips])
         # raw float TRS of every animated joint (end sites carry no channels): 10 floats
         raw = sum(len(c.key_times()) * len(c.nodes()) * 40 for c in asset.clips)
         options = C.CompressOptions(max_error=Length(1e-4), shell=Length(0.03),
