@@ -84,6 +84,35 @@ def decoded_quaternions(rows: NDArray[np.uint8]) -> NDArray[np.float64]:
     return np.maximum(np.frombuffer(dec.tobytes(), "<i2").reshape(-1, 4) / 32767.0, -1.0)
 
 
+_STEPS = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)],
+                  dtype=np.int64)
+_STEPS = _STEPS[np.argsort(np.abs(_STEPS).sum(axis=1), kind="stable")]  # (0, 0, 0) first
+
+
+def quaternion_values_nearest(q: NDArray[np.float64], bits: int) -> NDArray[np.float64]:
+    """:func:`quaternion_values`, each row the closest in angle to ``q`` among the grid points
+    one step from the encoder's rounding (27 per row, the decoder's own reconstruction of the
+    dropped component judged): the filter's encoder rounds the three stored components
+    independently, which is not the closest decoded rotation."""
+    q = np.asarray(q, dtype=np.float64)
+    base = np.frombuffer(np.ascontiguousarray(quaternion_rows(q, bits)).tobytes(),
+                         "<i2").reshape(-1, 4).astype(np.int64)
+    limit = (1 << (bits - 1)) - 1
+    cand = np.repeat(base[None], len(_STEPS), axis=0)  # (27, N, 4)
+    cand[..., :3] = np.clip(cand[..., :3] + _STEPS[:, None, :], -limit, limit)
+    rows = cand.reshape(-1, 4).astype("<i2").view(np.uint8).reshape(-1, 8)
+    dec = decoded_quaternions(rows).reshape(len(_STEPS), len(q), 4)
+    unit = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    # a player uses the decoded quaternion as it is: a vertex moves by the angle to q and by
+    # the scale |d|^2 - 1 the unnormalised rotation matrix applies, both times the reach
+    norm2 = np.einsum("knc,knc->kn", dec, dec)
+    cos = np.abs(np.einsum("knc,nc->kn", dec, unit)) / np.sqrt(np.where(norm2 > 0, norm2, 1.0))
+    score = 2.0 * (1.0 - np.minimum(cos, 1.0)) + (norm2 - 1.0) ** 2
+    best = np.argmin(score, axis=0)  # the encoder's own rounding first, on ties
+    chosen = dec[best, np.arange(len(q))]
+    return quaternion_values(chosen, bits)
+
+
 def exponential_rows(v: NDArray[np.float64], bits: int) -> NDArray[np.uint8]:
     """EXPONENTIAL filter rows (shared exponent per vector) of ``(N, C)`` floats."""
     return require().encode_filter_exp(np.asarray(v, dtype=np.float64), bits, "SharedVector")

@@ -798,7 +798,7 @@ class _Context:
     @staticmethod
     def _quantize(values: FloatArray, fmt: OutputFormat, path: str) -> FloatArray:
         if fmt.filter == "QUATERNION":
-            return codec.quaternion_values(values, fmt.bits)
+            return codec.quaternion_values_nearest(values, fmt.bits)
         if fmt.filter == "EXPONENTIAL":
             return codec.exponential_values(values, fmt.bits)
         if fmt.component_type == FLOAT:
