@@ -76,6 +76,7 @@ QUANTIZATION_SHARE = 1.0  # of a track's budget that quantization alone may use
 GROW_FACTOR = 1.25  # budget growth per try, for nodes whose subtree error has room
 GROW_BELOW = 0.9  # fraction of the bound under which a subtree may grow its budgets
 GROW_MIN_GAIN = 0.01  # another growth round only while the last one saved >= 1% of bytes
+TRIAL_MARGIN = 1e-3  # of the bound: how far trials (float32 reference) may be off the exact measure
 SEARCH_RATE = 30.0  # Hz of the grid (besides every key) the budget search measures on
 REFINE_ROUNDS = 2  # passes over single nodes, largest first, doubling one budget at a time
 REFINE_FACTOR = 2.0
@@ -345,6 +346,7 @@ class _Context:
         self.asset = asset
         self.options = options
         self.bound = bound
+        self.limit = bound  # what trial measurements must stay within (the bound, or tighter)
         self.shell = shell
         self.tree: Skeleton = asset.scene
         self.compiled_fk = _compiled_fk(asset, options)
@@ -393,19 +395,31 @@ class _Context:
         attempt = 0
         coarse = np.union1d(measure_times(clip, None, min(self.options.rate, SEARCH_RATE)),
                             stored)
-        searches = [times] if len(coarse) >= 0.8 * len(times) else [coarse, times]
-        for search_times in searches:
+        searches = [(t, 1.0) for t in ([times] if len(coarse) >= 0.8 * len(times)
+                                       else [coarse, times])]
+        # a candidate the trials put within the bound and the exact measure just above it
+        # (float32 reference) is searched for once more, under a bound a little tighter
+        searches.append((times, 1.0 - TRIAL_MARGIN))
+        missed: float | None = None  # exact error / bound of the last search's candidate
+        for search_times, limit in searches:
+            if limit < 1.0 and (missed is None or missed > 1.0 + TRIAL_MARGIN):
+                break  # the last search found nothing, or missed by more than the margin
+            self.limit = self.bound * limit
             best, tries = self._search(clip, ShellReference(tree, clip, self.shell, search_times,
                                                             default_weights=weights,
                                                             compiled=self.compiled_fk))
             attempt += tries
+            missed = None
             if best is None:
                 continue
             exact = reference.error(best[0])  # trials used a float32 reference
             if exact.max <= self.bound and exact.max_weights <= self.options.weights_tolerance:
                 best = (best[0], exact, best[2])
                 break
+            missed = exact.max / self.bound if exact.max_weights <= \
+                self.options.weights_tolerance else None
             best = None
+        self.limit = self.bound
         if best is not None and clip_bytes(self.asset, best[0]) > before[2]:
             best = None  # compressing did not pay (e.g. keys added to keep the clip's range)
         if best is None:  # could not meet the bound, or did not pay: keep the clip as it came
@@ -447,7 +461,7 @@ class _Context:
             candidate, stages = self._build(clip, budgets * factor, weight_factor)
             err = reference.error(candidate, exact=False)
             per_bone = err.vertex.max(axis=0)
-            over = per_bone > self.bound
+            over = per_bone > self.limit
             weights_over = err.max_weights > self.options.weights_tolerance
             if weights_over:
                 weight_factor *= 0.5
@@ -518,7 +532,7 @@ class _Context:
                 if size >= best_size:
                     continue
                 err = reference.error(candidate, exact=False)
-                if err.max > self.bound or err.max_weights > self.options.weights_tolerance:
+                if err.max > self.limit or err.max_weights > self.options.weights_tolerance:
                     continue
                 factor, best, best_size = trial, (candidate, err, stages), size
                 improved = True

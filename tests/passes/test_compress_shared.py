@@ -9,6 +9,8 @@ truth about the file, and no new Khronos validator errors or warnings.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import khronos
 import numpy as np
 import pytest
@@ -134,3 +136,16 @@ def test_float64_key_times_are_measured_as_written() -> None:
         (err,) = errors(asset, loaded, report.shell)
         assert not report.clips[0].kept_original
         assert err.max <= report.max_error * (1 + BOUND_SLACK), (meshopt, err.max)
+
+
+def test_no_clip_kept_whole_for_a_trial_precision_miss() -> None:
+    """humanoid's Idle with 16-bit meshopt rotations: the trials' best candidate is 1.00003x
+    the bound when measured exactly (the trials use a float32 reference); one more search under
+    a bound 0.1% tighter finds one within, instead of keeping the clip as it came."""
+    sample = Path(__file__).resolve().parents[2] / "sample_assets" / "humanoid.glb"
+    asset = animtool.load(sample)
+    result, report = run(asset, CompressOptions(meshopt=True, rotation_bits=16))
+    assert not any(c.kept_original for c in report.clips)
+    (err, *_) = errors(asset, animtool.load_bytes(animtool.to_bytes(result, meshopt="required")),
+                       report.shell)
+    assert 0 < err.max <= report.max_error * (1 + BOUND_SLACK)
