@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core.clip import Clip, uniform_times
+from animtool.core import quat
+from animtool.core.clip import Clip, Pose, Track, sample_tracks, uniform_times
 from animtool.core.skeleton import Skeleton
 
 FloatArray = NDArray[np.float64]
@@ -29,6 +30,9 @@ DEFAULT_RATE = 120.0  # Hz, the dense grid the error is measured on besides the 
 DEFAULT_SHELL = 0.03  # scene units (3 cm on a metre-scale rig), ACL's default shell distance
 BLOCK_TIMES = 2048  # times per block: bounds memory to ~B x 2048 x 300 bytes
 CACHE_BYTES = 320 << 20  # reference vertices (float32) kept between measurements up to this
+SAMPLE_CACHE_BYTES = 128 << 20  # candidate tracks' samples kept between trial measurements
+INCREMENTAL_MAX_SHARE = 0.5  # bones changed above which a trial measurement runs the full FK
+_TRS_SLOT = {"translation": 0, "rotation": 1, "scale": 2}
 
 
 @dataclass(frozen=True)
@@ -125,7 +129,9 @@ class ShellReference:
     Works in blocks of :data:`BLOCK_TIMES` times so memory stays bounded. With ``cache``, the
     reference's vertices are kept between calls as float32 when they fit in
     :data:`CACHE_BYTES`: fast for trial measurements, good to ~1e-7 of the scene's extent.
-    ``error(candidate, exact=True)`` always recomputes them in float64.
+    ``error(candidate, exact=True)`` always recomputes them in float64. ``compiled`` chooses
+    the FK kernel of trial measurements (``exact=False``) as in
+    :func:`animtool.core.transform.forward_kinematics_trs`; exact ones choose per call.
     """
 
     def __init__(
@@ -137,8 +143,10 @@ class ShellReference:
         bones: NDArray[np.int64] | None = None,
         default_weights: Sequence[Sequence[float] | None] = (),
         cache: bool = True,
+        compiled: bool | None = None,
     ) -> None:
         self.skeleton = skeleton
+        self.compiled = compiled  # FK kernel choice of trial measurements (None: per call)
         self.reference = reference
         self.shell = shell
         self.times = np.asarray(times, dtype=np.float64)
@@ -148,11 +156,82 @@ class ShellReference:
         self._cache: dict[int, tuple[NDArray[np.float32], NDArray[np.float32]]] | None = (
             {} if cache and len(self.times) * nb * 12 * 4 <= CACHE_BYTES else None
         )
+        # with ``cache``, trial measurements keep each candidate track's samples (per block;
+        # tracks are immutable, so identity is the key): candidates of one search share most
+        # of their tracks, and only the changed ones are sampled again
+        self._samples: dict[tuple[Track, int], NDArray[np.float64]] | None = (
+            {} if cache else None)
+        self._sample_bytes = 0
+        # per block: the last trial's tracks per bone (T, R, S), world matrices and errors
+        self._last: dict[int, tuple[list[list[Track | None]], FloatArray, FloatArray]] = {}
 
     def _world(self, clip: Clip, block: FloatArray) -> FloatArray:
         pose = clip.sample(self.skeleton, block)
         world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
         return world if self.bones is None else world[:, self.bones]
+
+    def _trial_block(self, candidate: Clip, block: FloatArray, start: int,
+                     ref_pts: FloatArray, scale: FloatArray) -> FloatArray:
+        """``(T, B)`` per-bone error of a trial candidate on one block of times.
+
+        Incremental: the world matrices and errors of the block's last trial are kept with the
+        tracks that made them; bones whose tracks (or an ancestor's) are the same objects keep
+        them, and only the others are carried down the hierarchy again (a search's trials
+        mostly change one node's tracks)."""
+        sk = self.skeleton
+        slots: list[list[Track | None]] = [[None, None, None] for _ in range(sk.bone_count)]
+        for tr in candidate.tracks:
+            bone = sk.bone_of_node(tr.node) if tr.path != "weights" else None
+            if bone is not None:
+                slots[bone][_TRS_SLOT[tr.path]] = tr
+        pose = self._cached_pose(candidate, block, start)
+        last = self._last.get(start)
+        dirty = None
+        if last is not None:
+            changed = np.array([any(a is not b for a, b in zip(now, before, strict=True))
+                                for now, before in zip(slots, last[0], strict=True)])
+            dirty = changed
+            for level in sk.levels[1:]:
+                dirty[level] |= dirty[sk.parents[level]]
+            if dirty.mean() > INCREMENTAL_MAX_SHARE:
+                dirty = None
+        if dirty is None or last is None:
+            world = sk.world_matrices(pose.translation, pose.rotation, pose.scale,
+                                      compiled=self.compiled)
+            err = np.linalg.norm(transform_points(world, scale) - ref_pts, axis=-1).max(axis=-1)
+        else:
+            world, err = last[1].copy(), last[2].copy()
+            moved = np.flatnonzero(dirty)
+            if len(moved):
+                _carry_down(sk, pose, world, dirty)
+                cand = transform_points(world[:, moved], scale[:, moved])
+                err[:, moved] = np.linalg.norm(cand - ref_pts[:, moved], axis=-1).max(axis=-1)
+        self._last[start] = (slots, world, err)
+        return err
+
+    def _cached_pose(self, clip: Clip, block: FloatArray, start: int) -> Pose:
+        """:meth:`Clip.sample` with each track's samples of this block memoised."""
+        assert self._samples is not None
+        sk = self.skeleton
+        f = len(block)
+        out = {
+            "translation": np.repeat(sk.rest_translation[None], f, axis=0),
+            "rotation": np.repeat(sk.rest_rotation[None], f, axis=0),
+            "scale": np.repeat(sk.rest_scale[None], f, axis=0),
+        }
+        on = [(tr, b) for tr in clip.tracks if tr.path != "weights"
+              and (b := sk.bone_of_node(tr.node)) is not None]
+        missing = [tr for tr, _ in on if (tr, start) not in self._samples]
+        fresh = dict(zip(missing, sample_tracks(missing, block), strict=True))
+        for tr, bone in on:
+            values = self._samples.get((tr, start))
+            if values is None:
+                values = fresh[tr]
+                if self._sample_bytes + values.nbytes <= SAMPLE_CACHE_BYTES:
+                    self._samples[(tr, start)] = values
+                    self._sample_bytes += values.nbytes
+            out[tr.path][:, bone] = values
+        return Pose(out["translation"], out["rotation"], out["scale"])
 
     def _reference_block(self, start: int, block: FloatArray,
                          exact: bool) -> tuple[FloatArray, FloatArray]:
@@ -175,11 +254,31 @@ class ShellReference:
         for start in range(0, len(times), BLOCK_TIMES):
             block = times[start:start + BLOCK_TIMES]
             ref_pts, scale = self._reference_block(start, block, exact)
+            if not exact and self._samples is not None and self.bones is None:
+                vertex[start:start + len(block)] = self._trial_block(candidate, block, start,
+                                                                     ref_pts, scale)
+                continue
             cand_pts = transform_points(self._world(candidate, block), scale)
             vertex[start:start + len(block)] = np.linalg.norm(cand_pts - ref_pts,
                                                               axis=-1).max(axis=-1)
         weights = weights_error(self.reference, candidate, times, self.default_weights)
         return ClipError(times, vertex, weights)
+
+
+def _carry_down(sk: Skeleton, pose: Pose, world: FloatArray, dirty: NDArray[np.bool_]) -> None:
+    """World matrices ``world`` ``(T, B, 4, 4)`` of the ``dirty`` bones recomputed in place
+    from ``pose`` (the others, their parents included, are taken as they are), level by
+    level as the FK does: rotations as given, scale applied before rotation."""
+    for depth, level in enumerate(sk.levels):
+        bones = level[dirty[level]]
+        if not len(bones):
+            continue
+        local = np.zeros((len(pose.translation), len(bones), 4, 4))
+        local[..., :3, :3] = quat.to_matrix(pose.rotation[:, bones]) * pose.scale[:, bones,
+                                                                                   None, :]
+        local[..., :3, 3] = pose.translation[:, bones]
+        local[..., 3, 3] = 1.0
+        world[:, bones] = local if depth == 0 else world[:, sk.parents[bones]] @ local
 
 
 def weights_error(

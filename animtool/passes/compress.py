@@ -16,7 +16,8 @@ Stages, in order, per track (each says whether it is lossy):
 4. **Quantization** (lossy within budget): rotation outputs to normalized BYTE or SHORT (core
    glTF; every loader reads them), whichever is smaller within half the track budget; weights
    to normalized (UNSIGNED_)SHORT when in range; translation and scale stay FLOAT, as the spec
-   requires.
+   requires. With ``meshopt``, the filters' values instead (quaternion filter at 6-16 bits,
+   exponential filter for translation, scale and weights), what a reader decodes exactly.
 5. **Keyframe reduction** (lossy within budget): LINEAR and STEP tracks lose every key that
    interpolation reproduces within the track budget (STEP stays STEP).
 
@@ -43,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core import codec, keyreduce, quat
+from animtool.core import codec, keyreduce, quat, transform
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, OutputFormat, Track, sample_track, uniform_times
 from animtool.core.quantize import quantize_rotations, quantize_unit_range
@@ -75,10 +76,14 @@ QUANTIZATION_SHARE = 1.0  # of a track's budget that quantization alone may use
 GROW_FACTOR = 1.25  # budget growth per try, for nodes whose subtree error has room
 GROW_BELOW = 0.9  # fraction of the bound under which a subtree may grow its budgets
 GROW_MIN_GAIN = 0.01  # another growth round only while the last one saved >= 1% of bytes
+TRIAL_MARGIN = 1e-3  # of the bound: how far trials (float32 reference) may be off the exact measure
 SEARCH_RATE = 30.0  # Hz of the grid (besides every key) the budget search measures on
 REFINE_ROUNDS = 2  # passes over single nodes, largest first, doubling one budget at a time
 REFINE_FACTOR = 2.0
 REFINE_MAX_SAMPLES = 200_000  # measured times x nodes up to which a clip gets those passes
+TRIALS_PER_CLIP = 10  # trial measurements a clip's search takes, roughly (for the FK choice)
+FK_KERNEL_WORTH = 1_500_000  # bone-frames of trial FK above which loading the kernel (~1 s)
+# pays: numpy's FK runs ~1.3 M bone-frames/s on small calls, the kernel 20+ M
 SHARE_EXPONENT = 0.25  # node budget = bound / (animated nodes on its longest chain) ** this
 REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
 
@@ -86,7 +91,12 @@ _VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1
 MESHOPT_QUAT_BITS = (6, 8, 10, 12, 14, 16)  # quaternion filter bits tried, per track
 MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bits tried
 MESHOPT_ROTATION_EXP_BITS = (18, 21)  # for rotations finer than the quaternion filter's 16 bits
-FILTER_LEVELS_TRIED = 2  # bit levels of a filter tried, from the first (fewest bits) that fits
+# bit levels of a filter tried, from the first (fewest bits) that fits: a second quaternion
+# level can leave room for key reduction; a second exponential one never won (CesiumMan, Fox,
+# Wizard, greenman, CMU 09_01); nor did exponential rotations beside a fitting quaternion one, nor
+# FLOAT beside a fitting filter on tracks of more than 5 keys (InterpolationTest: 5 keys, FLOAT)
+FILTER_LEVELS = {"QUATERNION": 2, "EXPONENTIAL": 1}
+FLOAT_MAX_KEYS = 8  # with meshopt, FLOAT is still tried beside a fitting filter up to these keys
 
 
 @dataclass(frozen=True)
@@ -104,7 +114,8 @@ class CompressOptions:
         rate: Hz of the dense grid the error is measured on, besides every key.
         max_attempts: rebuilds with tighter budgets before a clip is kept as it came.
         meshopt: choose values for EXT_meshopt_compression filters (QUATERNION for rotations,
-            bits per track from the budget; EXPONENTIAL for translation and scale); the writer
+            bits per track from the budget; EXPONENTIAL for translation, scale and morph
+            weights, a key's weights sharing an exponent); the writer
             must then be asked for meshopt output. ``rotation_bits`` (4-16) fixes the bits.
         meshopt_fallback: with ``meshopt``: the writer keeps plain data beside the compressed
             streams (the extension is then optional); used by :func:`write_mode` only.
@@ -131,9 +142,9 @@ class CompressOptions:
     max_attempts: int = 12
     meshopt: bool = option(
         False, help="Write EXT_meshopt_compression buffer views: quaternion filter with bits "
-        "per track from the budget, exponential filter for translation and scale, times "
-        "unfiltered (needs animtool[meshopt]; the extension is required). Only on the last "
-        "pass.")
+        "per track from the budget, exponential filter for translation, scale and morph "
+        "weights, times unfiltered (needs animtool[meshopt]; the extension is required). "
+        "Only on the last pass.")
     meshopt_fallback: bool = option(
         False, help="With meshopt: keep plain data beside the compressed streams, so readers "
         "without the extension still load the file (the extension is then optional).")
@@ -314,6 +325,20 @@ class _TrackPlan:
     stages: set[str]
 
 
+@dataclass
+class _Job:
+    """A track waiting for key reduction: its tolerance, error and candidate formats."""
+
+    track: Track  # as it will be reduced (a cubic one already made LINEAR)
+    tol: float
+    mode: str
+    error: keyreduce.ErrorFn
+    reference: FloatArray
+    stages: set[str]
+    candidates: list[tuple[OutputFormat, FloatArray]]  # (format, quantized values)
+    kept: list[NDArray[np.int64] | None]  # per candidate, filled by the batched reduction
+
+
 class _Context:
     """Per-asset state: the node tree, rest values and clip-independent settings."""
 
@@ -321,17 +346,31 @@ class _Context:
         self.asset = asset
         self.options = options
         self.bound = bound
+        self.limit = bound  # what trial measurements must stay within (the bound, or tighter)
         self.shell = shell
         self.tree: Skeleton = asset.scene
+        self.compiled_fk = _compiled_fk(asset, options)
         self._reach: dict[str, dict[str, FloatArray]] = {}
         # per track (identity keys, which also keep the track alive): continuous reference
         # values, quantized values per format, and finished plans per budget: attempts that
         # leave a node's budget unchanged reuse its tracks instead of recomputing them
         self._reference: dict[Track, FloatArray] = {}
         self._quantized: dict[tuple[Track, OutputFormat], FloatArray] = {}
+        self._quantized_error: dict[tuple[Track, OutputFormat], float] = {}  # max, vs reference
+        # budget-independent per track: the error of the rest value, the LINEAR version of a
+        # cubic track and its error, a cubic track's quantized versions and their errors
+        self._rest_error: dict[Track, float] = {}
+        self._written: dict[Track, Track] = {}  # tracks kept as they are, with stored times
+        self._static: dict[Clip, tuple[list[int | None], dict[bytes, int],
+                                       tuple[float, float]]] = {}
+        self._linear: dict[Track, tuple[Track, float]] = {}
+        self._cubic_formats: dict[Track, list[tuple[Track, float]]] = {}
         self._plans: dict[tuple[Track, float], _TrackPlan] = {}
         self._sharing: dict[bytes, int] = {}  # key-time arrays of the clip -> tracks using them
         self._sizes: dict[Track, tuple[float, float]] = {}  # estimated (values, times) bytes
+        # (track, format, kept keys) -> (values, times) bytes; the values of a (track, format)
+        # are always its quantized ones, so the keys kept decide the size
+        self._costs: dict[tuple[Track, OutputFormat, bytes], tuple[float, float]] = {}
 
     # ------------------------------------------------------------------ clip level
     def compress_clip(self, clip: Clip) -> tuple[Clip, ClipReport]:
@@ -340,7 +379,10 @@ class _Context:
             return clip, ClipReport(clip.name, 0, 0, 0, 0, size, size, 0.0, 0.0, 0.0, 0, [],
                                     kept_original=True)
         tree = self.tree
-        times = measure_times(clip, None, self.options.rate)
+        # the candidates' keys sit at the input's key times as the file stores them (float32),
+        # which are measured too when they differ (BVH, in-memory input), as a reader sees them
+        stored = as_stored(clip.key_times())
+        times = np.union1d(measure_times(clip, None, self.options.rate), stored)
         weights = self.asset.default_weights
         reference = ShellReference(tree, clip, self.shell, times, default_weights=weights,
                                    cache=False)  # for exact measurements only
@@ -351,19 +393,33 @@ class _Context:
         # time; only when that fails is the search run again on every time
         best: tuple[Clip, ClipError, set[str]] | None = None
         attempt = 0
-        coarse = measure_times(clip, None, min(self.options.rate, SEARCH_RATE))
-        searches = [times] if len(coarse) >= 0.8 * len(times) else [coarse, times]
-        for search_times in searches:
+        coarse = np.union1d(measure_times(clip, None, min(self.options.rate, SEARCH_RATE)),
+                            stored)
+        searches = [(t, 1.0) for t in ([times] if len(coarse) >= 0.8 * len(times)
+                                       else [coarse, times])]
+        # a candidate the trials put within the bound and the exact measure just above it
+        # (float32 reference) is searched for once more, under a bound a little tighter
+        searches.append((times, 1.0 - TRIAL_MARGIN))
+        missed: float | None = None  # exact error / bound of the last search's candidate
+        for search_times, limit in searches:
+            if limit < 1.0 and (missed is None or missed > 1.0 + TRIAL_MARGIN):
+                break  # the last search found nothing, or missed by more than the margin
+            self.limit = self.bound * limit
             best, tries = self._search(clip, ShellReference(tree, clip, self.shell, search_times,
-                                                            default_weights=weights))
+                                                            default_weights=weights,
+                                                            compiled=self.compiled_fk))
             attempt += tries
+            missed = None
             if best is None:
                 continue
             exact = reference.error(best[0])  # trials used a float32 reference
             if exact.max <= self.bound and exact.max_weights <= self.options.weights_tolerance:
                 best = (best[0], exact, best[2])
                 break
+            missed = exact.max / self.bound if exact.max_weights <= \
+                self.options.weights_tolerance else None
             best = None
+        self.limit = self.bound
         if best is not None and clip_bytes(self.asset, best[0]) > before[2]:
             best = None  # compressing did not pay (e.g. keys added to keep the clip's range)
         if best is None:  # could not meet the bound, or did not pay: keep the clip as it came
@@ -405,7 +461,7 @@ class _Context:
             candidate, stages = self._build(clip, budgets * factor, weight_factor)
             err = reference.error(candidate, exact=False)
             per_bone = err.vertex.max(axis=0)
-            over = per_bone > self.bound
+            over = per_bone > self.limit
             weights_over = err.max_weights > self.options.weights_tolerance
             if weights_over:
                 weight_factor *= 0.5
@@ -450,8 +506,22 @@ class _Context:
             if b is not None:
                 node_bytes[b] += tr.values.nbytes
         factor = factor.copy()
+        reach = self._reach_cache(clip)
         for _ in range(REFINE_ROUNDS):
             improved = False
+            # every trial's tracks planned at once (one node's budget changes per trial, and
+            # its tracks' plans do not depend on the other nodes'): the builds then find them
+            pending = []
+            for tr in clip.tracks:
+                b = tree.bone_of_node(tr.node)
+                if b is None or tr.path == "weights" or node_bytes[b] == 0:
+                    continue
+                tol = float(budgets[b] * (factor[b] * REFINE_FACTOR))
+                if (tr, tol) not in self._plans:
+                    pending.append((0, tr, tol, b))
+            for (_, tr, tol, _), plan in zip(pending, self._plan_tracks(pending, reach),
+                                             strict=True):
+                self._plans[(tr, tol)] = plan
             for j in np.argsort(-node_bytes):
                 if node_bytes[j] == 0:
                     break
@@ -462,7 +532,7 @@ class _Context:
                 if size >= best_size:
                     continue
                 err = reference.error(candidate, exact=False)
-                if err.max > self.bound or err.max_weights > self.options.weights_tolerance:
+                if err.max > self.limit or err.max_weights > self.options.weights_tolerance:
                     continue
                 factor, best, best_size = trial, (candidate, err, stages), size
                 improved = True
@@ -509,31 +579,53 @@ class _Context:
 
     # ------------------------------------------------------------------ track level
     def _build(self, clip: Clip, budgets: FloatArray, weight_factor: float) -> tuple[Clip, set]:
-        tree = self.tree
-        sub = clip.key_times()
         reach = self._reach_cache(clip)
-        tracks: list[Track] = []
         stages: set[str] = set()
-        sharing: dict[bytes, int] = {}
-        for tr in clip.tracks:
-            key = tr.times.tobytes()
-            sharing[key] = sharing.get(key, 0) + 1
-        self._sharing = sharing
-        for tr in clip.tracks:
-            b = tree.bone_of_node(tr.node)
+        bones, self._sharing, span = self._clip_static(clip)
+        # plans memoised per (track, budget); the others are planned together, so the key
+        # reduction of every track runs in one set of numpy calls per round
+        slots: list[Track | _TrackPlan | None] = []
+        pending: list[tuple[int, Track, float, int | None]] = []
+        for tr, b in zip(clip.tracks, bones, strict=True):
             if tr.path == "weights":
                 tol = self.options.weights_tolerance * weight_factor
             elif b is None:
-                tracks.append(tr)
+                slots.append(tr)
                 continue
             else:
-                tol = budgets[b]
-            plan = self._track(tr, tol, reach, b)
-            stages |= plan.stages
-            if plan.track is not None:
-                tracks.append(plan.track)
-        tracks = _keep_range(clip, tracks, sub)
+                tol = float(budgets[b])
+            plan = self._plans.get((tr, float(tol)))
+            if plan is None:
+                pending.append((len(slots), tr, float(tol), b))
+            slots.append(plan)
+        for (i, tr, tol, _), plan in zip(pending, self._plan_tracks(pending, reach),
+                                         strict=True):
+            slots[i] = self._plans[(tr, tol)] = plan
+        tracks: list[Track] = []
+        for slot in slots:
+            if isinstance(slot, Track):
+                tracks.append(slot)
+            elif slot is not None:
+                stages |= slot.stages
+                if slot.track is not None:
+                    tracks.append(slot.track)
+        tracks = _keep_range(clip, tracks, span)
         return clip.with_tracks(tracks), stages
+
+    def _clip_static(self, clip: Clip) -> tuple[list[int | None], dict[bytes, int],
+                                                tuple[float, float]]:
+        """What every build of ``clip`` needs and no budget changes: each track's bone, how
+        many tracks share each key-time array, and the clip's start and end as stored."""
+        static = self._static.get(clip)
+        if static is None:
+            sharing: dict[bytes, int] = {}
+            for tr in clip.tracks:
+                key = tr.times.tobytes()
+                sharing[key] = sharing.get(key, 0) + 1
+            start, end = (float(v) for v in as_stored(np.array([clip.start, clip.end])))
+            static = self._static[clip] = ([self.tree.bone_of_node(tr.node)
+                                            for tr in clip.tracks], sharing, (start, end))
+        return static
 
     def _reach_cache(self, clip: Clip) -> dict[str, FloatArray]:
         """World reach (farthest descendant + shell) and parent world scale per node."""
@@ -556,17 +648,39 @@ class _Context:
         self._reach[clip.name] = out
         return out
 
-    def _track(self, tr: Track, budget: float, reach: dict[str, FloatArray],
-               bone: int | None) -> _TrackPlan:
-        """Compress one track within its budget (world units, or weights units); memoised."""
-        key = (tr, float(budget))
-        plan = self._plans.get(key)
-        if plan is None:
-            plan = self._plans[key] = self._track_uncached(tr, budget, reach, bone)
-        return plan
+    def _plan_tracks(self, pending: list[tuple[int, Track, float, int | None]],
+                     reach: dict[str, FloatArray]) -> list[_TrackPlan]:
+        """Compress tracks within their budgets (world units, or weights units): ``pending``
+        holds ``(slot, track, budget, bone)``; the plans come back in its order."""
+        plans: list[_TrackPlan | None] = []
+        jobs: list[tuple[int, _Job]] = []
+        for _, tr, budget, bone in pending:
+            prepared = self._prepare(tr, budget, reach, bone)
+            if isinstance(prepared, _Job):
+                jobs.append((len(plans), prepared))
+                plans.append(None)
+            else:
+                plans.append(prepared)
+        groups: dict[tuple[Any, ...], list[tuple[_Job, int]]] = {}
+        for _, job in jobs:
+            for ci, (_, values) in enumerate(job.candidates):
+                groups.setdefault((job.mode, job.error, values.shape[1]), []).append((job, ci))
+        for (mode, error, _), members in groups.items():
+            kept = keyreduce.reduce_keys_many(
+                [job.track.times for job, _ in members],
+                [job.candidates[ci][1] for job, ci in members],
+                [job.reference for job, _ in members], [job.tol for job, _ in members],
+                mode, error, constant=True)
+            for (job, ci), k in zip(members, kept, strict=True):
+                job.kept[ci] = k
+        for i, job in jobs:
+            plans[i] = self._choose(job)
+        return [plan for plan in plans if plan is not None]
 
-    def _track_uncached(self, tr: Track, budget: float, reach: dict[str, FloatArray],
-                        bone: int | None) -> _TrackPlan:
+    def _prepare(self, tr: Track, budget: float, reach: dict[str, FloatArray],
+                 bone: int | None) -> _TrackPlan | _Job:
+        """A track's plan when it needs no key reduction (kept, dropped, cubic), else the
+        job: its tolerance and the quantized values of every format within it."""
         stages: set[str] = set()
         if tr.path == "rotation":
             tol = budget / reach["reach"][bone]  # radians
@@ -586,7 +700,7 @@ class _Context:
             if linear is None:
                 quantized = self._cubic_quantized(tr, tol, error)
                 if quantized is None:
-                    return _TrackPlan(tr, stages)
+                    return _TrackPlan(self._as_written(tr), stages)
                 return _TrackPlan(quantized, stages | {"quantize"})
             tr = linear
             tol *= 0.5
@@ -601,35 +715,55 @@ class _Context:
             self._reference[tr] = reference
         if reference is not tr.values and not np.array_equal(reference, tr.values):
             stages.add("hemisphere")
-        rest = self._rest_value(tr)
-        if rest is not None and not self.options.keep_constant:
-            if error(np.broadcast_to(rest, reference.shape), reference).max() <= tol:
+        if not self.options.keep_constant:
+            rest_error = self._rest_error.get(tr)
+            if rest_error is None:
+                rest = self._rest_value(tr)
+                rest_error = self._rest_error[tr] = np.inf if rest is None else float(
+                    error(np.broadcast_to(rest, reference.shape), reference).max())
+            if rest_error <= tol:
                 stages.add("drop-rest")
                 return _TrackPlan(None, stages)
-        best: tuple[float, Track] | None = None
+        candidates: list[tuple[OutputFormat, FloatArray]] = []
         passed: dict[str | None, int] = {}  # filter -> bit levels that passed so far
         for fmt in self._formats(tr, reference):
-            if fmt.filter is not None and passed.get(fmt.filter, 0) >= FILTER_LEVELS_TRIED:
+            if fmt.filter is not None and passed.get(fmt.filter, 0) >= FILTER_LEVELS[fmt.filter]:
                 continue  # more bits only cost more bytes per key
+            if passed and (fmt.filter == "EXPONENTIAL" or (
+                    fmt == OutputFormat() and tr.key_count > FLOAT_MAX_KEYS)):
+                continue  # a filter fits: wider rows cannot win, nor floats beyond a few keys
             qkey = (tr, fmt)
             values = self._quantized.get(qkey)
             if values is None:
                 values = self._quantized[qkey] = self._quantize(reference, fmt, tr.path)
-            lossless = fmt == OutputFormat()  # float32 storage of float32 data
-            if not lossless and error(values, reference).max() > tol * QUANTIZATION_SHARE:
+                # float32 storage of float32 data is lossless
+                self._quantized_error[qkey] = (0.0 if fmt == OutputFormat() else
+                                               float(error(values, reference).max()))
+            if self._quantized_error[qkey] > tol * QUANTIZATION_SHARE:
                 continue
             if fmt.filter is not None:
                 passed[fmt.filter] = passed.get(fmt.filter, 0) + 1
-            kept = self._reduce(tr.times, values, reference, tol, mode, error)
-            shared_by = self._sharing.get(tr.times.tobytes(), 1)
-            every = np.arange(tr.key_count)
+            candidates.append((fmt, values))
+        return _Job(tr, float(tol), mode, error, reference, stages, candidates,
+                    [None] * len(candidates))
+
+    def _choose(self, job: _Job) -> _TrackPlan:
+        """The cheapest of a job's candidates, each with its reduced keys or all of them."""
+        tr = job.track
+        stages = set(job.stages)
+        best: tuple[float, Track] | None = None
+        shared_by = self._sharing.get(tr.times.tobytes(), 1)
+        every = np.arange(tr.key_count)
+        for (fmt, values), kept in zip(job.candidates, job.kept, strict=True):
+            assert kept is not None
             cost = self._cost(kept, tr, fmt, values)
             # keeping every key shares the time accessor with the other tracks on those times
             full_cost = self._cost(every, tr, fmt, values, share=shared_by)
             if len(kept) > 1 and full_cost <= cost * REDUCTION_MIN_GAIN:
                 kept = every
                 cost = full_cost
-            candidate = Track(tr.node, tr.path, tr.times[kept], values[kept], tr.interpolation,
+            candidate = Track(tr.node, tr.path, as_stored(tr.times[kept]), values[kept],
+                              tr.interpolation,
                               fmt)
             if best is None or cost < best[0]:
                 best = (cost, candidate)
@@ -642,13 +776,6 @@ class _Context:
         if chosen.output_format.component_type != FLOAT:
             stages.add("quantize")
         return _TrackPlan(chosen, stages)
-
-    def _reduce(self, times: FloatArray, values: FloatArray, reference: FloatArray, tol: float,
-                mode: str, error: keyreduce.ErrorFn) -> NDArray[np.int64]:
-        if len(times) > 1 and error(np.broadcast_to(values[:1], reference.shape),
-                                    reference).max() <= tol:
-            return np.array([0])
-        return keyreduce.reduce_keys(times, values, reference, tol, mode, error)
 
     def _formats(self, tr: Track, values: FloatArray) -> list[OutputFormat]:
         if self.options.meshopt and tr.interpolation != "CUBICSPLINE":
@@ -669,17 +796,23 @@ class _Context:
                 return [OutputFormat(SHORT, True), OutputFormat()]
             return [OutputFormat(BYTE, True), OutputFormat(SHORT, True), OutputFormat()]
         if tr.path == "weights":
+            # with meshopt, FLOAT weights under the exponential filter too: a key's weights
+            # share an exponent and delta-code key to key (finer steps than UNSIGNED_BYTE's)
+            filtered = ([OutputFormat(FLOAT, False, "EXPONENTIAL", b) for b in MESHOPT_EXP_BITS]
+                        if self.options.meshopt and tr.interpolation != "CUBICSPLINE" else [])
             if values.min() >= 0 and values.max() <= 1:
-                return [OutputFormat(UNSIGNED_BYTE, True), OutputFormat(UNSIGNED_SHORT, True),
-                        OutputFormat()]
+                return [*filtered, OutputFormat(UNSIGNED_BYTE, True),
+                        OutputFormat(UNSIGNED_SHORT, True), OutputFormat()]
             if values.min() >= -1 and values.max() <= 1:
-                return [OutputFormat(BYTE, True), OutputFormat(SHORT, True), OutputFormat()]
+                return [*filtered, OutputFormat(BYTE, True), OutputFormat(SHORT, True),
+                        OutputFormat()]
+            return [*filtered, OutputFormat()]
         return [OutputFormat()]
 
     @staticmethod
     def _quantize(values: FloatArray, fmt: OutputFormat, path: str) -> FloatArray:
         if fmt.filter == "QUATERNION":
-            return codec.quaternion_values(values, fmt.bits)
+            return codec.quaternion_values_nearest(values, fmt.bits)
         if fmt.filter == "EXPONENTIAL":
             return codec.exponential_values(values, fmt.bits)
         if fmt.component_type == FLOAT:
@@ -693,6 +826,18 @@ class _Context:
         """Bytes the track takes with keys ``kept``; its key times are shared by ``share``
         tracks (0: a time accessor of its own). With meshopt, the real encoded size.
         ``split``: return ``(value bytes, time bytes)`` instead."""
+        memo = (tr, fmt, kept.tobytes())
+        sizes = self._costs.get(memo)
+        if sizes is None:
+            sizes = self._costs[memo] = self._cost_uncached(kept, tr, fmt, values)
+        plain_values, plain_times = sizes
+        if split:
+            return plain_values, plain_times
+        return plain_values + (plain_times / share if share else plain_times)
+
+    def _cost_uncached(self, kept: NDArray[np.int64], tr: Track, fmt: OutputFormat,
+                       values: FloatArray) -> tuple[float, float]:
+        """``(value bytes, time bytes)`` of :meth:`_cost`."""
         keys = len(kept)
         per_value = _VALUE_BYTES[fmt.component_type] * tr.width
         if tr.path != "weights":
@@ -716,9 +861,7 @@ class _Context:
                 plain_values = min(plain_values, codec.packed_bytes(rows))
             times = tr.times[kept].astype("<f4").view(np.uint8).reshape(keys, 4)
             plain_times = min(plain_times, codec.packed_bytes(times))
-        if split:
-            return plain_values, plain_times
-        return plain_values + (plain_times / share if share else plain_times)
+        return plain_values, plain_times
 
     def _rest_value(self, tr: Track) -> FloatArray | None:
         if tr.path == "weights":
@@ -730,6 +873,15 @@ class _Context:
             return None
         return {"translation": self.tree.rest_translation, "rotation": self.tree.rest_rotation,
                 "scale": self.tree.rest_scale}[tr.path][b]
+
+    def _as_written(self, tr: Track) -> Track:
+        """``tr`` with its key times as the file stores them (itself when they already are)."""
+        out = self._written.get(tr)
+        if out is None:
+            stored = as_stored(tr.times)
+            out = self._written[tr] = tr if np.array_equal(stored, tr.times) else Track(
+                tr.node, tr.path, stored, tr.values, tr.interpolation, tr.output_format)
+        return out
 
     def _cubic_quantized(self, tr: Track, tol: float, error: keyreduce.ErrorFn) -> Track | None:
         """A CUBICSPLINE rotation or weights track stored as normalized integers, tangents
@@ -747,33 +899,55 @@ class _Context:
             return None
         if not formats or np.abs(values).max() > 1.0:
             return None
-        dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
-                                                                  self.options.rate * 2)]))
-        exact = tr.sample(dense)
-        for component_type in formats:
-            stored = quantize_unit_range(values, component_type)
-            if tr.path == "rotation":
-                stored[:, 1] = quantize_rotations(values[:, 1], component_type)
-            candidate = Track(tr.node, tr.path, tr.times, stored, "CUBICSPLINE",
-                              OutputFormat(component_type, True))
-            if error(candidate.sample(dense), exact).max() <= tol:
-                return candidate
-        return None
+        tried = self._cubic_formats.get(tr)
+        if tried is None:  # budget-independent: each format's track and its error, once
+            dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
+                                                                      self.options.rate * 2)]))
+            exact = tr.sample(dense)
+            tried = self._cubic_formats[tr] = []
+            for component_type in formats:
+                stored = quantize_unit_range(values, component_type)
+                if tr.path == "rotation":
+                    stored[:, 1] = quantize_rotations(values[:, 1], component_type)
+                candidate = Track(tr.node, tr.path, as_stored(tr.times), stored, "CUBICSPLINE",
+                                  OutputFormat(component_type, True))
+                tried.append((candidate, float(error(candidate.sample(dense), exact).max())))
+        return next((candidate for candidate, err in tried if err <= tol), None)
 
     def _cubic_to_linear(self, tr: Track, tol: float, error: keyreduce.ErrorFn) -> Track | None:
-        dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
-                                                                  self.options.rate * 2)]))
-        exact = tr.sample(dense)
-        keys = tr.key_values
-        if tr.path == "rotation":
-            keys = quat.normalize(keys)
-        approx = sample_track(tr.times, keys, "LINEAR", tr.path, dense)
-        if error(approx, exact).max() > tol:
-            return None
-        return Track(tr.node, tr.path, tr.times, keys, "LINEAR", OutputFormat())
+        cached = self._linear.get(tr)
+        if cached is None:  # one LINEAR track per cubic one, so the caches below it hit
+            dense = np.unique(np.concatenate([tr.times, uniform_times(tr.start, tr.end,
+                                                                      self.options.rate * 2)]))
+            exact = tr.sample(dense)
+            keys = tr.key_values
+            if tr.path == "rotation":
+                keys = quat.normalize(keys)
+            approx = sample_track(tr.times, keys, "LINEAR", tr.path, dense)
+            cached = self._linear[tr] = (Track(tr.node, tr.path, tr.times, keys, "LINEAR",
+                                               OutputFormat()), float(error(approx, exact).max()))
+        return cached[0] if cached[1] <= tol else None
 
 
-def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[Track]:
+def _compiled_fk(asset: Asset, options: CompressOptions) -> bool | None:
+    """True (the compiled FK kernel for every trial measurement) when the asset's search is
+    expected to run enough FK to repay loading the kernel, else None (chosen per call)."""
+    if not transform.fk_kernel_available():
+        return None
+    frames = sum(len(measure_times(c, None, min(options.rate, SEARCH_RATE))) for c in asset.clips
+                 if c.tracks)
+    work = frames * asset.scene.bone_count * TRIALS_PER_CLIP
+    return True if work >= FK_KERNEL_WORTH else None
+
+
+def as_stored(times: FloatArray) -> FloatArray:
+    """Key times as the file stores them (float32, the only type glTF allows for animation
+    input), back in float64: the compressor builds and measures candidates on these, so an
+    input with finer times (BVH, an in-memory asset) is measured as it will be written."""
+    return np.asarray(times, dtype=np.float64).astype(np.float32).astype(np.float64)
+
+
+def _keep_range(clip: Clip, tracks: list[Track], span: tuple[float, float]) -> list[Track]:
     """Make sure the compressed clip starts and ends when the original did.
 
     When dropping and collapsing moved the first or last key, the longest remaining non-cubic
@@ -783,7 +957,7 @@ def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[
     """
     if not clip.tracks:
         return tracks
-    start, end = clip.start, clip.end
+    start, end = span  # the clip's, as stored
     cur_start = min((t.start for t in tracks), default=np.inf)
     cur_end = max((t.end for t in tracks), default=-np.inf)
     if cur_start <= start and cur_end >= end:
@@ -798,7 +972,8 @@ def _keep_range(clip: Clip, tracks: list[Track], key_times: FloatArray) -> list[
         orig = next((t for t in clip.tracks if (t.node, t.path) not in kept), clip.tracks[0])
         interp = "LINEAR" if orig.interpolation == "CUBICSPLINE" else orig.interpolation
         fmt = orig.output_format if orig.interpolation != "CUBICSPLINE" else OutputFormat()
-        base = Track(orig.node, orig.path, orig.times[:1], orig.key_values[:1], interp, fmt)
+        base = Track(orig.node, orig.path, as_stored(orig.times[:1]), orig.key_values[:1], interp,
+                     fmt)
         i = len(tracks)
         tracks.append(base)
     times = base.times
@@ -821,6 +996,14 @@ Drops tracks that equal the rest pose, collapses constant tracks, removes keys t
 interpolation reproduces, and stores rotations as normalized SHORT or BYTE; the result is
 decoded and measured against IN on every key and a 120 Hz grid, and any clip over the bound
 is rebuilt tighter (or kept as it came). Timing and interpolation meaning never change.
+
+The bound (--max-error) is on virtual vertices: three per joint, --shell scene units from it
+along each of its local axes, carried to world space by the joint's world matrix (ACL's rigid
+shell). The error of a clip is the largest distance between a vertex of IN and the same vertex
+of the output, over every key time of either clip and a 120 Hz grid over the clip. Morph
+weights are bounded by --weights-tolerance. Relative lengths (%) are of the rig height: the
+extent along +Y of the tallest skeleton's rest-pose joints (its largest extent when it lies
+flat), else of the node tree.
 """
 PLOT = "animtool.before_after:compress_draw"
 
