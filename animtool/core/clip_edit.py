@@ -35,7 +35,9 @@ def _unit_curve(track: Track, t: FloatArray, side: int = 1) -> tuple[FloatArray,
     keys, values = track.times, track.values
     out_p, out_d = [], []
     for x in t:
-        if side < 0 and len(keys) > 1 and x > keys[0]:
+        if side < 0 and x <= keys[0] + TIME_EPS:  # into the first key: the clamp, constant
+            p, d = values[0, 1].copy(), np.zeros(values.shape[-1])
+        elif side < 0 and len(keys) > 1:
             i = int(np.searchsorted(keys, x, side="left"))
             if i < len(keys) and abs(keys[i] - x) <= TIME_EPS:
                 p, d = values[i, 1].copy(), values[i, 0].copy()
@@ -86,7 +88,7 @@ def _rebuilt_rotation(track: Track, a: float, b: float, left_key: bool,
 def _cubic_at(keys: FloatArray, values: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
     """Raw (unnormalised) cubic value ``(C,)`` and its time derivative ``(C,)`` at ``t``."""
     k = len(keys)
-    if k == 1 or t <= keys[0]:  # clamped before the first key: constant
+    if k == 1 or t < keys[0]:  # clamped before the first key: constant (at it: its out-tangent)
         return values[0, 1].copy(), np.zeros(values.shape[-1])
     if t >= keys[-1]:  # clamped after the last key: constant
         return values[-1, 1].copy(), np.zeros(values.shape[-1])

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from core.core_helpers import PROP
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from animtool.core import clip_edit, quat
@@ -28,6 +28,9 @@ def _track(seed: int, interp: str, path: str, k: int) -> Track:
 @given(seed=st.integers(0, 10_000), interp=st.sampled_from(["STEP", "LINEAR", "CUBICSPLINE"]),
        path=st.sampled_from(["translation", "rotation", "scale"]), k=st.integers(2, 12),
        a=st.floats(0, 1), b=st.floats(0, 1))
+# found by hypothesis: a cut from before the first key to inside its interval gave that key a
+# zero out-tangent (the clamp's), 2.2e-5 off just after it
+@example(seed=0, interp="CUBICSPLINE", path="rotation", k=3, a=0.0, b=0.509765625)
 def test_cut_is_the_same_curve(seed, interp, path, k, a, b):
     tr = _track(seed, interp, path, k)
     span = tr.end - tr.start + 0.4  # the range may start before and end after the keys
