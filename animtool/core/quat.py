@@ -344,8 +344,11 @@ def rotation_log_near(q: ArrayLike, ref: ArrayLike) -> FloatArray:
     """Rotation vectors ``(..., 3)`` of ``q`` on the branch nearest ``ref`` (``|x - ref|``
     smallest among ``x`` and ``x - 2 pi x / |x|``), so offsets stay continuous past pi."""
     x = rotation_log(q)
-    n = np.linalg.norm(x, axis=-1, keepdims=True)
-    alt = x - 2.0 * np.pi * x / np.where(n > 0, n, 1.0)
+    # the axis, scaled first: a near-identity's |x|^2 underflows to a subnormal and loses digits
+    m = np.abs(x).max(axis=-1, keepdims=True)
+    u = x / np.where(m > 0, m, 1.0)
+    n = np.linalg.norm(u, axis=-1, keepdims=True)
+    alt = x - 2.0 * np.pi * u / np.where(n > 0, n, 1.0)
     far = np.linalg.norm(x - ref, axis=-1) > np.linalg.norm(alt - ref, axis=-1)
     return np.where(far[..., None], alt, x)
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 from core.core_helpers import PROP, assert_quat_close, unit_quats
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from animtool.core import quat
@@ -80,6 +80,8 @@ def test_rotation_log_exp_round_trip(q: np.ndarray) -> None:
 
 @PROP
 @given(q=unit_quats, ref=st.lists(st.floats(-6.0, 6.0), min_size=3, max_size=3))
+# found by hypothesis: a near-identity whose |log|^2 is subnormal took a branch 2 pi - 5e-9 long
+@example(q=np.array([1.9087621e-158, 1.9087621e-158, 1.9087621e-158, 1.0]), ref=[0.0, 0.0, -6.0])
 def test_rotation_log_near_picks_the_branch_nearest_the_reference(q: np.ndarray,
                                                                    ref: list[float]) -> None:
     r = np.asarray(ref)
