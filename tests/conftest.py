@@ -1,11 +1,16 @@
 """Fixtures every test folder may use (``run`` runs ``animtool`` in-process and captures the
-exit code and output), and the CI skip policy's hooks (tests/skip_policy.py)."""
+exit code and output), the CI skip policy's hooks (tests/skip_policy.py), and Hypothesis's CI
+profile: with ``CI`` set, property tests run derandomized (the same examples on every run, so
+CI's verdict is the commit's, not the draw's); elsewhere they explore new examples each run,
+and a case they find is kept in its test as an ``@example``."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import pytest
+from hypothesis import settings
 from pictures import run_cli
 from skip_policy import (  # noqa: F401 (pytest finds hooks by name)
     pytest_collectreport,
@@ -13,6 +18,10 @@ from skip_policy import (  # noqa: F401 (pytest finds hooks by name)
     pytest_sessionfinish,
     pytest_terminal_summary,
 )
+
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @dataclass
