@@ -287,7 +287,12 @@ def _build_animation(clip: Clip, new_data: _NewData, source_animations: list[dic
         extras = anim.get("extras")
         anim["extras"] = {**(extras if isinstance(extras, dict) else {}),
                           **copy.deepcopy(dict(clip.extras))}
-    anim["name"] = clip.name
+    if origin is None:
+        anim["name"] = clip.name
+    elif "name" in source_animations[origin]:  # as the source had it (a duplicate stays one)
+        anim["name"] = copy.deepcopy(source_animations[origin]["name"])
+    # else the source animation was unnamed: it stays unnamed (the loader called it
+    # animation_<i>, and so will the next reader)
     samplers: list[dict[str, Any]] = []
     channels: list[dict[str, Any]] = []
     time_accessors: dict[bytes, int] = {}

@@ -462,3 +462,28 @@ def test_gltf_source_with_several_data_uri_buffers(shared_asset, tmp_path):
     assert len(doc_of(src)["buffers"]) == 4 and len(doc_of(out)["buffers"]) == 1
     assert all(v["buffer"] == 0 for v in doc_of(out)["bufferViews"])
     assert (tmp_path / "out.bin").stat().st_size == doc_of(out)["buffers"][0]["byteLength"]
+
+
+def _animation_names(path: Path) -> list[Any]:
+    data = path.read_bytes()
+    size = struct.unpack_from("<I", data, 12)[0]
+    return [a.get("name", "<none>") for a in json.loads(data[20:20 + size])["animations"]]
+
+
+def test_a_rebuilt_animation_keeps_its_name_or_its_lack_of_one(tmp_path: Path) -> None:
+    """An unnamed source animation stays unnamed when its clip is rewritten (the loader calls
+    it animation_<i>; writing that name would change the file); a renamed clip gets its name."""
+    src = Path(__file__).resolve().parents[2].parent / "shared" / "assets" / "gltf" / \
+        "CesiumMan.glb"
+    if not src.is_file():
+        pytest.skip(f"asset not found: {src}")
+    asset = animtool.load(src)
+    assert _animation_names(src) == ["<none>"] and asset.clips[0].name == "animation_0"
+    clip = asset.clips[0]
+    moved = clip.with_tracks([Track(t.node, t.path, t.times, t.values * 1.0, t.interpolation)
+                              for t in clip.tracks])
+    animtool.save(asset.with_clips([moved]), tmp_path / "same.glb")
+    assert _animation_names(tmp_path / "same.glb") == ["<none>"]
+    animtool.save(asset.with_clips([moved.with_tracks(moved.tracks, name="Walk")]),
+                  tmp_path / "renamed.glb")
+    assert _animation_names(tmp_path / "renamed.glb") == ["Walk"]
