@@ -21,11 +21,24 @@ def _imports(path: Path) -> list[str]:
     return out
 
 
-@pytest.mark.parametrize("path", sorted(PASSES.glob("*.py")), ids=lambda p: p.name)
+def _pass_of(path: Path) -> str:
+    """The pass a source file belongs to: its module, or its package (look_at, foot_lock)."""
+    return path.stem if path.parent == PASSES else path.parent.name
+
+
+FILES = sorted([*PASSES.glob("*.py"), *PASSES.glob("*/*.py")])
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(PASSES)))
 def test_no_pass_imports_another_pass(path: Path) -> None:
+    own = f"animtool.passes.{_pass_of(path)}"
     others = [m for m in _imports(path) if m.startswith("animtool.passes")
-              and m not in ("animtool.passes", f"animtool.passes.{path.stem}")]
-    assert others == [], f"{path.name} imports another pass: {others}"
+              and m != "animtool.passes" and m != own and not m.startswith(own + ".")]
+    assert others == [], f"{path.relative_to(PASSES)} imports another pass: {others}"
+
+
+def test_the_packages_are_checked() -> None:
+    assert {"look_at", "foot_lock"} <= {_pass_of(p) for p in FILES if p.parent != PASSES}
 
 
 def test_the_check_sees_a_pass_import(tmp_path: Path) -> None:
