@@ -19,46 +19,25 @@ otherwise (CI installs both, and fails on the skip).
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+import threejs
 
 import animtool
 from animtool.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 GLTF = ROOT.parent / "shared" / "assets" / "gltf"
-PEERS = Path(os.environ.get("PEERS_PREFIX") or "/opt/peers")
-SCRIPT = GLTF.parent.parent / "tools" / "peers" / "threejs_sample.mjs"
-NODE = shutil.which("node")
 BOUND = 1e-4  # x rig height: compress's default --max-error
 SHELL_MIN, SHELL_SHARE = 0.03, 0.0167  # scene units, of rig height: the default --shell
 FLOAT32 = 1.01  # three.js computes its matrices in float32
 
-_missing = [what for what, ok in (
-    ("node (not on PATH)", NODE is not None),
-    (f"three.js ({PEERS / 'node_modules' / 'three'})", (PEERS / "node_modules" / "three").is_dir()),
-    (f"sampling script ({SCRIPT})", SCRIPT.is_file()),
-) if not ok]
-pytestmark = pytest.mark.skipif(bool(_missing),
-                                reason=f"three.js check needs {', '.join(_missing)}")
+pytestmark = threejs.needed
 
 FILES = ["CesiumMan.glb", "Fox.glb", "Wizard.glb", "greenman.glb", "SimpleSkin.gltf",
          "rigged_simple.gltf", "InterpolationTest/interpolation_test.gltf"]
-
-
-def _three(path: Path, out: Path) -> dict:
-    proc = subprocess.run(
-        [NODE, str(SCRIPT), str(path), "--all-nodes", "--n", "240", "--out", str(out)],
-        capture_output=True, text=True, timeout=600, check=False,
-        env={**os.environ, "PEERS_PREFIX": str(PEERS)})
-    assert proc.returncode == 0, proc.stderr
-    return json.loads(out.read_text())
 
 
 def _height(asset: animtool.Asset) -> float:
@@ -101,7 +80,8 @@ def test_the_bound_holds_as_three_js_plays_it(name: str, mode: str, tmp_path: Pa
     asset = animtool.load(src)
     height = _height(asset)
     shell = max(SHELL_MIN, SHELL_SHARE * height)
-    before, after = _three(src, tmp_path / "before.json"), _three(out, tmp_path / "after.json")
+    before = threejs.play(src, tmp_path / "before.json", "--all-nodes", "--n", "240")
+    after = threejs.play(out, tmp_path / "after.json", "--all-nodes", "--n", "240")
     nodes = [n["node"] for n in before["nodes"]]
     assert nodes == [n["node"] for n in after["nodes"]]
     skin = sorted({int(sk.nodes[j]) for sk in asset.skeletons for s in sk.skins

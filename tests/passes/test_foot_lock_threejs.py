@@ -13,14 +13,11 @@ otherwise (CI installs both, and fails on the skip).
 
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
+import threejs
 from passes import stance_measure as m
 
 import animtool
@@ -28,19 +25,10 @@ from animtool.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "assets"
-PEERS = Path(os.environ.get("PEERS_PREFIX") or "/opt/peers")
-SCRIPT = SHARED.parent / "tools" / "peers" / "threejs_sample.mjs"
-NODE = shutil.which("node")
 CUT = 0.9  # of the skate inside stance removed
 FLOOR = 0.002  # x rig height: skate left that counts as none
 
-_missing = [what for what, ok in (
-    ("node (not on PATH)", NODE is not None),
-    (f"three.js ({PEERS / 'node_modules' / 'three'})", (PEERS / "node_modules" / "three").is_dir()),
-    (f"sampling script ({SCRIPT})", SCRIPT.is_file()),
-) if not ok]
-pytestmark = pytest.mark.skipif(bool(_missing),
-                                reason=f"three.js check needs {', '.join(_missing)}")
+pytestmark = threejs.needed
 
 CASES = [
     (ROOT / "sample_assets" / "humanoid.glb", "Walk", "humanoid"),
@@ -54,13 +42,8 @@ CASES = [
 
 def _three(path: Path, clip: str, times: np.ndarray, out: Path) -> tuple[list[str], np.ndarray]:
     """Node names and ``(F, N, 3)`` world positions three.js gives ``clip`` of ``path``."""
-    proc = subprocess.run(
-        [NODE, str(SCRIPT), str(path), "--clip", clip, "--all-nodes",
-         "--times", ",".join(f"{t:.9g}" for t in times), "--out", str(out)],
-        capture_output=True, text=True, timeout=300, check=False,
-        env={**os.environ, "PEERS_PREFIX": str(PEERS)})
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(out.read_text())
+    data = threejs.play(path, out, "--clip", clip, "--all-nodes",
+                        "--times", ",".join(f"{t:.9g}" for t in times), timeout=300)
     (entry,) = data["clips"]
     return [n["name"] for n in data["nodes"]], np.asarray(entry["positions"], dtype=np.float64)
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import khronos
 import numpy as np
 import pytest
+import threejs
 from core.rig_measure import compare, document_of
 
 from animtool.core import quat
@@ -327,22 +328,8 @@ def test_root_motion_and_foot_lock_run_on_a_normalized_kaykit_file() -> None:
     assert len(moved.clips) == len(normal.clips) and len(locked.clips) == len(normal.clips)
 
 
-THREE_SCRIPT = SHARED.parent / "tools" / "peers" / "threejs_sample.mjs"
-THREE = Path("/opt/peers/node_modules/three")
-
-
 def _three(path: Path, out: Path) -> dict:
-    import os
-    import shutil
-    import subprocess
-    node = shutil.which("node")
-    if node is None or not THREE.is_dir() or not THREE_SCRIPT.is_file():
-        pytest.skip("three.js check needs node, /opt/peers/node_modules/three and the script")
-    proc = subprocess.run([node, str(THREE_SCRIPT), str(path), "--all-nodes", "--n", "7",
-                           "--out", str(out)], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, "PEERS_PREFIX": "/opt/peers"}, check=False)
-    assert proc.returncode == 0, proc.stderr
-    return json.loads(out.read_text())
+    return threejs.play(path, out, "--all-nodes", "--n", "7", timeout=120)
 
 
 @pytest.mark.parametrize("name", ["gltf/CesiumMan.glb", "gltf/rigged_simple.gltf",
