@@ -251,6 +251,16 @@ def _sample_linear(tracks: Sequence[Track], path: str, t: FloatArray) -> list[Fl
     return list(out)
 
 
+def rest_channels(skeleton: Skeleton, frames: int) -> dict[str, FloatArray]:
+    """``{"translation": (F, B, 3), "rotation": (F, B, 4), "scale": (F, B, 3)}``: the rest
+    pose of ``skeleton`` repeated over ``frames`` frames, to fill in with tracks' samples."""
+    return {
+        "translation": np.repeat(skeleton.rest_translation[None], frames, axis=0),
+        "rotation": np.repeat(skeleton.rest_rotation[None], frames, axis=0),
+        "scale": np.repeat(skeleton.rest_scale[None], frames, axis=0),
+    }
+
+
 @dataclass(frozen=True, eq=False)
 class Pose:
     """Dense local TRS of a skeleton: ``translation (F, B, 3)``, ``rotation (F, B, 4)`` xyzw,
@@ -402,6 +412,11 @@ class Clip:
     def nodes(self) -> set[int]:
         return {tr.node for tr in self.tracks}
 
+    def bone_tracks(self, skeleton: Skeleton) -> list[tuple[Track, int]]:
+        """``(track, bone)`` of every TRS track on a bone of ``skeleton`` (weights left out)."""
+        return [(tr, b) for tr in self.tracks if tr.path != "weights"
+                and (b := skeleton.bone_of_node(tr.node)) is not None]
+
     def sample(self, skeleton: Skeleton, times: ArrayLike) -> Pose:
         """Dense local pose of ``skeleton`` at ``times`` ``(F,)`` seconds.
 
@@ -409,14 +424,8 @@ class Clip:
         value for that channel.
         """
         t = np.asarray(times, dtype=np.float64).reshape(-1)
-        f = len(t)
-        out = {
-            "translation": np.repeat(skeleton.rest_translation[None], f, axis=0),
-            "rotation": np.repeat(skeleton.rest_rotation[None], f, axis=0),
-            "scale": np.repeat(skeleton.rest_scale[None], f, axis=0),
-        }
-        on = [(tr, b) for tr in self.tracks if tr.path != "weights"
-              and (b := skeleton.bone_of_node(tr.node)) is not None]
+        out = rest_channels(skeleton, len(t))
+        on = self.bone_tracks(skeleton)
         for (tr, bone), values in zip(on, sample_tracks([tr for tr, _ in on], t), strict=True):
             out[tr.path][:, bone] = values
         return Pose(out["translation"], out["rotation"], out["scale"])

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from animtool.core import quat
-from animtool.core.clip import Clip, Pose, Track, sample_tracks, uniform_times
+from animtool.core.clip import Clip, Pose, Track, rest_channels, sample_tracks, uniform_times
 from animtool.core.skeleton import Skeleton
 
 FloatArray = NDArray[np.float64]
@@ -212,15 +212,8 @@ class ShellReference:
     def _cached_pose(self, clip: Clip, block: FloatArray, start: int) -> Pose:
         """:meth:`Clip.sample` with each track's samples of this block memoised."""
         assert self._samples is not None
-        sk = self.skeleton
-        f = len(block)
-        out = {
-            "translation": np.repeat(sk.rest_translation[None], f, axis=0),
-            "rotation": np.repeat(sk.rest_rotation[None], f, axis=0),
-            "scale": np.repeat(sk.rest_scale[None], f, axis=0),
-        }
-        on = [(tr, b) for tr in clip.tracks if tr.path != "weights"
-              and (b := sk.bone_of_node(tr.node)) is not None]
+        out = rest_channels(self.skeleton, len(block))
+        on = clip.bone_tracks(self.skeleton)
         missing = [tr for tr, _ in on if (tr, start) not in self._samples]
         fresh = dict(zip(missing, sample_tracks(missing, block), strict=True))
         for tr, bone in on:
