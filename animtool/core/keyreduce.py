@@ -81,44 +81,15 @@ def reduce_keys(
         tolerance: in the unit of ``error`` (radians, scene units ...).
         mode: ``"linear"``, ``"slerp"`` or ``"step"``.
         error: per-row error between two ``(N, C)`` arrays.
+
+    Each round removes, among the keys whose removal keeps every original key within
+    ``tolerance``, those that cost less than both neighbours (:func:`reduce_keys_many`, which
+    runs the rounds for many curves at once).
     """
-    k = len(times)
-    kept = np.arange(k)
-    if k <= 2:
-        return kept
-    for _ in range(max_rounds):
-        n = len(kept)
-        if n <= 2:
-            break
-        a = kept[:-2]
-        c = kept[1:-1]
-        b = kept[2:]
-        # every original key strictly between a and b, per candidate (c included)
-        lengths = b - a - 1
-        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-        total = int(lengths.sum())
-        seg = np.repeat(np.arange(len(c)), lengths)
-        m = a[seg] + 1 + (np.arange(total) - offsets[seg])
-        ta = times[a[seg]]
-        td = times[b[seg]] - ta
-        u = np.where(td > 0, (times[m] - ta) / np.where(td > 0, td, 1.0), 0.0)
-        approx = interpolate(mode, values[a[seg]], values[b[seg]], u)
-        err = error(approx, reference[m])
-        cand_err = np.maximum.reduceat(err, offsets)
-        ok = cand_err <= tolerance
-        if not ok.any():
-            break
-        # remove the keys whose removal costs least locally (non-adjacent by construction):
-        # a removable key goes when its error is below both neighbours' (ties: the left one)
-        inf = np.inf
-        e = np.where(ok, cand_err, inf)
-        left = np.concatenate([[inf], e[:-1]])
-        right = np.concatenate([e[1:], [inf]])
-        remove = ok & (e < left) & (e <= right)
-        keep_mask = np.ones(n, dtype=bool)
-        keep_mask[1:-1] = ~remove
-        kept = kept[keep_mask]
-    return kept
+    if len(times) <= 2:
+        return np.arange(len(times))
+    return reduce_keys_many([times], [values], [reference], [tolerance], mode, error,
+                            max_rounds=max_rounds)[0]
 
 
 def track_error_at_keys(
