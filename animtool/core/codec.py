@@ -89,11 +89,13 @@ _STEPS = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-
 _STEPS = _STEPS[np.argsort(np.abs(_STEPS).sum(axis=1), kind="stable")]  # (0, 0, 0) first
 
 
-def quaternion_values_nearest(q: NDArray[np.float64], bits: int) -> NDArray[np.float64]:
+def quaternion_values_nearest(q: NDArray[np.float64], bits: int,
+                              groups: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
     """:func:`quaternion_values`, each row the closest in angle to ``q`` among the grid points
     one step from the encoder's rounding (27 per row, the decoder's own reconstruction of the
     dropped component judged): the filter's encoder rounds the three stored components
-    independently, which is not the closest decoded rotation."""
+    independently, which is not the closest decoded rotation. ``groups``: as for
+    :func:`quaternion_values`."""
     q = np.asarray(q, dtype=np.float64)
     base = np.frombuffer(np.ascontiguousarray(quaternion_rows(q, bits)).tobytes(),
                          "<i2").reshape(-1, 4).astype(np.int64)
@@ -110,7 +112,7 @@ def quaternion_values_nearest(q: NDArray[np.float64], bits: int) -> NDArray[np.f
     score = 2.0 * (1.0 - np.minimum(cos, 1.0)) + (norm2 - 1.0) ** 2
     best = np.argmin(score, axis=0)  # the encoder's own rounding first, on ties
     chosen = dec[best, np.arange(len(q))]
-    return quaternion_values(chosen, bits)
+    return quaternion_values(chosen, bits, groups)
 
 
 def exponential_rows(v: NDArray[np.float64], bits: int) -> NDArray[np.uint8]:
@@ -125,22 +127,32 @@ def _decode_rows(rows: NDArray[np.uint8], filt: str) -> NDArray[np.uint8]:
     return mo.decode_gltf_buffer(data, len(rows), stride, "ATTRIBUTES", filt)
 
 
-def quaternion_values(q: NDArray[np.float64], bits: int) -> NDArray[np.float64]:
+def quaternion_values(q: NDArray[np.float64], bits: int,
+                      groups: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
     """What a reader decodes from ``q`` under the QUATERNION filter (normalized SHORT).
 
     Up to sign: re-encoding a decoded quaternion may decode to its negation (the same
     rotation, and the same shortest-path interpolation), so the fixed point is sought per row
-    up to sign.
+    up to sign, and the rows settle together (a row equal up to sign stays as it is only when
+    every row is settled). ``groups`` ``(N,)`` (group ids 0..G-1, rows of a group together):
+    the groups settle independently, so a batch of tracks gets exactly what one call per
+    track would.
     """
-    values = np.asarray(q, dtype=np.float64)
+    values = np.array(q, dtype=np.float64)
+    group = np.zeros(len(values), np.int64) if groups is None else np.asarray(groups)
+    active = np.ones(len(values), dtype=bool)  # rows of groups not settled yet
     for _ in range(4):  # settle to a fixed point of encode(decode(.)), up to sign
-        dec = _decode_rows(quaternion_rows(values, bits), "QUATERNION")
-        new = np.frombuffer(dec.tobytes(), "<i2").reshape(-1, 4) / 32767.0
-        new = np.maximum(new, -1.0)
-        same = np.all(new == values, axis=1) | np.all(new == -values, axis=1)
-        if same.all():
+        if not active.any():
             break
-        values = new
+        current = values[active]
+        dec = _decode_rows(quaternion_rows(current, bits), "QUATERNION")
+        new = np.maximum(np.frombuffer(dec.tobytes(), "<i2").reshape(-1, 4) / 32767.0, -1.0)
+        same = np.all(new == current, axis=1) | np.all(new == -current, axis=1)
+        unsettled = np.bincount(group[active], weights=~same, minlength=group.max(initial=0) + 1)
+        moving = unsettled[group[active]] > 0  # rows of groups with a row still moving
+        rows = np.flatnonzero(active)
+        values[rows[moving]] = new[moving]
+        active[rows[~moving]] = False
     return values
 
 

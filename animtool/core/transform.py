@@ -178,6 +178,14 @@ def fk_kernel_available() -> bool:
     return bool(_fk_kernel.AVAILABLE)
 
 
+def load_fk_kernel() -> None:
+    """Load (or compile) the FK kernel now, when it is available: before forking workers
+    that will use it, so they share one load instead of each paying for it."""
+    if _fk_kernel.AVAILABLE:
+        forward_kinematics_trs([-1], np.zeros((1, 1, 3)), np.array([[[0.0, 0, 0, 1]]]),
+                               np.ones((1, 1, 3)), compiled=True)
+
+
 def forward_kinematics_trs(
     parents: ArrayLike,
     t: ArrayLike,

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core import codec, keyreduce, quat, transform
+from animtool.core import codec, keyreduce, parallel, quat, transform
 from animtool.core.asset import Asset
 from animtool.core.clip import Clip, OutputFormat, Track, sample_track, uniform_times
 from animtool.core.quantize import quantize_rotations, quantize_unit_range
@@ -87,6 +87,13 @@ FK_KERNEL_WORTH = 1_500_000  # bone-frames of trial FK above which loading the k
 SHARE_EXPONENT = 0.25  # node budget = bound / (animated nodes on its longest chain) ** this
 REDUCTION_MIN_GAIN = 1.0  # a reduced track must be cheaper than sharing the full key times
 
+# per target path: the error a track's candidates are measured with, and how keys interpolate
+_ERROR_MODE: dict[str, tuple[keyreduce.ErrorFn, str]] = {
+    "rotation": (keyreduce.rotation_error, "slerp"),
+    "translation": (keyreduce.distance_error, "linear"),
+    "scale": (keyreduce.max_abs_error, "linear"),
+    "weights": (keyreduce.max_abs_error, "linear"),
+}
 _VALUE_BYTES = {FLOAT: 4, SHORT: 2, UNSIGNED_SHORT: 2, BYTE: 1, UNSIGNED_BYTE: 1}
 MESHOPT_QUAT_BITS = (6, 8, 10, 12, 14, 16)  # quaternion filter bits tried, per track
 MESHOPT_EXP_BITS = (8, 10, 12, 14, 16, 20, 23)  # exponential filter mantissa bits tried
@@ -96,6 +103,8 @@ MESHOPT_ROTATION_EXP_BITS = (18, 21)  # for rotations finer than the quaternion 
 # Wizard, greenman, CMU 09_01); nor did exponential rotations beside a fitting quaternion one, nor
 # FLOAT beside a fitting filter on tracks of more than 5 keys (InterpolationTest: 5 keys, FLOAT)
 FILTER_LEVELS = {"QUATERNION": 2, "EXPONENTIAL": 1}
+PARALLEL_MIN_WORK = 20_000  # search work (see _search_work) from which clips are spread over
+# processes: forking and pickling results back cost ~20-40 ms, a search ~2 ms per 1000 units
 FLOAT_MAX_KEYS = 8  # with meshopt, FLOAT is still tried beside a fitting filter up to these keys
 
 
@@ -119,6 +128,9 @@ class CompressOptions:
             must then be asked for meshopt output. ``rotation_bits`` (4-16) fixes the bits.
         meshopt_fallback: with ``meshopt``: the writer keeps plain data beside the compressed
             streams (the extension is then optional); used by :func:`write_mode` only.
+        jobs: processes that compress clips at once (``None``: every usable core when the
+            search is big enough to repay forking, see :data:`PARALLEL_MIN_WORK`); clips are
+            independent, so the output is byte-identical for any value.
     """
 
     max_error: Length = option(
@@ -148,6 +160,11 @@ class CompressOptions:
     meshopt_fallback: bool = option(
         False, help="With meshopt: keep plain data beside the compressed streams, so readers "
         "without the extension still load the file (the extension is then optional).")
+    jobs: int | None = option(
+        None, minimum=1, default_text="every core, when the file has several clips and "
+        "enough work", example=2,
+        help="Processes that compress clips at once (forked; the output is the same for any "
+        "number). Inside a batch worker or a threaded program, 1.")
 
     def problems(self) -> list[str]:
         """Every reason these options cannot be used (empty when they are fine)."""
@@ -166,6 +183,8 @@ class CompressOptions:
                        f"{self.weights_tolerance}")
         if not (self.rate > 0 and np.isfinite(self.rate)):
             out.append(f"rate: expected a positive number of Hz, got {self.rate}")
+        if self.jobs is not None and self.jobs < 1:
+            out.append(f"jobs: expected >= 1, got {self.jobs}")
         if self.max_attempts < 1:
             out.append(f"max_attempts: expected >= 1, got {self.max_attempts}")
         for name in ("max_error", "shell"):
@@ -205,6 +224,7 @@ class CompressReport:
     weights_tolerance: float
     clips: list[ClipReport]
     warnings: list[str] = field(default_factory=list)  # one line each, printed on stderr
+    jobs: int = 1  # processes the clips were compressed in; the written check uses as many
 
     def as_dict(self) -> dict[str, Any]:
         out = {k: v for k, v in self.__dict__.items() if k != "clips"}
@@ -237,14 +257,31 @@ def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, Co
              else max(DEFAULT_SHELL_MIN, DEFAULT_SHELL_FRACTION * height))
     asset, warnings = unit_rotations(asset)
     ctx = _Context(asset, options, bound, shell)
+    work = [_search_work(asset, clip, options) for clip in asset.clips]
+    jobs = options.jobs if options.jobs is not None else parallel.auto_jobs(
+        len(work), sum(work), PARALLEL_MIN_WORK)
+    if jobs > 1 and parallel.can_fork() and ctx.compiled_fk:
+        transform.load_fk_kernel()  # once, before forking, instead of once per worker
+    results = parallel.map_forked(_Context.compress_clip, ctx, asset.clips, jobs, cost=work)
     clips = []
     reports = []
-    for clip in asset.clips:
-        new_clip, report = ctx.compress_clip(clip)
-        clips.append(new_clip)
+    for original, (new_clip, report) in zip(asset.clips, results, strict=True):
+        # a clip kept as it came must be the input's own object (a worker's comes back a
+        # copy), so the writer knows it and keeps its bytes
+        clips.append(original if report.kept_original else new_clip)
         reports.append(report)
-    report = CompressReport(height, bound, shell, options.weights_tolerance, reports, warnings)
+    report = CompressReport(height, bound, shell, options.weights_tolerance, reports, warnings,
+                            jobs=jobs)
     return asset.with_clips(clips), report
+
+
+def _search_work(asset: Asset, clip: Clip, options: CompressOptions) -> float:
+    """A clip's expected search cost: trial bone-frames of one measurement (the search grid
+    and its keys, times the nodes), plus a little per track (planning)."""
+    if not clip.tracks:
+        return 0.0
+    frames = len(measure_times(clip, None, min(options.rate, SEARCH_RATE)))
+    return float(frames * asset.scene.bone_count + 50 * len(clip.tracks))
 
 
 def unit_rotations(asset: Asset) -> tuple[Asset, list[str]]:
@@ -290,18 +327,27 @@ def check_written(before: Asset, written: Asset, report: CompressReport) -> list
     report entry gets the errors and bytes of the written data.
     """
     failed = []
-    for i, (original, clip) in enumerate(zip(before.clips, written.clips, strict=True)):
+    measured = [i for i, entry in enumerate(report.clips) if not entry.kept_original]
+    work = [float(len(written.clips[i].key_times())) for i in measured]
+    errors = parallel.map_forked(_written_error, (before, written, report.shell), measured,
+                                 report.jobs, cost=work)
+    for i, err in zip(measured, errors, strict=True):
         entry = report.clips[i]
-        if entry.kept_original:
-            continue
-        err = clip_error(before.scene, original, clip, report.shell,
-                         default_weights=before.default_weights)
+        clip = written.clips[i]
         entry.max_error, entry.p99_error = err.max, err.percentile(99)
         entry.max_weights_error = err.max_weights
         entry.bytes_after = clip_bytes(written, clip)
         if err.max > report.max_error or err.max_weights > report.weights_tolerance:
             failed.append(i)
     return failed
+
+
+def _written_error(state: tuple[Asset, Asset, float], index: int) -> ClipError:
+    """The error of written clip ``index`` against the input's (``state``: input, written
+    asset, shell)."""
+    before, written, shell = state
+    return clip_error(before.scene, before.clips[index], written.clips[index], shell,
+                      default_weights=before.default_weights)
 
 
 def keep_as_they_came(after: Asset, before: Asset, report: CompressReport,
@@ -381,6 +427,7 @@ class _Context:
         tree = self.tree
         # the candidates' keys sit at the input's key times as the file stores them (float32),
         # which are measured too when they differ (BVH, in-memory input), as a reader sees them
+        self._prequantize(clip)
         stored = as_stored(clip.key_times())
         times = np.union1d(measure_times(clip, None, self.options.rate), stored)
         weights = self.asset.default_weights
@@ -682,19 +729,16 @@ class _Context:
         """A track's plan when it needs no key reduction (kept, dropped, cubic), else the
         job: its tolerance and the quantized values of every format within it."""
         stages: set[str] = set()
+        error, mode = _ERROR_MODE.get(tr.path, _ERROR_MODE["weights"])
         if tr.path == "rotation":
             tol = budget / reach["reach"][bone]  # radians
-            error, mode = keyreduce.rotation_error, "slerp"
         elif tr.path == "translation":
             tol = budget / reach["parent_scale"][bone]  # local units
-            error, mode = keyreduce.distance_error, "linear"
         elif tr.path == "scale":
             local_scale = reach["own_scale"][bone] / reach["parent_scale"][bone]
             tol = budget / reach["reach"][bone] * local_scale  # absolute scale units
-            error, mode = keyreduce.max_abs_error, "linear"
         else:
             tol = budget
-            error, mode = keyreduce.max_abs_error, "linear"
         if tr.interpolation == "CUBICSPLINE":
             linear = self._cubic_to_linear(tr, tol * 0.5, error)
             if linear is None:
@@ -707,12 +751,7 @@ class _Context:
             stages.add("cubic-to-linear")
         if tr.interpolation == "STEP":
             mode = "step"
-        reference = self._reference.get(tr)
-        if reference is None:
-            reference = tr.values
-            if tr.path == "rotation":
-                reference = quat.make_continuous(reference)
-            self._reference[tr] = reference
+        reference = self._reference_values(tr)
         if reference is not tr.values and not np.array_equal(reference, tr.values):
             stages.add("hemisphere")
         if not self.options.keep_constant:
@@ -746,6 +785,47 @@ class _Context:
             candidates.append((fmt, values))
         return _Job(tr, float(tol), mode, error, reference, stages, candidates,
                     [None] * len(candidates))
+
+    def _reference_values(self, tr: Track) -> FloatArray:
+        """The values a (non-cubic) track's candidates are measured against: its own, with
+        rotation keys made continuous (one hemisphere from key to key)."""
+        reference = self._reference.get(tr)
+        if reference is None:
+            reference = tr.values
+            if tr.path == "rotation":
+                reference = quat.make_continuous(reference)
+            self._reference[tr] = reference
+        return reference
+
+    def _prequantize(self, clip: Clip) -> None:
+        """Every candidate format's values and error for the clip's non-cubic tracks, one
+        batched call per format instead of one per track (the search asks for them track by
+        track, as budgets change; each track gets exactly what its own call would give)."""
+        batches: dict[tuple[str, OutputFormat], list[tuple[Track, FloatArray]]] = {}
+        for tr in clip.tracks:
+            if tr.interpolation == "CUBICSPLINE" or (
+                    tr.path != "weights" and self.tree.bone_of_node(tr.node) is None):
+                continue
+            reference = self._reference_values(tr)
+            for fmt in self._formats(tr, reference):
+                if (tr, fmt) not in self._quantized:
+                    batches.setdefault((tr.path, fmt), []).append((tr, reference))
+        for (path, fmt), members in batches.items():
+            references = [reference for _, reference in members]
+            stacked = np.concatenate(references)
+            counts = [len(reference) for reference in references]
+            groups = np.repeat(np.arange(len(members)), counts)
+            values = self._quantize(stacked, fmt, path, groups)
+            starts = np.cumsum([0, *counts[:-1]])
+            if fmt == OutputFormat():  # float32 storage of float32 data is lossless
+                errors = np.zeros(len(members))
+            else:
+                error = _ERROR_MODE.get(path, _ERROR_MODE["weights"])[0]
+                errors = np.maximum.reduceat(error(values, stacked), starts)
+            for (tr, _), part, err in zip(members, np.split(values, starts[1:]), errors,
+                                          strict=True):
+                self._quantized[(tr, fmt)] = part
+                self._quantized_error[(tr, fmt)] = float(err)
 
     def _choose(self, job: _Job) -> _TrackPlan:
         """The cheapest of a job's candidates, each with its reduced keys or all of them."""
@@ -810,9 +890,12 @@ class _Context:
         return [OutputFormat()]
 
     @staticmethod
-    def _quantize(values: FloatArray, fmt: OutputFormat, path: str) -> FloatArray:
+    def _quantize(values: FloatArray, fmt: OutputFormat, path: str,
+                  groups: NDArray[np.int64] | None = None) -> FloatArray:
+        """What a reader decodes from ``values`` ``(K, C)`` stored in ``fmt``; ``groups``
+        ``(K,)`` marks the rows of each track when several are quantized at once."""
         if fmt.filter == "QUATERNION":
-            return codec.quaternion_values_nearest(values, fmt.bits)
+            return codec.quaternion_values_nearest(values, fmt.bits, groups)
         if fmt.filter == "EXPONENTIAL":
             return codec.exponential_values(values, fmt.bits)
         if fmt.component_type == FLOAT:

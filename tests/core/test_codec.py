@@ -54,3 +54,19 @@ def test_nearest_values_beat_the_encoders_worst_case_at_16_bits() -> None:
 
     assert angle(codec.quaternion_values_nearest(q, 16)).max() < 0.7 * angle(
         codec.quaternion_values(q, 16)).max()
+
+
+@given(seed=st.integers(0, 2**32 - 1), bits=st.integers(4, 16),
+       sizes=st.lists(st.integers(1, 40), min_size=1, max_size=6))
+@settings(max_examples=40, deadline=None)
+def test_grouped_values_equal_one_call_per_group(seed: int, bits: int, sizes: list[int]) -> None:
+    """Tracks quantized in one batched call (``groups``) get exactly, sign included, what a
+    call per track gives: each group's fixed-point search settles on its own."""
+    rng = np.random.default_rng(seed)
+    tracks = [rng.normal(size=(n, 4)) for n in sizes]
+    tracks = [t / np.linalg.norm(t, axis=1, keepdims=True) for t in tracks]
+    groups = np.repeat(np.arange(len(tracks)), sizes)
+    for fn in (codec.quaternion_values, codec.quaternion_values_nearest):
+        batched = fn(np.concatenate(tracks), bits, groups)
+        alone = np.concatenate([fn(t, bits) for t in tracks])
+        np.testing.assert_array_equal(batched, alone)

@@ -55,7 +55,7 @@ def test_registry_has_the_passes_with_cli_names_and_module_aliases() -> None:
     spec = reg.get("compress")
     assert spec.options_class is cp.CompressOptions and spec.run is cp.run
     assert spec.keys == ["max_error", "shell", "weights_tolerance", "rotation_bits",
-                         "keep_constant", "meshopt", "meshopt_fallback"]
+                         "keep_constant", "meshopt", "meshopt_fallback", "jobs"]
     assert reg.get("root-motion").keys == ["clip", "root", "position", "rotation", "reference",
                                            "output", "loop"]
     assert reg.get("nope") is None
