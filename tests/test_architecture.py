@@ -43,8 +43,9 @@ def test_the_import_contract_holds() -> None:
 
 BROKEN_ARROWS = [
     # (file to edit, the import added, the contract that must break, the arrow it reports)
-    ("passes/compress.py", "from animtool.passes import transition",
-     "A pass never imports another pass", "animtool.passes.compress -> animtool.passes.transition"),
+    ("passes/compress/search.py", "from animtool.passes import transition",
+     "A pass never imports another pass",
+     "animtool.passes.compress.search -> animtool.passes.transition"),
     ("passes/look_at/__init__.py", "from animtool.io import accessors",
      "A pass imports only core, metrics, units, errors and options",
      "animtool.passes.look_at -> animtool.io.accessors"),
