@@ -1,9 +1,11 @@
 """animtool compress vs gltfpack and gltf-transform: animation bytes, error and wall time.
 
-Run: ``python benchmarks/compress_vs_peers.py [--assets DIR] [--out FILE.json] [--repeat 3]``
+Run: ``python benchmarks/compress_vs_peers.py [--assets DIR ...] [--out FILE.json] [--repeat 3]``
 
-For every ``*.glb`` / ``*.gltf`` under ``--assets`` (default ``../shared/assets/gltf``, recursive)
-the asset is processed by:
+For every ``*.glb`` / ``*.gltf`` under the ``--assets`` folders (recursive; the option may be
+given several times; default the real assets ``../shared/assets/gltf``, ``multi`` and ``rigs``)
+the asset is processed by the tools below. A file without any animation is listed as skipped
+with the reason and not counted.
 
 - ``animtool``: ``animtool.passes.compress.run`` with default options, saved as GLB (the CLI
   ``animtool compress IN -o OUT`` is timed instead when that command exists);
@@ -28,6 +30,13 @@ nodes that could not be matched keep their original track (no error counted) and
 
 Wall time: median of ``--repeat`` runs (one run when a single run takes over 2 s), including
 process start for the peers (node) and load + compress + save for the animtool library call.
+
+Speed criterion (issue 23: compress at or below glTF-Transform resample+meshopt per file, on the
+median and on the two largest files): per file, ``animtool --meshopt`` wall time (CLI, process
+start included) over ``gltf-transform resample+meshopt`` wall time (both node processes), on the
+median file by size and the two largest files. Size is the input's bytes on disk (a ``.gltf``
+with its external buffers, not images); the files are chosen among those both tools processed,
+the median being the lower middle one when their count is even.
 """
 
 from __future__ import annotations
@@ -47,6 +56,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from urllib.parse import unquote
 
 import numpy as np
 
@@ -57,7 +67,7 @@ from animtool.passes import compress as C
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
-DEFAULT_ASSETS = SHARED / "assets" / "gltf"
+DEFAULT_ASSETS = tuple(SHARED / "assets" / name for name in ("gltf", "multi", "rigs"))
 PEERS_PREFIX = Path(os.environ.get("PEERS_PREFIX", "/opt/peers"))
 PEERS_BIN = PEERS_PREFIX / "bin"
 DECODE_MESHOPT = SHARED / "tools" / "peers" / "decode_meshopt.mjs"
@@ -111,6 +121,28 @@ def read_gltf_json(path: Path) -> dict[str, Any]:
             raise ValueError(f"{path}: first GLB chunk is not JSON")
         return json.loads(data[20:20 + length])
     return json.loads(data)
+
+
+def input_bytes(path: Path, doc: dict[str, Any]) -> int:
+    """Bytes of the input on disk: the file, plus a ``.gltf``'s external buffers (not images)."""
+    total = path.stat().st_size
+    for buf in doc.get("buffers", []):
+        uri = buf.get("uri")
+        if uri and not uri.startswith("data:"):
+            try:
+                total += (path.parent / unquote(uri)).stat().st_size
+            except OSError:
+                pass
+    return total
+
+
+def no_animation(asset: Any) -> str | None:
+    """Why ``asset`` has nothing to compress (one line), or None when some clip has a track."""
+    if not asset.clips:
+        return "no animation"
+    if not any(c.tracks for c in asset.clips):
+        return f"no animation channels ({len(asset.clips)} clip(s), all empty)"
+    return None
 
 
 def node_parents(doc: dict[str, Any]) -> list[int]:
@@ -254,8 +286,17 @@ def run_peer(steps: list[list[str]], out: Path, repeat: int, meshopt: bool, work
     return run
 
 
+def animtool_exe() -> str | None:
+    """The ``animtool`` command of the interpreter running this script (the same install and
+    ``PYTHONPATH``), else the one on ``PATH``."""
+    beside = Path(sys.executable).parent / "animtool"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("animtool")
+
+
 def cli_has_compress() -> bool:
-    exe = shutil.which("animtool")
+    exe = animtool_exe()
     if exe is None:
         return False
     try:
@@ -299,7 +340,7 @@ def run_animtool(src: Path, out: Path, repeat: int, use_cli: bool) -> tuple[Run,
         return run, None
     if use_cli:
         cli_out = out.with_name(out.stem + ".cli.glb")
-        exe = shutil.which("animtool") or "animtool"
+        exe = animtool_exe() or "animtool"
         times, err = repeated(
             lambda: run_cmd([exe, "compress", str(src), "-o", str(cli_out)])[2], repeat)
         run.extra["cli_times"] = times
@@ -597,9 +638,13 @@ def measure(orig_asset: Any, orig_doc: dict[str, Any], report: Any, run: Run) ->
 def bench_asset(path: Path, repeat: int, use_cli: bool, sweep: bool = True) -> dict[str, Any]:
     orig = animtool.load(path)
     orig_doc = read_gltf_json(path)
+    file_bytes = input_bytes(path, orig_doc)
+    why = no_animation(orig)
+    if why is not None:
+        return {"asset": str(path), "file_bytes": file_bytes, "skipped": why}
     src_bytes = sum(clip_bytes(orig, c) for c in orig.clips)
-    result: dict[str, Any] = {"asset": str(path), "clips": len(orig.clips),
-                              "source_bytes": src_bytes, "tools": {}}
+    result: dict[str, Any] = {"asset": str(path), "file_bytes": file_bytes,
+                              "clips": len(orig.clips), "source_bytes": src_bytes, "tools": {}}
     gp, gt = str(PEERS_BIN / "gltfpack"), str(PEERS_BIN / "gltf-transform")
     with tempfile.TemporaryDirectory(prefix="compress_vs_peers_") as tmp:
         work = Path(tmp)
@@ -614,9 +659,9 @@ def bench_asset(path: Path, repeat: int, use_cli: bool, sweep: bool = True) -> d
         def out(name: str) -> Path:
             return work / f"{name}.glb"
 
-        animtool_exe = shutil.which("animtool") or "animtool"
+        exe = animtool_exe() or "animtool"
         runs["animtool --meshopt"] = run_peer(
-            [[animtool_exe, "compress", str(path), "-o", str(out("at_mo")), "--meshopt"]],
+            [[exe, "compress", str(path), "-o", str(out("at_mo")), "--meshopt"]],
             out("at_mo"), repeat, True, work, animtool_output=True)
         runs["gltfpack -af 0"] = run_peer(
             [[gp, "-i", str(path), "-o", str(out("gp_af0")), "-af", "0"]],
@@ -809,6 +854,51 @@ def totals(results: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+SPEED_OURS = "animtool --meshopt"
+SPEED_PEER = "gltf-transform resample+meshopt"
+
+
+def speed_criterion(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Issue 23's speed criterion: ``animtool --meshopt`` time over glTF-Transform
+    resample+meshopt time on the median file by size and on the two largest files.
+
+    The files are chosen among those both tools processed (``left_out`` names the others); the
+    median is the lower middle one when the count is even. ``holds``: every ratio <= 1.
+    """
+    def ok(r: dict[str, Any], tool: str) -> bool:
+        t = r["tools"].get(tool, {})
+        return t.get("status") == "ok" and t.get("wall_s") is not None
+
+    both = sorted((r for r in results if ok(r, SPEED_OURS) and ok(r, SPEED_PEER)),
+                  key=lambda r: (r["file_bytes"], Path(r["asset"]).name))
+    left_out = [Path(r["asset"]).name for r in results if r not in both]
+    picks: list[tuple[str, dict[str, Any]]] = []
+    if both:
+        picks.append(("median", both[(len(both) - 1) // 2]))
+        picks += [(f"largest {k + 1}", r) for k, r in enumerate(both[::-1][:2])]
+    files = []
+    for role, r in picks:
+        ours, peer = r["tools"][SPEED_OURS]["wall_s"], r["tools"][SPEED_PEER]["wall_s"]
+        files.append({"role": role, "asset": Path(r["asset"]).name, "file_bytes": r["file_bytes"],
+                      "animtool_s": ours, "peer_s": peer, "ratio": ours / peer if peer else None})
+    ratios = [f["ratio"] for f in files]
+    return {"ours": SPEED_OURS, "peer": SPEED_PEER, "files": files, "left_out": left_out,
+            "holds": bool(files) and all(x is not None and x <= 1.0 for x in ratios)}
+
+
+def print_speed(speed: dict[str, Any]) -> None:
+    """The speed criterion's line under the totals."""
+    parts = [f"{f['role']} {f['asset']} ({f['file_bytes']:,} B) "
+             f"{f['animtool_s']:.2f} s / {f['peer_s']:.2f} s = "
+             f"{'-' if f['ratio'] is None else format(f['ratio'], '.3f')}"
+             for f in speed["files"]]
+    verdict = "holds" if speed["holds"] else "does not hold"
+    print(f"  speed ({speed['ours']} time / {speed['peer']} time, per file): "
+          + ("; ".join(parts) or "no file both tools processed") + f"; {verdict}"
+          + (f" (not both processed: {', '.join(speed['left_out'])})"
+             if speed["left_out"] else ""))
+
+
 def print_best(results: list[dict[str, Any]]) -> dict[str, Any]:
     """Per asset, the best bound-holding peer setting and animtool's ratio to it; totals."""
     print("\n== against the best peer setting that holds the bound (per asset; core = no "
@@ -868,25 +958,34 @@ def print_totals(tot: dict[str, Any]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--assets", type=Path, default=DEFAULT_ASSETS)
+    parser.add_argument("--assets", type=Path, action="append", default=None, metavar="DIR",
+                        help="folder of *.glb / *.gltf (recursive); may be given several times "
+                             "(default: ../shared/assets/gltf, multi and rigs)")
     parser.add_argument("--out", type=Path, default=None, help="write all numbers as JSON")
     parser.add_argument("--repeat", type=int, default=3, help="timed runs per tool and asset")
     parser.add_argument("--no-sweep", action="store_true",
                         help="skip the sweep of peer settings (best setting holding the bound)")
     args = parser.parse_args()
 
-    paths = sorted({p for pat in ("*.glb", "*.gltf") for p in args.assets.rglob(pat)})
+    folders = list(args.assets or DEFAULT_ASSETS)
+    for folder in folders:
+        if not folder.is_dir():
+            sys.exit(f"--assets {folder}: not a folder")
+    paths = sorted({p.resolve() for folder in folders for pat in ("*.glb", "*.gltf")
+                    for p in folder.rglob(pat)})
     if not paths:
-        sys.exit(f"no *.glb / *.gltf under {args.assets}")
+        sys.exit(f"no *.glb / *.gltf under {', '.join(map(str, folders))}")
     use_cli = cli_has_compress()
     machine = versions(use_cli)
     print("machine: " + ", ".join(f"{k}={v}" for k, v in machine.items()))
-    print(f"assets: {args.assets} ({len(paths)} files); time = median of {args.repeat} "
+    print(f"assets: {', '.join(map(str, folders))} ({len(paths)} files); "
+          f"time = median of {args.repeat} "
           f"(1 when a run > {SLOW_RUN:.0f} s); animtool timed via "
           f"{'CLI' if use_cli else 'library (load+compress+save; no compress CLI command)'}")
     t_start = time.perf_counter()
     # warm up (numba JIT, imports) so the first asset's animtool time is not compile time
-    smallest = min(paths, key=lambda p: p.stat().st_size)
+    animated = [p for p in paths if _has_animations(p)] or paths
+    smallest = min(animated, key=lambda p: p.stat().st_size)
     try:
         C.run(animtool.load(smallest), C.CompressOptions())
     except Exception as exc:
@@ -899,11 +998,16 @@ def main() -> None:
             print(f"\n== {path.name}: skipped ({type(exc).__name__}: {last_line(str(exc))})")
             results.append({"asset": str(path), "skipped": f"{type(exc).__name__}: {exc}"})
             continue
-        print_asset(res)
         results.append(res)
+        if "skipped" in res:
+            print(f"\n== {path.name}: skipped ({res['skipped']})")
+            continue
+        print_asset(res)
     done = [r for r in results if "skipped" not in r]
     tot = totals(done)
     print_totals(tot)
+    speed = speed_criterion(done)
+    print_speed(speed)
     best = print_best(done)
     elapsed = time.perf_counter() - t_start
     print(f"\nbenchmark wall time {elapsed:.1f} s")
@@ -911,9 +1015,17 @@ def main() -> None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"machine": machine, "repeat": args.repeat,
                                         "elapsed_s": elapsed, "assets": results,
-                                        "totals": tot, "best_peer": best}, indent=1,
+                                        "totals": tot, "speed": speed,
+                                        "best_peer": best}, indent=1,
                                        default=_json_default) + "\n")
         print(f"wrote {args.out}")
+
+
+def _has_animations(path: Path) -> bool:
+    try:
+        return bool(read_gltf_json(path).get("animations"))
+    except (OSError, ValueError):
+        return False
 
 
 def _json_default(o: Any) -> Any:
