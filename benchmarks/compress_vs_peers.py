@@ -14,7 +14,9 @@ with the reason and not counted.
 - ``gltf-transform resample``, and ``resample`` then ``meshopt``.
 
 Meshopt outputs are decoded to plain glTF (``shared/tools/peers/decode_meshopt.mjs``) so
-animtool can read their values; their *bytes* are the compressed bytes stored in the file
+animtool can read their values (the node TRS of the written file are put back on the decoded one:
+glTF-Transform's writer drops values within 1e-5 of the default, see
+:func:`restore_node_transforms`); their *bytes* are the compressed bytes stored in the file
 (each animation accessor's share of its compressed buffer view), the decoded accessor bytes are
 reported too.
 
@@ -121,6 +123,51 @@ def read_gltf_json(path: Path) -> dict[str, Any]:
             raise ValueError(f"{path}: first GLB chunk is not JSON")
         return json.loads(data[20:20 + length])
     return json.loads(data)
+
+
+_NODE_TRS = ("matrix", "translation", "rotation", "scale")
+
+
+def write_glb_json(path: Path, doc: dict[str, Any]) -> None:
+    """Replace the JSON chunk of the GLB at ``path`` by ``doc`` (the other chunks kept)."""
+    data = path.read_bytes()
+    length = struct.unpack_from("<I", data, 12)[0]
+    text = json.dumps(doc, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + length:]
+    head = struct.pack("<4sII", b"glTF", 2, 12 + 8 + len(text) + len(rest))
+    tmp = path.with_suffix(".tmp")
+    tmp.write_bytes(head + struct.pack("<II", len(text), 0x4E4F534A) + text + rest)
+    tmp.replace(path)
+
+
+def restore_node_transforms(written: Path, decoded: Path) -> int | None:
+    """Put the node TRS of ``written`` back on the peer decoder's output ``decoded``.
+
+    glTF-Transform's writer leaves out a node's translation / rotation / scale within 1e-5 of
+    the default (``MathUtils.eq``), so decoding a meshopt file through it changes near-identity
+    rest values (the written file keeps them: they are JSON, never compressed). Nodes pair by
+    index; None (nothing changed) when the node lists differ in length or names. Returns how
+    many nodes were given back their written TRS.
+    """
+    src, dec = read_gltf_json(written), read_gltf_json(decoded)
+    sn, dn = src.get("nodes", []), dec.get("nodes", [])
+    if len(sn) != len(dn) or any(a.get("name") != b.get("name") for a, b in zip(sn, dn,
+                                                                                 strict=True)):
+        return None
+    changed = 0
+    for a, b in zip(sn, dn, strict=True):
+        if all(a.get(k) == b.get(k) for k in _NODE_TRS):
+            continue
+        changed += 1
+        for k in _NODE_TRS:
+            if k in a:
+                b[k] = a[k]
+            else:
+                b.pop(k, None)
+    if changed:
+        write_glb_json(decoded, dec)
+    return changed
 
 
 def input_bytes(path: Path, doc: dict[str, Any]) -> int:
@@ -277,6 +324,12 @@ def run_peer(steps: list[list[str]], out: Path, repeat: int, meshopt: bool, work
         _, _, err = run_cmd(["node", str(DECODE_MESHOPT), str(out), str(decoded)])
         if err is None:
             run.measure_path = decoded
+            restored = restore_node_transforms(out, decoded)
+            if restored is None:
+                run.extra["decoder_note"] = ("node lists of the decoded and the written file "
+                                             "differ: decoder's node TRS kept")
+            elif restored:
+                run.extra["decoder_restored_nodes"] = restored
         elif animtool_output:  # e.g. a missing image the peer decoder insists on reading
             run.extra["decoder_note"] = ("decoded by animtool's reader (meshoptimizer's "
                                          f"decoder); the peer decoder failed: {err[:60]}")
