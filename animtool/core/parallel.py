@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import threading
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
@@ -57,7 +58,8 @@ def map_forked(fn: Callable[[Any, Item], Result], state: Any, items: Sequence[It
     changes in them stays in that worker, so per-worker caches work) and takes items one at
     a time, the costliest first when ``cost`` gives each item's expected cost, so a long item
     does not start last. Serial (in this process) when ``jobs`` <= 1, there is one item, or
-    :func:`can_fork` says no. An exception in ``fn`` is raised here.
+    :func:`can_fork` says no. An exception in ``fn`` is raised here; on Ctrl-C the caller
+    gets the KeyboardInterrupt and the workers (which ignore it) are stopped.
     """
     global _TASK
     jobs = min(jobs, len(items))
@@ -68,12 +70,18 @@ def map_forked(fn: Callable[[Any, Item], Result], state: Any, items: Sequence[It
     results: list[Any] = [None] * len(items)
     _TASK = (fn, state, items)
     try:
-        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+        with multiprocessing.get_context("fork").Pool(jobs, initializer=_ignore_interrupts) as pool:
             for index, result in pool.imap_unordered(_run_item, order, chunksize=1):
                 results[index] = result
     finally:
         _TASK = None
     return results
+
+
+def _ignore_interrupts() -> None:
+    """In a worker: Ctrl-C is the caller's to handle (it stops the pool, and its workers with
+    it); a worker that took it too would print a traceback of its own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _run_item(index: int) -> tuple[int, Any]:
