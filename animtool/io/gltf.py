@@ -347,6 +347,9 @@ def _read_clips(document: dict[str, Any], reader: AccessorReader, node_count: in
     animations = document.get("animations", [])
     names = _unique_names([a.get("name") for a in animations], "animation")
     clips = []
+    # key times by input accessor, decoded and checked once: exporters share one input
+    # accessor among a clip's samplers (Knight: 8,712 samplers on 55 inputs)
+    times_by_accessor: dict[int, np.ndarray] = {}
     for ai, anim in enumerate(animations):
         ptr = f"/animations/{ai}"
         samplers = anim.get("samplers", [])
@@ -385,7 +388,8 @@ def _read_clips(document: dict[str, Any], reader: AccessorReader, node_count: in
                                                      f"{ptr}/samplers/{si}"))
                 continue
             if si not in decoded:
-                decoded[si] = _read_sampler(samplers[si], reader, f"{ptr}/samplers/{si}")
+                decoded[si] = _read_sampler(samplers[si], reader, f"{ptr}/samplers/{si}",
+                                            times_by_accessor)
             times, flat, interp, fmt = decoded[si]
             values = _shape_values(flat, times, interp, path, node, morph_counts,
                                    f"{ptr}/samplers/{si}", fmt)
@@ -426,9 +430,12 @@ def _read_passthrough(channel: dict[str, Any], sampler: Any, reader: AccessorRea
     )
 
 
-def _read_sampler(sampler: Any, reader: AccessorReader, ptr: str) -> tuple[
+def _read_sampler(sampler: Any, reader: AccessorReader, ptr: str,
+                  times_by_accessor: dict[int, np.ndarray]) -> tuple[
     np.ndarray, np.ndarray, str, OutputFormat
 ]:
+    """A sampler's key times, flat output values, interpolation and output format; times
+    already read from the same input accessor (``times_by_accessor``) are reused."""
     if not isinstance(sampler, dict):
         raise InputError("Expected a sampler object", ptr)
     interp = sampler.get("interpolation", "LINEAR")
@@ -436,6 +443,17 @@ def _read_sampler(sampler: Any, reader: AccessorReader, ptr: str) -> tuple[
         raise InputError(f"Expected interpolation STEP, LINEAR or CUBICSPLINE, got {interp!r}",
                          f"{ptr}/interpolation")
     ii = reader.check_index(sampler.get("input"), f"{ptr}/input")
+    times = times_by_accessor.get(ii)
+    if times is None:
+        times = times_by_accessor[ii] = _read_times(reader, ii)
+    oi = reader.check_index(sampler.get("output"), f"{ptr}/output")
+    octype, _, _, onorm = reader.header(oi)
+    flat = reader.read(oi)
+    return times, flat, interp, OutputFormat(octype, onorm and octype != FLOAT)
+
+
+def _read_times(reader: AccessorReader, ii: int) -> np.ndarray:
+    """Key times ``(K,)`` of input accessor ``ii``: FLOAT SCALAR, finite, non-decreasing."""
     ctype, type_, _, _ = reader.header(ii)
     if ctype != FLOAT or type_ != "SCALAR":
         raise InputError(f"Expected input times as FLOAT SCALAR, got componentType {ctype} {type_}",
@@ -449,10 +467,7 @@ def _read_sampler(sampler: Any, reader: AccessorReader, ptr: str) -> tuple[
             f"Expected non-decreasing key times, got {times[k]:.6g} then {times[k + 1]:.6g} at "
             f"key {k + 1}", f"/accessors/{ii}",
         )
-    oi = reader.check_index(sampler.get("output"), f"{ptr}/output")
-    octype, _, _, onorm = reader.header(oi)
-    flat = reader.read(oi)
-    return times, flat, interp, OutputFormat(octype, onorm and octype != FLOAT)
+    return times
 
 
 def _shape_values(flat: np.ndarray, times: np.ndarray, interp: str, path: str, node: int,
