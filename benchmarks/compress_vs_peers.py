@@ -939,11 +939,28 @@ def speed_criterion(results: list[dict[str, Any]]) -> dict[str, Any]:
             "holds": bool(files) and all(x is not None and x <= 1.0 for x in ratios)}
 
 
+def add_one_process_times(speed: dict[str, Any], results: list[dict[str, Any]],
+                          repeat: int) -> None:
+    """Beside each speed file's time (clips spread over the cores, the default), the same
+    command with ``--jobs 1``: what one process takes (``animtool_one_process_s``)."""
+    paths = {Path(r["asset"]).name: Path(r["asset"]) for r in results}
+    exe = animtool_exe() or "animtool"
+    for f in speed["files"]:
+        with tempfile.TemporaryDirectory(prefix="compress_vs_peers_jobs1_") as tmp:
+            out = Path(tmp) / "jobs1.glb"
+            times, err = repeated(lambda out=out, f=f: run_cmd(
+                [exe, "compress", str(paths[f["asset"]]), "-o", str(out), "--meshopt",
+                 "--jobs", "1"])[2], repeat)
+        f["animtool_one_process_s"] = None if err else statistics.median(times)
+
+
 def print_speed(speed: dict[str, Any]) -> None:
     """The speed criterion's line under the totals."""
     parts = [f"{f['role']} {f['asset']} ({f['file_bytes']:,} B) "
              f"{f['animtool_s']:.2f} s / {f['peer_s']:.2f} s = "
              f"{'-' if f['ratio'] is None else format(f['ratio'], '.3f')}"
+             + (f" (one process: {f['animtool_one_process_s']:.2f} s)"
+                if f.get("animtool_one_process_s") is not None else "")
              for f in speed["files"]]
     verdict = "holds" if speed["holds"] else "does not hold"
     print(f"  speed ({speed['ours']} time / {speed['peer']} time, per file): "
@@ -1060,6 +1077,7 @@ def main() -> None:
     tot = totals(done)
     print_totals(tot)
     speed = speed_criterion(done)
+    add_one_process_times(speed, done, args.repeat)
     print_speed(speed)
     best = print_best(done)
     elapsed = time.perf_counter() - t_start
