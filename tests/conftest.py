@@ -37,3 +37,14 @@ def run(capsys: pytest.CaptureFixture[str]):
         return Result(*run_cli(capsys, *args))
 
     return _run
+
+
+@pytest.fixture
+def forking() -> None:
+    """Skip when this process may not fork now: a thread an earlier test left running (Dask's
+    offload thread after the batch tests) keeps ``core.parallel.map_forked`` serial, as it
+    should; the tests that need real workers then say so instead of passing serially."""
+    from animtool.core import parallel
+
+    if not parallel.can_fork():
+        pytest.skip("a thread left by an earlier test keeps this process from forking")

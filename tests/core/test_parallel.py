@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import threading
 
@@ -9,7 +10,8 @@ import pytest
 
 from animtool.core import parallel
 
-pytestmark = pytest.mark.skipif(not parallel.can_fork(), reason="no fork here (or threads run)")
+pytestmark = pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(),
+                                reason="no fork on this platform")
 
 
 def _square_with_pid(state: dict, item: int) -> tuple[int, int]:
@@ -17,7 +19,7 @@ def _square_with_pid(state: dict, item: int) -> tuple[int, int]:
     return item * item + state["offset"], os.getpid()
 
 
-def test_results_in_order_and_computed_in_other_processes() -> None:
+def test_results_in_order_and_computed_in_other_processes(forking: None) -> None:
     state = {"offset": 3}
     items = list(range(7))
     out = parallel.map_forked(_square_with_pid, state, items, jobs=2,
@@ -60,7 +62,7 @@ def test_no_fork_while_other_threads_run() -> None:
         thread.join()
 
 
-def test_auto_jobs_only_for_enough_work() -> None:
+def test_auto_jobs_only_for_enough_work(forking: None) -> None:
     assert parallel.auto_jobs(1, 1e9, 1.0) == 1
     assert parallel.auto_jobs(5, 10.0, 100.0) == 1
     assert parallel.auto_jobs(5, 1e9, 100.0) == min(5, parallel.usable_cores())

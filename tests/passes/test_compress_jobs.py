@@ -8,6 +8,7 @@ bytes, which it only does for the input's own clip object).
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
 
 import pytest
 from passes.compress_helpers import (
@@ -24,7 +25,9 @@ from animtool.passes.compress import CompressOptions, run
 from animtool.synth import chain_rig
 from animtool.units import Length
 
-pytestmark = pytest.mark.skipif(not parallel.can_fork(), reason="no fork here (or threads run)")
+pytestmark = pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(),
+                                reason="no fork on this platform")
+
 
 
 def _bytes(asset: animtool.Asset, options: CompressOptions) -> tuple[bytes, animtool.Asset]:
@@ -34,7 +37,7 @@ def _bytes(asset: animtool.Asset, options: CompressOptions) -> tuple[bytes, anim
 
 
 @pytest.mark.parametrize("meshopt", [False, True])
-def test_fox_in_two_processes_is_byte_identical(meshopt: bool) -> None:
+def test_fox_in_two_processes_is_byte_identical(meshopt: bool, forking: None) -> None:
     path = SHARED_GLTF / "Fox.glb"
     if not path.exists():
         pytest.skip(f"shared asset missing: {path}")
@@ -46,7 +49,7 @@ def test_fox_in_two_processes_is_byte_identical(meshopt: bool) -> None:
     assert forked == serial
 
 
-def test_a_clip_kept_as_it_came_keeps_its_bytes_from_a_worker() -> None:
+def test_a_clip_kept_as_it_came_keeps_its_bytes_from_a_worker(forking: None) -> None:
     skeleton, smooth = chain_rig(6, 30, 1)
     base = tree_asset(skeleton, [])
     noise = white_noise_clip(base, list(range(6)), 60, 1)
@@ -65,3 +68,15 @@ def test_auto_jobs_leave_small_files_serial() -> None:
     auto, _ = _bytes(asset, CompressOptions())
     serial, _ = _bytes(asset, CompressOptions(jobs=1))
     assert auto == serial
+
+
+def test_the_report_says_how_many_processes_ran() -> None:
+    """``jobs`` in the report is what ran: capped at the clip count, 1 for a one-clip file
+    (and 1 wherever this process may not fork)."""
+    asset = chain_asset(4, 20, 2)
+    assert run(asset, CompressOptions(jobs=4))[1].jobs == 1
+    skeleton, smooth = chain_rig(5, 30, 3)
+    two = roundtrip(tree_asset(skeleton, [smooth, dataclasses.replace(smooth, name="again")]))
+    # 1 when this process may not fork (a thread an earlier test left running, e.g. Dask's)
+    expected = 2 if parallel.can_fork() else 1
+    assert run(two, CompressOptions(jobs=8))[1].as_dict()["jobs"] == expected

@@ -192,7 +192,9 @@ def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, Co
     work = [search_work(asset, clip, options) for clip in asset.clips]
     jobs = options.jobs if options.jobs is not None else parallel.auto_jobs(
         len(work), sum(work), PARALLEL_MIN_WORK)
-    if jobs > 1 and parallel.can_fork() and ctx.compiled_fk:
+    jobs = min(jobs, len(work)) if parallel.can_fork() else 1  # what runs, for the report
+    jobs = max(jobs, 1)
+    if jobs > 1 and ctx.compiled_fk:
         transform.load_fk_kernel()  # once, before forking, instead of once per worker
     results = parallel.map_forked(ClipSearch.compress_clip, ctx, asset.clips, jobs, cost=work)
     clips = []
