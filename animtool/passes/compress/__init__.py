@@ -192,8 +192,7 @@ def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, Co
     work = [search_work(asset, clip, options) for clip in asset.clips]
     jobs = options.jobs if options.jobs is not None else parallel.auto_jobs(
         len(work), sum(work), PARALLEL_MIN_WORK)
-    jobs = min(jobs, len(work)) if parallel.can_fork() else 1  # what runs, for the report
-    jobs = max(jobs, 1)
+    jobs = max(1, min(jobs, len(work))) if parallel.can_fork() else 1  # what runs (report)
     if jobs > 1 and ctx.compiled_fk:
         transform.load_fk_kernel()  # once, before forking, instead of once per worker
     results = parallel.map_forked(ClipSearch.compress_clip, ctx, asset.clips, jobs, cost=work)

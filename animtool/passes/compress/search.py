@@ -345,10 +345,16 @@ def compiled_fk(asset: Asset, options: CompressOptions) -> bool | None:
     expected to run enough FK to repay loading the kernel, else None (chosen per call)."""
     if not transform.fk_kernel_available():
         return None
-    frames = sum(len(measure_times(c, None, min(options.rate, SEARCH_RATE))) for c in asset.clips
-                 if c.tracks)
-    work = frames * asset.scene.bone_count * TRIALS_PER_CLIP
+    work = sum(trial_bone_frames(asset, c, options) for c in asset.clips) * TRIALS_PER_CLIP
     return True if work >= FK_KERNEL_WORTH else None
+
+
+def trial_bone_frames(asset: Asset, clip: Clip, options: CompressOptions) -> int:
+    """Bone-frames of one trial measurement of ``clip``: the search grid and its keys, times
+    the nodes (0 for a clip with no tracks to compress)."""
+    if not clip.tracks:
+        return 0
+    return len(measure_times(clip, None, min(options.rate, SEARCH_RATE))) * asset.scene.bone_count
 
 
 def keep_range(clip: Clip, tracks: list[Track], span: tuple[float, float]) -> list[Track]:
@@ -395,10 +401,9 @@ def keep_range(clip: Clip, tracks: list[Track], span: tuple[float, float]) -> li
 
 
 def search_work(asset: Asset, clip: Clip, options: CompressOptions) -> float:
-    """A clip's expected search cost: trial bone-frames of one measurement (the search grid
-    and its keys, times the nodes), plus a little per track (planning)."""
+    """A clip's expected search cost: :func:`trial_bone_frames`, plus a little per track
+    (planning)."""
     if not clip.tracks:
         return 0.0
-    frames = len(measure_times(clip, None, min(options.rate, SEARCH_RATE)))
-    return float(frames * asset.scene.bone_count + 50 * len(clip.tracks))
+    return float(trial_bone_frames(asset, clip, options) + 50 * len(clip.tracks))
 
