@@ -116,6 +116,46 @@ def track_error_at_keys(
     return error(approx, reference)
 
 
+def reduction_thresholds(
+    times: Sequence[FloatArray],
+    values: Sequence[FloatArray],
+    reference: Sequence[FloatArray],
+    mode: str,
+    error: ErrorFn,
+    constant: bool = False,
+) -> FloatArray:
+    """Per curve ``(N,)``: the smallest tolerance at which :func:`reduce_keys_many` (same
+    arguments) keeps fewer than every key. Below it the result is every key, so the
+    reduction need not run: no single interior key can go (its removal error, against the
+    neighbours on both sides, is what the first round tests) and, with ``constant``, the first
+    value is not within it of every reference key. ``inf`` for curves that always keep every
+    key (fewer than three keys, and not ``constant``)."""
+    counts = np.array([len(t) for t in times], dtype=np.int64)
+    out = np.full(len(counts), np.inf)
+    if len(counts) == 0:
+        return out
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    t_all = np.concatenate([np.asarray(t, dtype=np.float64) for t in times])
+    v_all = np.concatenate([np.asarray(v, dtype=np.float64) for v in values])
+    r_all = np.concatenate([np.asarray(r, dtype=np.float64) for r in reference])
+    curve = np.repeat(np.arange(len(counts)), counts)
+    if constant:
+        first = v_all[starts[curve]]
+        worst = np.maximum.reduceat(error(first, r_all), starts)
+        out = np.where(counts > 1, worst, np.inf)
+    interior = np.ones(len(t_all), dtype=bool)
+    interior[starts] = False
+    interior[starts + counts - 1] = False
+    c = np.flatnonzero(interior)
+    if len(c):
+        ta = t_all[c - 1]
+        td = t_all[c + 1] - ta
+        u = np.where(td > 0, (t_all[c] - ta) / np.where(td > 0, td, 1.0), 0.0)
+        err = error(interpolate(mode, v_all[c - 1], v_all[c + 1], u), r_all[c])
+        np.minimum.at(out, curve[c], err)
+    return out
+
+
 def reduce_keys_many(
     times: Sequence[FloatArray],
     values: Sequence[FloatArray],

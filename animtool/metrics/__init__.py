@@ -130,8 +130,8 @@ class ShellReference:
     reference's vertices are kept between calls as float32 when they fit in
     :data:`CACHE_BYTES`: fast for trial measurements, good to ~1e-7 of the scene's extent.
     ``error(candidate, exact=True)`` always recomputes them in float64. ``compiled`` chooses
-    the FK kernel of trial measurements (``exact=False``) as in
-    :func:`animtool.core.transform.forward_kinematics_trs`; exact ones choose per call.
+    the FK kernel of every measurement as in
+    :func:`animtool.core.transform.forward_kinematics_trs` (None: per call).
     """
 
     def __init__(
@@ -146,7 +146,7 @@ class ShellReference:
         compiled: bool | None = None,
     ) -> None:
         self.skeleton = skeleton
-        self.compiled = compiled  # FK kernel choice of trial measurements (None: per call)
+        self.compiled = compiled  # FK kernel choice (None: per call)
         self.reference = reference
         self.shell = shell
         self.times = np.asarray(times, dtype=np.float64)
@@ -167,7 +167,8 @@ class ShellReference:
 
     def _world(self, clip: Clip, block: FloatArray) -> FloatArray:
         pose = clip.sample(self.skeleton, block)
-        world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale)
+        world = self.skeleton.world_matrices(pose.translation, pose.rotation, pose.scale,
+                                             compiled=self.compiled)
         return world if self.bones is None else world[:, self.bones]
 
     def _trial_block(self, candidate: Clip, block: FloatArray, start: int,

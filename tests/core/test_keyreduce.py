@@ -20,6 +20,7 @@ from animtool.core.keyreduce import (
     max_abs_error,
     reduce_keys,
     reduce_keys_many,
+    reduction_thresholds,
     rotation_error,
     track_error_at_keys,
 )
@@ -34,6 +35,23 @@ def _random_times(rng: np.random.Generator, k: int, uniform: bool) -> np.ndarray
     if uniform:
         return np.arange(k) / 30.0
     return np.cumsum(np.concatenate([[0.0], rng.uniform(0.001, 0.3, size=k - 1)]))
+
+
+def _random_curves(rng: np.random.Generator, curves: int, mode: str, max_keys: int,
+                   min_step: float) -> tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]:
+    """``curves`` random walks of 1 to ``max_keys`` keys (quaternions for ``slerp``) and their
+    references, 1e-3 of noise off: ``(times, values, references)``."""
+    times, values, refs = [], [], []
+    for _ in range(curves):
+        k = int(rng.integers(1, max_keys))
+        times.append(np.cumsum(rng.uniform(min_step, 1.0, k)))
+        if mode == "slerp":
+            v = quat.normalize(np.cumsum(rng.normal(size=(k, 4)) * 0.05, axis=0) + quat.IDENTITY)
+        else:
+            v = np.cumsum(rng.normal(size=(k, 3)) * 0.05, axis=0)
+        values.append(v)
+        refs.append(v + rng.normal(size=v.shape) * 1e-3)
+    return times, values, refs
 
 
 def _check_kept(kept: np.ndarray, k: int) -> None:
@@ -240,23 +258,37 @@ def test_many_curves_at_once_equal_one_call_each(seed: int, curves: int, mode: s
     """The batched reduction keeps exactly the keys one reduce_keys call per curve keeps
     (and the first key alone where the curve's first value holds everywhere)."""
     rng = np.random.default_rng(seed)
-    times, values, refs, tols = [], [], [], []
+    times, values, refs = _random_curves(rng, curves, mode, 60, 0.01)
+    tols = [float(rng.choice([1e-3, 0.01, 0.05, 0.2, 1.0])) for _ in range(curves)]
     error = rotation_error if mode == "slerp" else distance_error
-    for _ in range(curves):
-        k = int(rng.integers(1, 60))
-        times.append(np.cumsum(rng.uniform(0.01, 1.0, k)))
-        if mode == "slerp":
-            v = quat.normalize(np.cumsum(rng.normal(size=(k, 4)) * 0.05, axis=0) + quat.IDENTITY)
-        else:
-            v = np.cumsum(rng.normal(size=(k, 3)) * 0.05, axis=0)
-        values.append(v)
-        refs.append(v + rng.normal(size=v.shape) * 1e-3)
-        tols.append(float(rng.choice([1e-3, 0.01, 0.05, 0.2, 1.0])))
     got = reduce_keys_many(times, values, refs, tols, mode, error, constant=constant)
     for t, v, r, tol, kept in zip(times, values, refs, tols, got, strict=True):
         flat = len(t) > 1 and error(np.broadcast_to(v[:1], r.shape), r).max() <= tol
         expected = np.array([0]) if constant and flat else reduce_keys(t, v, r, tol, mode, error)
         np.testing.assert_array_equal(kept, expected)
+
+
+@given(seed=st.integers(0, 2**32 - 1), curves=st.integers(1, 8),
+       mode=st.sampled_from(["linear", "slerp", "step"]), constant=st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_thresholds_tell_when_every_key_stays(seed: int, curves: int, mode: str,
+                                             constant: bool) -> None:
+    """Just below a curve's threshold the reduction keeps every key; at it, fewer. Checked
+    against reduce_keys_many itself at both tolerances, per curve."""
+    rng = np.random.default_rng(seed)
+    times, values, refs = _random_curves(rng, curves, mode, 40, 0.0)  # repeated times too
+    error = rotation_error if mode == "slerp" else distance_error
+    found = reduction_thresholds(times, values, refs, mode, error, constant=constant)
+    assert found.shape == (curves,)
+    for t, v, r, threshold in zip(times, values, refs, found, strict=True):
+        if not np.isfinite(threshold):  # nothing can go: one or two keys, not constant
+            assert len(t) <= 2 and not (constant and len(t) > 1)
+            continue
+        below = reduce_keys_many([t], [v], [r], [np.nextafter(threshold, 0.0)], mode, error,
+                                 constant=constant)[0]
+        at = reduce_keys_many([t], [v], [r], [threshold], mode, error, constant=constant)[0]
+        np.testing.assert_array_equal(below, np.arange(len(t)))
+        assert len(at) < len(t)
 
 
 def test_many_curves_of_none() -> None:

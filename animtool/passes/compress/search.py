@@ -76,7 +76,7 @@ class ClipSearch(TrackPlanner):
         times = np.union1d(measure_times(clip, None, self.options.rate), stored)
         weights = self.asset.default_weights
         reference = ShellReference(tree, clip, self.shell, times, default_weights=weights,
-                                   cache=False)  # for exact measurements only
+                                   cache=False, compiled=self.compiled_fk)  # exact ones only
         before = (len(clip.tracks), sum(t.key_count for t in clip.tracks),
                   clip_bytes(self.asset, clip))
         # search on the keys and a coarse grid first (both curves are interpolated between

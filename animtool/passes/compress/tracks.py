@@ -91,6 +91,10 @@ class TrackPlanner:
         self._reference: dict[Track, FloatArray] = {}
         self._quantized: dict[tuple[Track, OutputFormat], FloatArray] = {}
         self._quantized_error: dict[tuple[Track, OutputFormat], float] = {}  # max, vs reference
+        # (track, then per candidate its format and kept keys) -> the plan they make
+        self._choices: dict[tuple[Any, ...], TrackPlan] = {}
+        # per (track, format): the tolerance below which key reduction keeps every key
+        self._thresholds: dict[tuple[Track, OutputFormat], float] = {}
         # budget-independent per track: the error of the rest value, the LINEAR version of a
         # cubic track and its error, a cubic track's quantized versions and their errors
         self._rest_error: dict[Track, float] = {}
@@ -120,16 +124,48 @@ class TrackPlanner:
             for ci, (_, values) in enumerate(job.candidates):
                 groups.setdefault((job.mode, job.error, values.shape[1]), []).append((job, ci))
         for (mode, error, _), members in groups.items():
+            self._reduction_thresholds(members, mode, error)
+            # below its threshold a candidate keeps every key: only the others are reduced
+            reducible = []
+            for job, ci in members:
+                if job.tol < self._thresholds[(job.track, job.candidates[ci][0])]:
+                    job.kept[ci] = np.arange(job.track.key_count)
+                else:
+                    reducible.append((job, ci))
             kept = keyreduce.reduce_keys_many(
-                [job.track.times for job, _ in members],
-                [job.candidates[ci][1] for job, ci in members],
-                [job.reference for job, _ in members], [job.tol for job, _ in members],
+                [job.track.times for job, _ in reducible],
+                [job.candidates[ci][1] for job, ci in reducible],
+                [job.reference for job, _ in reducible], [job.tol for job, _ in reducible],
                 mode, error, constant=True)
-            for (job, ci), k in zip(members, kept, strict=True):
+            for (job, ci), k in zip(reducible, kept, strict=True):
                 job.kept[ci] = k
         for i, job in jobs:
-            plans[i] = self._choose(job)
+            # the plan is decided by the candidates and the keys each keeps: a budget that
+            # changes neither gets the very same plan back, its track the same object, so
+            # trial measurements find that node unchanged
+            choice = (job.track, *((fmt, kept.tobytes()) for (fmt, _), kept in
+                                   zip(job.candidates, job.kept, strict=True)))
+            plan = self._choices.get(choice)
+            if plan is None:
+                plan = self._choices[choice] = self._choose(job)
+            plans[i] = plan
         return [plan for plan in plans if plan is not None]
+
+    def _reduction_thresholds(self, members: list[tuple[Job, int]], mode: str,
+                              error: keyreduce.ErrorFn) -> None:
+        """Fill :attr:`_thresholds` for the ``(job, candidate)`` pairs that lack it: the
+        tolerance below which the candidate's key reduction keeps every key (budget-free, so
+        computed once per track and format, for many at once)."""
+        missing = [(job, ci) for job, ci in members
+                   if (job.track, job.candidates[ci][0]) not in self._thresholds]
+        if not missing:
+            return
+        found = keyreduce.reduction_thresholds(
+            [job.track.times for job, _ in missing],
+            [job.candidates[ci][1] for job, ci in missing],
+            [job.reference for job, _ in missing], mode, error, constant=True)
+        for (job, ci), threshold in zip(missing, found, strict=True):
+            self._thresholds[(job.track, job.candidates[ci][0])] = float(threshold)
 
     def _prepare(self, tr: Track, budget: float, reach: dict[str, FloatArray],
                  bone: int | None) -> TrackPlan | Job:
@@ -238,7 +274,7 @@ class TrackPlanner:
         """The cheapest of a job's candidates, each with its reduced keys or all of them."""
         tr = job.track
         stages = set(job.stages)
-        best: tuple[float, Track] | None = None
+        best: tuple[float, OutputFormat, FloatArray, NDArray[np.int64]] | None = None
         shared_by = self._sharing.get(tr.times.tobytes(), 1)
         every = np.arange(tr.key_count)
         for (fmt, values), kept in zip(job.candidates, job.kept, strict=True):
@@ -249,13 +285,12 @@ class TrackPlanner:
             if len(kept) > 1 and full_cost <= cost * REDUCTION_MIN_GAIN:
                 kept = every
                 cost = full_cost
-            candidate = Track(tr.node, tr.path, as_stored(tr.times[kept]), values[kept],
-                              tr.interpolation,
-                              fmt)
             if best is None or cost < best[0]:
-                best = (cost, candidate)
+                best = (cost, fmt, values, kept)
         assert best is not None  # FLOAT is always a candidate
-        chosen = best[1]
+        _, fmt, values, kept = best
+        chosen = Track(tr.node, tr.path, as_stored(tr.times[kept]), values[kept],
+                       tr.interpolation, fmt)
         if chosen.key_count == 1:
             stages.add("constant")
         elif chosen.key_count < tr.key_count:
