@@ -4,8 +4,9 @@ Given key times, candidate values (possibly quantized) and the reference values 
 keys, find a subset of keys such that interpolating the kept candidate values reproduces every
 reference key within a tolerance. Works in rounds: each round computes, for every kept interior
 key at once, the worst error that removing it would cause (over every original key between its
-neighbours, with numpy segment reductions), then removes a non-adjacent subset of the keys that
-stay within tolerance. About log2(K) rounds, each O(K) in numpy; no Python loop over keys.
+neighbours, with numpy segment reductions; only for keys whose neighbours changed), then
+removes a non-adjacent subset of the keys that stay within tolerance, cheapest first. About
+log2(K) rounds, each O(K) in numpy; no Python loop over keys.
 
 For LINEAR translation/scale/weights the difference between two piecewise-linear curves is
 largest at a breakpoint, and every breakpoint is an original key, so checking the keys bounds
@@ -83,8 +84,8 @@ def reduce_keys(
         error: per-row error between two ``(N, C)`` arrays.
 
     Each round removes, among the keys whose removal keeps every original key within
-    ``tolerance``, those that cost less than both neighbours (:func:`reduce_keys_many`, which
-    runs the rounds for many curves at once).
+    ``tolerance``, a set of non-adjacent ones, cheapest first (:func:`_cheapest_apart`;
+    :func:`reduce_keys_many` runs the rounds for many curves at once).
     """
     if len(times) <= 2:
         return np.arange(len(times))
@@ -156,6 +157,27 @@ def reduction_thresholds(
     return out
 
 
+def _cheapest_apart(cost: FloatArray) -> NDArray[np.bool_]:
+    """Which of a row of keys to remove together, from their removal costs ``(N,)`` (``inf``:
+    may not go): no two neighbours, cheapest first. The keys cheaper than both neighbours go,
+    their neighbours stay, and among the keys left free the same again, until none is: a round
+    removes about every other removable key, not only the local minima (a curve whose costs
+    rise along it would otherwise lose one key per round)."""
+    remove = np.zeros(len(cost), dtype=bool)
+    free = np.isfinite(cost)
+    while free.any():
+        left_free = np.concatenate([[np.inf], np.where(free, cost, np.inf)[:-1]])
+        right_free = np.concatenate([np.where(free, cost, np.inf)[1:], [np.inf]])
+        pick = free & (cost < left_free) & (cost <= right_free)
+        if not pick.any():
+            break
+        remove |= pick
+        free &= ~pick
+        free[1:] &= ~pick[:-1]
+        free[:-1] &= ~pick[1:]
+    return remove
+
+
 def reduce_keys_many(
     times: Sequence[FloatArray],
     values: Sequence[FloatArray],
@@ -198,6 +220,10 @@ def reduce_keys_many(
     fixed[starts + counts - 1] = True
     active = ~single[curve]
     kept = np.flatnonzero(active)
+    # each kept key's removal error, valid while its neighbours stay: a round recomputes it
+    # only for the keys next to the ones the last round removed
+    removal = np.full(len(t_all), np.inf)
+    stale = np.ones(len(t_all), dtype=bool)
     for _ in range(max_rounds):
         n = len(kept)
         if n <= 2:
@@ -206,31 +232,36 @@ def reduce_keys_many(
         movable = np.flatnonzero(~fixed[c])
         if len(movable) == 0:
             break
-        am, bm = a[movable], b[movable]
-        lengths = bm - am - 1
-        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
-        total = int(lengths.sum())
-        seg = np.repeat(np.arange(len(movable)), lengths)
-        m = am[seg] + 1 + (np.arange(total) - offsets[seg])
-        ta = t_all[am[seg]]
-        td = t_all[bm[seg]] - ta
-        u = np.where(td > 0, (t_all[m] - ta) / np.where(td > 0, td, 1.0), 0.0)
-        approx = interpolate(mode, v_all[am[seg]], v_all[bm[seg]], u)
-        err = error(approx, r_all[m])
-        cand_err = np.maximum.reduceat(err, offsets)
+        todo = movable[stale[c[movable]]]
+        if len(todo):
+            am, bm = a[todo], b[todo]
+            lengths = bm - am - 1
+            offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+            total = int(lengths.sum())
+            seg = np.repeat(np.arange(len(todo)), lengths)
+            m = am[seg] + 1 + (np.arange(total) - offsets[seg])
+            ta = t_all[am[seg]]
+            td = t_all[bm[seg]] - ta
+            u = np.where(td > 0, (t_all[m] - ta) / np.where(td > 0, td, 1.0), 0.0)
+            approx = interpolate(mode, v_all[am[seg]], v_all[bm[seg]], u)
+            err = error(approx, r_all[m])
+            removal[c[todo]] = np.maximum.reduceat(err, offsets)
+            stale[c[todo]] = False
+        cand_err = removal[c[movable]]
         ok = cand_err <= tol_key[c[movable]]
         if not ok.any():
             break
         e = np.full(n - 2, np.inf)
         e[movable[ok]] = cand_err[ok]
-        left = np.concatenate([[np.inf], e[:-1]])
-        right = np.concatenate([e[1:], [np.inf]])
-        remove = np.isfinite(e) & (e < left) & (e <= right)
+        remove = _cheapest_apart(e)
         # a curve that loses no key this round never will: its keys are fixed from now on
         changed = np.zeros(len(counts), dtype=bool)
         changed[curve[c[remove]]] = True
         settled = c[movable]
         fixed[settled[~changed[curve[settled]]]] = True
+        gone = np.flatnonzero(remove) + 1  # positions in kept; never adjacent, never an end
+        stale[kept[gone - 1]] = True
+        stale[kept[gone + 1]] = True
         keep_mask = np.ones(n, dtype=bool)
         keep_mask[1:-1] = ~remove
         kept = kept[keep_mask]

@@ -291,6 +291,34 @@ def test_thresholds_tell_when_every_key_stays(seed: int, curves: int, mode: str,
         assert len(at) < len(t)
 
 
+@given(costs=st.lists(st.one_of(st.floats(0.0, 10.0), st.just(np.inf)), min_size=0,
+                      max_size=40))
+@settings(max_examples=200, deadline=None)
+def test_keys_removed_together_are_apart_and_cheapest_first(costs: list[float]) -> None:
+    """No two neighbours go in one round; every removable key that stays has a neighbour going
+    that costs no more (so the round is as full as it can be, cheapest first); a key cheaper
+    than both neighbours always goes."""
+    cost = np.array(costs, dtype=np.float64)
+    remove = keyreduce._cheapest_apart(cost)
+    assert not np.any(remove[1:] & remove[:-1])
+    assert not np.any(remove & ~np.isfinite(cost))
+    for i in np.flatnonzero(np.isfinite(cost) & ~remove):
+        near = [j for j in (i - 1, i + 1) if 0 <= j < len(cost) and remove[j]]
+        assert near and min(cost[j] for j in near) <= cost[i], (i, cost, remove)
+    padded = np.concatenate([[np.inf], cost, [np.inf]])
+    minima = np.isfinite(cost) & (cost < padded[:-2]) & (cost <= padded[2:])
+    assert np.all(remove[minima])
+
+
+def test_rising_costs_lose_every_other_key_in_one_round() -> None:
+    """A curve whose removal errors rise along it (an accelerating line): one round removes
+    about half of its interior keys, not only the cheapest one."""
+    times = np.arange(21) / 20.0
+    values = np.stack([times ** 3, np.zeros(21), np.zeros(21)], axis=-1)
+    kept = reduce_keys(times, values, values, 1.0, "linear", distance_error, max_rounds=1)
+    assert len(kept) <= 21 - 9, kept
+
+
 def test_many_curves_of_none() -> None:
     assert reduce_keys_many([], [], [], [], "linear", distance_error) == []
 
