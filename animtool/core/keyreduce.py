@@ -117,6 +117,26 @@ def track_error_at_keys(
     return error(approx, reference)
 
 
+def _joined(times: Sequence[FloatArray], values: Sequence[FloatArray],
+            reference: Sequence[FloatArray]) -> tuple[IntArray, IntArray, IntArray, FloatArray,
+                                                      FloatArray, FloatArray]:
+    """Many curves end to end: ``(counts (N,), starts (N,), curve (K,), times (K,),
+    values (K, C), reference (K, C))``, ``curve`` the curve of each joined key."""
+    counts = np.array([len(t) for t in times], dtype=np.int64)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    curve = np.repeat(np.arange(len(counts)), counts)
+    t_all = np.concatenate([np.asarray(t, dtype=np.float64) for t in times])
+    v_all = np.concatenate([np.asarray(v, dtype=np.float64) for v in values])
+    r_all = np.concatenate([np.asarray(r, dtype=np.float64) for r in reference])
+    return counts, starts, curve, t_all, v_all, r_all
+
+
+def _first_value_error(v_all: FloatArray, r_all: FloatArray, starts: IntArray,
+                       curve: IntArray, error: ErrorFn) -> FloatArray:
+    """Per joined curve ``(N,)``: the worst error of its first value against every key."""
+    return np.maximum.reduceat(error(v_all[starts[curve]], r_all), starts)
+
+
 def reduction_thresholds(
     times: Sequence[FloatArray],
     values: Sequence[FloatArray],
@@ -131,19 +151,13 @@ def reduction_thresholds(
     neighbours on both sides, is what the first round tests) and, with ``constant``, the first
     value is not within it of every reference key. ``inf`` for curves that always keep every
     key (fewer than three keys, and not ``constant``)."""
-    counts = np.array([len(t) for t in times], dtype=np.int64)
+    if len(times) == 0:
+        return np.full(0, np.inf)
+    counts, starts, curve, t_all, v_all, r_all = _joined(times, values, reference)
     out = np.full(len(counts), np.inf)
-    if len(counts) == 0:
-        return out
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    t_all = np.concatenate([np.asarray(t, dtype=np.float64) for t in times])
-    v_all = np.concatenate([np.asarray(v, dtype=np.float64) for v in values])
-    r_all = np.concatenate([np.asarray(r, dtype=np.float64) for r in reference])
-    curve = np.repeat(np.arange(len(counts)), counts)
     if constant:
-        first = v_all[starts[curve]]
-        worst = np.maximum.reduceat(error(first, r_all), starts)
-        out = np.where(counts > 1, worst, np.inf)
+        out = np.where(counts > 1, _first_value_error(v_all, r_all, starts, curve, error),
+                       np.inf)
     interior = np.ones(len(t_all), dtype=bool)
     interior[starts] = False
     interior[starts + counts - 1] = False
@@ -166,8 +180,9 @@ def _cheapest_apart(cost: FloatArray) -> NDArray[np.bool_]:
     remove = np.zeros(len(cost), dtype=bool)
     free = np.isfinite(cost)
     while free.any():
-        left_free = np.concatenate([[np.inf], np.where(free, cost, np.inf)[:-1]])
-        right_free = np.concatenate([np.where(free, cost, np.inf)[1:], [np.inf]])
+        free_cost = np.where(free, cost, np.inf)
+        left_free = np.concatenate([[np.inf], free_cost[:-1]])
+        right_free = np.concatenate([free_cost[1:], [np.inf]])
         pick = free & (cost < left_free) & (cost <= right_free)
         if not pick.any():
             break
@@ -201,19 +216,13 @@ def reduce_keys_many(
         constant: a curve whose first value stays within its tolerance of every reference
             key becomes that one key (``[0]``).
     """
-    counts = np.array([len(t) for t in times], dtype=np.int64)
-    if len(counts) == 0:
+    if len(times) == 0:
         return []
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    t_all = np.concatenate([np.asarray(t, dtype=np.float64) for t in times])
-    v_all = np.concatenate([np.asarray(v, dtype=np.float64) for v in values])
-    r_all = np.concatenate([np.asarray(r, dtype=np.float64) for r in reference])
+    counts, starts, curve, t_all, v_all, r_all = _joined(times, values, reference)
     tol_key = np.repeat(np.asarray(tolerances, dtype=np.float64), counts)
-    curve = np.repeat(np.arange(len(counts)), counts)
     single = np.zeros(len(counts), dtype=bool)
     if constant:
-        first = v_all[starts[curve]]
-        worst = np.maximum.reduceat(error(first, r_all), starts)
+        worst = _first_value_error(v_all, r_all, starts, curve, error)
         single = (counts > 1) & (worst <= np.asarray(tolerances, dtype=np.float64))
     fixed = np.zeros(len(t_all), dtype=bool)
     fixed[starts] = True
