@@ -6,7 +6,8 @@ ACL's published figure: 21.77:1 on the CMU database at 0.01 cm error on virtual 
 from each joint, against raw float TRS (rotation, translation and scale as 32-bit floats: 10
 floats per animated joint per frame; BVH end sites are not joints). Here: every ``*.bvh`` in
 ``../shared/assets/bvh`` compressed with ``max_error = 0.1 mm``, ``shell = 0.03 m`` (the BVH
-loader converts CMU units to metres) and ``--meshopt``; output bytes are
+loader converts CMU units to metres) and ``--meshopt``, in EXT_meshopt_compression and in
+KHR_meshopt_compression (``--meshopt-extension khr``, bitstream version 1); output bytes are
 the animation data of the written file (meshopt views by their share of the compressed
 length), read back from the bytes; the error is the pass's own post-write measurement
 (``check_written``) on every key and a 120 Hz grid.
@@ -41,35 +42,45 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=1,
                         help="keep every Nth frame (5: 24 Hz, the rate of ACL's CMU set)")
     args = parser.parse_args()
-    kind = "core glTF" if args.core else "meshopt"
     rate = f", every {args.every} frames" if args.every > 1 else ""
-    lines = [f"ACL metric: max_error 0.1 mm, shell 0.03 m, {kind}{rate}; ACL on CMU: "
-             f"{ACL_RATIO}:1"]
-    raw_total = out_total = 0
+    lines: list[str] = []
+    # (label, writer mode, options) per output kind
+    kinds = ([("core glTF", None, {})] if args.core else
+             [("meshopt", "required", {"meshopt": True}),
+              ("meshopt, KHR_meshopt_compression (--meshopt-extension khr)", "khr-required",
+               {"meshopt": True, "meshopt_extension": "khr"})])
+    assets = []
     for path in sorted(BVH.glob("*.bvh")):
         asset = animtool.load(path)
         if args.every > 1:
             asset = asset.with_clips([c.with_tracks([
                 Track(t.node, t.path, t.times[::args.every], t.values[::args.every],
                       t.interpolation) for t in c.tracks]) for c in asset.clips])
-        # raw float TRS of every animated joint (end sites carry no channels): 10 floats
-        raw = sum(len(c.key_times()) * len(c.nodes()) * 40 for c in asset.clips)
-        options = C.CompressOptions(max_error=Length(1e-4), shell=Length(0.03),
-                                    meshopt=not args.core)
-        t0 = time.perf_counter()
-        result, report = C.run(asset, options)
-        seconds = time.perf_counter() - t0
-        data = animtool.to_bytes(result, meshopt=None if args.core else "required")
-        back = animtool.load_bytes(data)
-        failed = C.check_written(asset, back, report)
-        out = sum(clip_bytes(back, c) for c in back.clips)
-        worst = max(c.max_error for c in report.clips) / report.max_error
-        raw_total += raw
-        out_total += out
-        lines.append(f"{path.name:<12} raw {raw:>10,} B  out {out:>8,} B  ratio {raw / out:6.2f}:1"
-                     f"  err/bound {worst:.2f}{' OVER' if failed else ''}  {seconds:.1f} s")
-    lines.append(f"total        raw {raw_total:>10,} B  out {out_total:>8,} B  ratio "
-                 f"{raw_total / out_total:6.2f}:1  (ACL {ACL_RATIO}:1)")
+        assets.append((path, asset))
+    for kind, mode, flags in kinds:
+        if lines:
+            lines.append("")
+        lines.append(f"ACL metric: max_error 0.1 mm, shell 0.03 m, {kind}{rate}; ACL on CMU: "
+                     f"{ACL_RATIO}:1")
+        raw_total = out_total = 0
+        for path, asset in assets:
+            # raw float TRS of every animated joint (end sites carry no channels): 10 floats
+            raw = sum(len(c.key_times()) * len(c.nodes()) * 40 for c in asset.clips)
+            options = C.CompressOptions(max_error=Length(1e-4), shell=Length(0.03), **flags)
+            t0 = time.perf_counter()
+            result, report = C.run(asset, options)
+            seconds = time.perf_counter() - t0
+            back = animtool.load_bytes(animtool.to_bytes(result, meshopt=mode))
+            failed = C.check_written(asset, back, report)
+            out = sum(clip_bytes(back, c) for c in back.clips)
+            worst = max(c.max_error for c in report.clips) / report.max_error
+            raw_total += raw
+            out_total += out
+            lines.append(f"{path.name:<12} raw {raw:>10,} B  out {out:>8,} B  ratio "
+                         f"{raw / out:6.2f}:1  err/bound {worst:.2f}{' OVER' if failed else ''}"
+                         f"  {seconds:.1f} s")
+        lines.append(f"total        raw {raw_total:>10,} B  out {out_total:>8,} B  ratio "
+                     f"{raw_total / out_total:6.2f}:1  (ACL {ACL_RATIO}:1)")
     print("\n".join(lines))
     if args.out is not None:
         args.out.write_text("\n".join(lines) + "\n")

@@ -9,9 +9,15 @@ with the reason and not counted.
 
 - ``animtool``: ``animtool.passes.compress.run`` with default options, saved as GLB (the CLI
   ``animtool compress IN -o OUT`` is timed instead when that command exists);
-- ``gltfpack -af 0`` (keyframes kept), ``gltfpack -cc -af 0`` (meshopt), ``gltfpack`` default
-  (30 Hz resample);
+- ``animtool --meshopt`` (EXT_meshopt_compression) and ``animtool --meshopt khr`` (``--meshopt
+  --meshopt-extension khr``: KHR_meshopt_compression, bitstream version 1);
+- ``gltfpack -af 0`` (keyframes kept), ``gltfpack -cc -af 0`` (EXT meshopt), ``gltfpack -cz -af
+  0`` (KHR meshopt, version 1, higher compression), ``gltfpack`` default (30 Hz resample);
 - ``gltf-transform resample``, and ``resample`` then ``meshopt``.
+
+The best bound-holding peer setting is found per asset for core glTF (no meshopt), for EXT
+meshopt (every setting but the KHR ones: what every meshopt reader decodes) and for KHR meshopt
+(every setting, the KHR ones included).
 
 Meshopt outputs are decoded to plain glTF (``shared/tools/peers/decode_meshopt.mjs``) so
 animtool can read their values (the node TRS of the written file are put back on the decoded one:
@@ -79,12 +85,19 @@ RANGE_TOL = 1e-3  # s: clip start/end differences below this are not reported
 REST_TOL = 1e-6  # rest TRS differences below this are not reported
 REPORTED_MM_HEIGHT = 1.8  # m: errors also shown as mm on a character this tall
 
-TOOLS = ("animtool", "animtool --meshopt", "gltfpack -af 0", "gltfpack -cc -af 0",
-         "gltfpack (30 Hz)", "gltf-transform resample", "gltf-transform resample+meshopt")
-MESHOPT_TOOLS = {"animtool --meshopt", "gltfpack -cc -af 0", "gltf-transform resample+meshopt"}
+KHR_OURS = "animtool --meshopt khr"  # --meshopt --meshopt-extension khr
+TOOLS = ("animtool", "animtool --meshopt", KHR_OURS, "gltfpack -af 0", "gltfpack -cc -af 0",
+         "gltfpack -cz -af 0", "gltfpack (30 Hz)", "gltf-transform resample",
+         "gltf-transform resample+meshopt")
+MESHOPT_TOOLS = {"animtool --meshopt", KHR_OURS, "gltfpack -cc -af 0", "gltfpack -cz -af 0",
+                 "gltf-transform resample+meshopt"}
+# settings writing KHR_meshopt_compression (bitstream version 1): compared only with ours in
+# the same extension; the EXT comparison keeps to what every meshopt reader decodes
+KHR_TOOLS = {KHR_OURS, "gltfpack -cz -af 0"}
 # peer settings swept for the best one that holds the bound (issue 22): gltfpack keeping every
-# key (-af 0) at more rotation / translation / scale bits, with and without -cc (meshopt);
-# glTF-Transform resample at tighter tolerances, with and without meshopt
+# key (-af 0) at more rotation / translation / scale bits, without meshopt, with -cc (EXT) and
+# with -cz (KHR, version 1); glTF-Transform resample at tighter tolerances, with and without
+# meshopt
 GLTFPACK_BITS = ((14, 16, 16), (16, 16, 16), (16, 20, 20), (16, 24, 24), (14, 20, 20))
 RESAMPLE_TOLERANCES = (1e-5, 1e-6)
 
@@ -92,9 +105,9 @@ RESAMPLE_TOLERANCES = (1e-5, 1e-6)
 def sweep_settings() -> list[tuple[str, bool]]:
     """(label, meshopt) of every swept peer setting besides the main TOOLS."""
     out = []
-    for cc in (False, True):
+    for flag in ("", "-cc ", "-cz "):
         for r, t, s in GLTFPACK_BITS:
-            out.append((f"gltfpack {'-cc ' if cc else ''}-af 0 -ar {r} -at {t} -as {s}", cc))
+            out.append((f"gltfpack {flag}-af 0 -ar {r} -at {t} -as {s}", bool(flag)))
     for tol in RESAMPLE_TOLERANCES:
         out.append((f"gltf-transform resample --tolerance {tol:g}", False))
         out.append((f"gltf-transform resample --tolerance {tol:g}+meshopt", True))
@@ -139,6 +152,21 @@ def write_glb_json(path: Path, doc: dict[str, Any]) -> None:
     tmp = path.with_suffix(".tmp")
     tmp.write_bytes(head + struct.pack("<II", len(text), 0x4E4F534A) + text + rest)
     tmp.replace(path)
+
+
+def as_ext_meshopt(path: Path, work: Path) -> Path:
+    """``path``, or for a KHR_meshopt_compression GLB a copy in ``work`` naming the extension
+    EXT_meshopt_compression, so glTF-Transform (4.5, which reads only the EXT name) decodes it:
+    the JSON is the same but for the name, and its decoder (meshoptimizer's) reads the
+    version-1 streams KHR allows from their header byte."""
+    text = json.dumps(read_gltf_json(path))
+    if "KHR_meshopt_compression" not in text:
+        return path
+    copy = work / (path.stem + ".as_ext.glb")
+    copy.write_bytes(path.read_bytes())
+    write_glb_json(copy, json.loads(text.replace("KHR_meshopt_compression",
+                                                 "EXT_meshopt_compression")))
+    return copy
 
 
 def restore_node_transforms(written: Path, decoded: Path) -> int | None:
@@ -321,7 +349,8 @@ def run_peer(steps: list[list[str]], out: Path, repeat: int, meshopt: bool, work
     run.measure_path = out
     if meshopt:
         decoded = work / (out.stem + ".decoded.glb")
-        _, _, err = run_cmd(["node", str(DECODE_MESHOPT), str(out), str(decoded)])
+        _, _, err = run_cmd(["node", str(DECODE_MESHOPT), str(as_ext_meshopt(out, work)),
+                             str(decoded)])
         if err is None:
             run.measure_path = decoded
             restored = restore_node_transforms(out, decoded)
@@ -719,9 +748,16 @@ def bench_asset(path: Path, repeat: int, use_cli: bool, sweep: bool = True) -> d
         runs["gltfpack -af 0"] = run_peer(
             [[gp, "-i", str(path), "-o", str(out("gp_af0")), "-af", "0"]],
             out("gp_af0"), repeat, False, work)
+        runs[KHR_OURS] = run_peer(
+            [[exe, "compress", str(path), "-o", str(out("at_khr")), "--meshopt",
+              "--meshopt-extension", "khr"]],
+            out("at_khr"), repeat, True, work, animtool_output=True)
         runs["gltfpack -cc -af 0"] = run_peer(
             [[gp, "-i", str(path), "-o", str(out("gp_cc")), "-cc", "-af", "0"]],
             out("gp_cc"), repeat, True, work)
+        runs["gltfpack -cz -af 0"] = run_peer(
+            [[gp, "-i", str(path), "-o", str(out("gp_cz")), "-cz", "-af", "0"]],
+            out("gp_cz"), repeat, True, work)
         runs["gltfpack (30 Hz)"] = run_peer(
             [[gp, "-i", str(path), "-o", str(out("gp_30"))]], out("gp_30"), repeat, False, work)
         runs["gltf-transform resample"] = run_peer(
@@ -771,17 +807,27 @@ def bench_asset(path: Path, repeat: int, use_cli: bool, sweep: bool = True) -> d
     return result
 
 
+BEST_KINDS = {"core": "animtool", "meshopt": "animtool --meshopt", "meshopt-khr": KHR_OURS}
+
+
+def is_khr(setting: str) -> bool:
+    """True for a setting that writes KHR_meshopt_compression."""
+    return setting in KHR_TOOLS or " -cz " in f" {setting} "
+
+
 def best_peers(result: dict[str, Any]) -> dict[str, Any]:
     """The smallest peer setting that holds the bound (and the weights tolerance), for core
-    glTF (settings without meshopt) and for meshopt (any setting); with animtool's ratio."""
+    glTF (settings without meshopt), for meshopt (any setting but the KHR ones) and for
+    meshopt-khr (any setting); with animtool's ratio."""
     settings = {t: {**e, "meshopt": t in MESHOPT_TOOLS} for t, e in result["tools"].items()
                 if not t.startswith("animtool")}
     settings.update(result.get("sweep", {}))
     holding = {t: e for t, e in settings.items() if e.get("status") == "ok"
                and not e["exceeds_bound"] and not e["exceeds_weights"]}
     out: dict[str, Any] = {}
-    for kind, tool in (("core", "animtool"), ("meshopt", "animtool --meshopt")):
-        pool = {t: e for t, e in holding.items() if kind == "meshopt" or not e["meshopt"]}
+    for kind, tool in BEST_KINDS.items():
+        pool = {t: e for t, e in holding.items() if kind == "meshopt-khr"
+                or (kind == "meshopt" and not is_khr(t)) or not e["meshopt"]}
         mine = result["tools"].get(tool, {})
         if not pool:
             out[kind] = None
@@ -972,9 +1018,10 @@ def print_speed(speed: dict[str, Any]) -> None:
 def print_best(results: list[dict[str, Any]]) -> dict[str, Any]:
     """Per asset, the best bound-holding peer setting and animtool's ratio to it; totals."""
     print("\n== against the best peer setting that holds the bound (per asset; core = no "
-          "meshopt, meshopt = any setting)")
+          "meshopt, meshopt = any setting but KHR_meshopt_compression's, meshopt-khr = any "
+          "setting)")
     out: dict[str, Any] = {}
-    for kind in ("core", "meshopt"):
+    for kind in BEST_KINDS:
         ours = peer = 0
         worst = (0.0, "")
         missing = []

@@ -15,6 +15,7 @@ naming the extra.
 from __future__ import annotations
 
 import importlib.util
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,9 +24,39 @@ from numpy.typing import NDArray
 from animtool.errors import InputError, UsageError
 
 EXTENSION = "EXT_meshopt_compression"
+KHR_EXTENSION = "KHR_meshopt_compression"
+EXTENSIONS = (EXTENSION, KHR_EXTENSION)  # what a reader decodes; a view uses one of them
 INSTALL_HINT = "install the meshopt extra: pip install 'animtool[meshopt]'"
 AVAILABLE = importlib.util.find_spec("meshopt") is not None
-STREAM_BYTES = 33  # a meshopt stream's header and tail that a packed track does not pay
+
+
+@dataclass(frozen=True)
+class Flavour:
+    """Which meshopt extension a writer declares, and the attribute bitstream it encodes.
+
+    EXT_meshopt_compression allows only version 0 of the attribute bitstream.
+    KHR_meshopt_compression also allows version 1: per-block control modes (1-bit deltas, no
+    data for zero bytes) and per-channel modes (2-byte deltas, so a 16-bit component that
+    changes by a few hundred steps is not coded as two unrelated bytes), with a smaller tail.
+    """
+
+    extension: str
+    version: int  # attribute bitstream version: 0 or 1
+    level: int = 2  # encoder effort for version 1 (meshoptimizer's default)
+
+
+EXT = Flavour(EXTENSION, 0)
+KHR = Flavour(KHR_EXTENSION, 1)
+
+
+def extension_of(extensions: Any) -> tuple[str, Any] | None:
+    """The meshopt extension a buffer or buffer view's ``extensions`` object holds:
+    ``(name, its JSON)``, or ``None`` (also when ``extensions`` is not an object)."""
+    if isinstance(extensions, dict):
+        for name in EXTENSIONS:
+            if name in extensions:
+                return name, extensions[name]
+    return None
 
 
 def require(for_reading: bool = False) -> Any:
@@ -42,14 +73,27 @@ def require(for_reading: bool = False) -> Any:
     raise UsageError(f"--meshopt needs the meshopt package; {INSTALL_HINT}")
 
 
-def encode_rows(rows: NDArray[np.uint8]) -> bytes:
-    """Rows of bytes (``(count, stride)``, stride a multiple of 4) as an ATTRIBUTES stream."""
-    return bytes(require().encode_gltf_buffer(np.ascontiguousarray(rows), "ATTRIBUTES"))
+def encode_rows(rows: NDArray[np.uint8], flavour: Flavour = EXT) -> bytes:
+    """Rows of bytes (``(count, stride)``, stride a multiple of 4) as an ATTRIBUTES stream in
+    ``flavour``'s bitstream version."""
+    rows = np.ascontiguousarray(rows)
+    if flavour.version == 0:
+        return bytes(require().encode_gltf_buffer(rows, "ATTRIBUTES"))
+    return bytes(require().encode_vertex_buffer_level(rows, flavour.level, flavour.version))
 
 
-def packed_bytes(rows: NDArray[np.uint8]) -> float:
+def stream_overhead(stride: int, flavour: Flavour = EXT) -> int:
+    """Bytes of an ATTRIBUTES stream that are not its rows' data: the header byte and the tail
+    (the baseline row, version 1's channel modes, zero padding to 32 or 24 bytes)."""
+    if flavour.version == 0:
+        return 1 + max(32, stride)
+    return 1 + max(24, stride + stride // 4)
+
+
+def packed_bytes(rows: NDArray[np.uint8], flavour: Flavour = EXT) -> float:
     """Bytes ``rows`` ``(N, stride)`` add to a packed meshopt stream, roughly."""
-    return max(len(encode_rows(rows)) - STREAM_BYTES, rows.size / 16)
+    stream = len(encode_rows(rows, flavour))
+    return max(stream - stream_overhead(rows.shape[1], flavour), rows.size / 16)
 
 
 def quaternion_rows(q: NDArray[np.float64], bits: int) -> NDArray[np.uint8]:

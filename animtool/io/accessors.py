@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from animtool.core import codec
 from animtool.core.storage import (
     BYTE,
     COMPONENT_DTYPES,
@@ -103,7 +104,7 @@ class AccessorReader:
         self.buffers = buffers
         self.accessors: list[dict[str, Any]] = document.get("accessors", [])
         self.buffer_views: list[dict[str, Any]] = document.get("bufferViews", [])
-        self._decoded: dict[int, bytes] = {}  # EXT_meshopt_compression views, decoded once
+        self._decoded: dict[int, bytes] = {}  # meshopt-compressed views, decoded once
 
     def check_index(self, index: Any, pointer: str) -> int:
         """Validate an accessor reference found at ``pointer``."""
@@ -135,8 +136,8 @@ class AccessorReader:
         vi = _index(self.buffer_views, view_index, "bufferView", pointer)
         vptr = f"/bufferViews/{vi}"
         view = self.buffer_views[vi]
-        ext = (view.get("extensions") or {}).get("EXT_meshopt_compression")
-        if isinstance(ext, dict):
+        found = codec.extension_of(view.get("extensions"))
+        if found is not None and isinstance(found[1], dict):
             return memoryview(self.meshopt_view(vi)), view.get("byteStride")
         bi = _index(self.buffers, view.get("buffer"), "buffer", f"{vptr}/buffer")
         data = self.buffers[bi]
@@ -160,15 +161,16 @@ class AccessorReader:
         return memoryview(data)[offset:offset + length], stride
 
     def meshopt_view(self, vi: int) -> bytes:
-        """Decoded bytes of EXT_meshopt_compression buffer view ``vi`` (checked, cached)."""
+        """Decoded bytes of meshopt-compressed buffer view ``vi`` (EXT_ or
+        KHR_meshopt_compression; checked, cached)."""
         if vi in self._decoded:
             return self._decoded[vi]
         from animtool.io import meshopt
 
         vptr = f"/bufferViews/{vi}"
         view = self.buffer_views[vi]
-        ext = view["extensions"]["EXT_meshopt_compression"]
-        eptr = f"{vptr}/extensions/EXT_meshopt_compression"
+        name, ext = codec.extension_of(view["extensions"]) or ("", {})
+        eptr = f"{vptr}/extensions/{name}"
         bi = _index(self.buffers, ext.get("buffer"), "buffer", f"{eptr}/buffer")
         data = self.buffers[bi]
         if data is None:
@@ -183,7 +185,7 @@ class AccessorReader:
         if count * stride > MAX_UNBACKED_BYTES:
             raise InputError(f"Expected decoded size <= {MAX_UNBACKED_BYTES} bytes, got "
                              f"{count} x {stride}", eptr)
-        out = meshopt.decode_view(memoryview(data)[offset:offset + length], ext, eptr)
+        out = meshopt.decode_view(memoryview(data)[offset:offset + length], ext, eptr, name)
         self._decoded[vi] = out
         return out
 

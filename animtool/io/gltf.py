@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from animtool.core import quat, transform
+from animtool.core import codec, quat, transform
 from animtool.core.asset import Asset
 from animtool.core.clip import (
     PATHS,
@@ -124,9 +124,9 @@ def _load_buffers(document: dict[str, Any], bin_chunk: bytes | None, base_dir: P
             raise InputError(f"Expected byteLength to be an integer >= 1, got {length!r}",
                              f"{ptr}/byteLength")
         uri = buf.get("uri")
-        fallback = (buf.get("extensions") or {}).get("EXT_meshopt_compression", {})
+        fallback = (codec.extension_of(buf.get("extensions")) or ("", {}))[1]
         if uri is None and isinstance(fallback, dict) and fallback.get("fallback"):
-            out.append(None)  # EXT_meshopt_compression fallback: no data, views decode instead
+            out.append(None)  # a meshopt fallback buffer: no data, views decode instead
             continue
         if uri is None:
             if kind != "glb" or i != 0:

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from animtool.core import codec
 from animtool.core.storage import (
     BYTE,
     COMPONENT_DTYPES,
@@ -68,14 +69,15 @@ class GltfSource:
 def accessor_bytes(document: dict[str, Any], index: int) -> int:
     """Bytes an accessor's elements occupy in the file (``count x element size``, plus sparse).
 
-    In an EXT_meshopt_compression buffer view, the accessor's share of the compressed length.
+    In a meshopt-compressed buffer view (EXT_ or KHR_meshopt_compression), the accessor's share
+    of the compressed length.
     """
     acc = document["accessors"][index]
     layout = element_layout(acc["componentType"], acc["type"])
     n = acc["count"] * layout.element_size if "bufferView" in acc else 0
     if n:
         view = document["bufferViews"][acc["bufferView"]]
-        ext = (view.get("extensions") or {}).get("EXT_meshopt_compression")
+        ext = (codec.extension_of(view.get("extensions")) or ("", None))[1]
         if isinstance(ext, dict) and view.get("byteLength"):
             n = round(n * ext.get("byteLength", 0) / view["byteLength"])
     sparse = acc.get("sparse")

@@ -42,7 +42,13 @@ _RENUMBERED_EXTENSIONS = {"KHR_draco_mesh_compression", "EXT_mesh_gpu_instancing
 _OUTPUT_TYPE = {"translation": "VEC3", "rotation": "VEC4", "scale": "VEC3", "weights": "SCALAR"}
 
 
-MESHOPT_MODES = (None, "required", "fallback")
+MESHOPT_MODES = (None, "required", "fallback", "khr-required", "khr-fallback")
+
+
+def _flavour(meshopt: str) -> mo.Flavour:
+    """The extension a meshopt writer mode declares: ``khr-*`` KHR_meshopt_compression with
+    the version-1 bitstream, else EXT_meshopt_compression."""
+    return mo.KHR if meshopt.startswith("khr-") else mo.EXT
 
 
 def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False,
@@ -52,7 +58,8 @@ def save(asset: Asset, path: str | Path, *, overwrite_input: bool = False,
     The input file (and its buffers) are never overwritten unless ``overwrite_input`` is set.
     ``meshopt``: write rebuilt animation data as EXT_meshopt_compression buffer views, either
     ``"required"`` (no fallback data; the extension is required) or ``"fallback"`` (plain data
-    kept beside it for readers without the extension).
+    kept beside it for readers without the extension); ``"khr-required"`` and
+    ``"khr-fallback"`` the same as KHR_meshopt_compression, in its version-1 bitstream.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -92,8 +99,8 @@ def to_bytes(asset: Asset, *, meshopt: str | None = None) -> bytes:
 class _Blob:
     """Bytes of one output buffer view, with the alignment phase they must keep.
 
-    ``compressed``: the EXT_meshopt_compression stream of these bytes, with the stride, count
-    and filter the extension records, when the view is to be written compressed.
+    ``compressed``: the meshopt stream of these bytes, with the stride, count and filter the
+    extension records, when the view is to be written compressed.
     """
 
     data: bytes
@@ -109,7 +116,8 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
         raise OutputError("Asset has no source document to write (load one with animtool.load)")
     if meshopt not in MESHOPT_MODES:
         raise OutputError(f"Expected meshopt in {MESHOPT_MODES}, got {meshopt!r}")
-    if meshopt is not None:
+    flavour = None if meshopt is None else _flavour(meshopt)
+    if flavour is not None:
         mo.require()
     doc: dict[str, Any] = copy.deepcopy(src.document)
     _add_new_nodes(doc, asset.new_nodes)
@@ -133,7 +141,7 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
 
     # 2. animations in clip order: unchanged ones as they were, changed ones rebuilt
     new_data = _NewData(doc.setdefault("accessors", []), doc.setdefault("bufferViews", []),
-                        blobs, meshopt is not None, dedupe=asset.share_accessors)
+                        blobs, flavour, dedupe=asset.share_accessors)
     _add_inverse_binds(doc, asset, new_data)
     animations: list[dict[str, Any]] = []
     for clip in asset.clips:
@@ -153,9 +161,11 @@ def build_document(asset: Asset, out_dir: Path | None, kind: str,
     _embed_images(doc, src, out_dir, kind, blobs)
 
     # 4. rebuild the binary: every buffer view's bytes copied, new data appended
-    binary = _rebuild_binary(doc, src.buffers, blobs, meshopt == "required")
-    _declare_meshopt(doc, views_compressed=any(b.compressed for b in blobs.values()),
-                     required=meshopt == "required")
+    required = meshopt is not None and meshopt.endswith("required")
+    extension = (flavour or mo.EXT).extension
+    binary = _rebuild_binary(doc, src.buffers, blobs, extension, required)
+    _declare_meshopt(doc, extension, views_compressed=any(b.compressed for b in blobs.values()),
+                     required=required)
     if not doc.get("accessors"):
         doc.pop("accessors", None)
     if not doc.get("bufferViews"):
@@ -359,18 +369,19 @@ class _NewData:
 
     Plain output gets one buffer view per accessor. With meshopt (``compress``), accessors
     whose rows are a multiple of 4 bytes are packed, per (row size, filter), into one buffer
-    view for the whole file, encoded as one EXT_meshopt_compression stream: the codec's
+    view for the whole file, encoded as one meshopt stream (``flavour``'s): the codec's
     per-stream headers and tail (about 40 bytes) are paid once, not once per track, and the
     delta coding runs across tracks. QUATERNION and EXPONENTIAL filters store their bit count
     and exponents per element, so tracks with different bits share a view.
     """
 
     def __init__(self, accessors: list[dict[str, Any]], views: list[dict[str, Any]],
-                 blobs: dict[int, _Blob], compress: bool, dedupe: bool = False):
+                 blobs: dict[int, _Blob], flavour: mo.Flavour | None, dedupe: bool = False):
         self.accessors = accessors
         self.views = views
         self.blobs = blobs
-        self.compress = compress
+        self.flavour = flavour
+        self.compress = flavour is not None
         self.dedupe = dedupe
         # (row bytes, filter) -> [view index, [(order, arrival, bytes, codec rows, accessor)]]
         self._groups: dict[tuple[int, str | None], list[Any]] = {}
@@ -448,7 +459,7 @@ class _NewData:
             rows = np.concatenate([c[3] for c in chunks])
             count = len(rows)
             self.views[view_index]["byteLength"] = len(data)
-            stream = mo.encode_rows(rows)
+            stream = mo.encode_rows(rows, self.flavour or mo.EXT)
             # filtered values are fixed points of their filter, so plain data decodes the same
             compressed = (stream, stride, count, name) if len(stream) < len(data) else None
             self.blobs[view_index] = _Blob(data, 0, compressed)
@@ -676,10 +687,11 @@ def _embed_images(doc: dict[str, Any], src: Any, out_dir: Path | None, kind: str
 
 
 def _rebuild_binary(doc: dict[str, Any], buffers: list[bytes | None],
-                    blobs: dict[int, _Blob], meshopt_required: bool = False) -> bytes | None:
+                    blobs: dict[int, _Blob], extension: str = mo.EXTENSION,
+                    meshopt_required: bool = False) -> bytes | None:
     """Concatenate every buffer view into one buffer; point all views at buffer 0.
 
-    Compressed views (EXT_meshopt_compression) store their stream in buffer 0; their plain
+    Compressed views (meshopt ``extension``) store their stream in buffer 0; their plain
     data goes there too (fallback), or, when the extension is required, into a second buffer
     that holds no data (``fallback: true``), as the extension defines.
     """
@@ -707,7 +719,7 @@ def _rebuild_binary(doc: dict[str, Any], buffers: list[bytes | None],
             if filt:
                 ext["filter"] = filt
             out += stream
-            view.setdefault("extensions", {})["EXT_meshopt_compression"] = ext
+            view.setdefault("extensions", {})[extension] = ext
             if meshopt_required:
                 fallback_length += -fallback_length % 4
                 view["buffer"] = 1
@@ -722,39 +734,43 @@ def _rebuild_binary(doc: dict[str, Any], buffers: list[bytes | None],
     first = (doc.get("buffers") or [{}])[0]
     buffer: dict[str, Any] = {k: v for k, v in first.items() if k in ("name", "extras",
                                                                           "extensions")}
-    buffer.get("extensions", {}).pop("EXT_meshopt_compression", None)
+    for name in mo.EXTENSIONS:
+        buffer.get("extensions", {}).pop(name, None)
     if "extensions" in buffer and not buffer["extensions"]:
         del buffer["extensions"]
     buffer["byteLength"] = len(out)
     doc["buffers"] = [buffer]
     if fallback_length:
         doc["buffers"].append({"byteLength": fallback_length,
-                               "extensions": {"EXT_meshopt_compression": {"fallback": True}}})
+                               "extensions": {extension: {"fallback": True}}})
     return bytes(out)
 
 
 def _decode_meshopt_views(doc: dict[str, Any], src: Any, blobs: dict[int, _Blob]) -> None:
-    """Source views stored with EXT_meshopt_compression are written back as plain data."""
+    """Source views stored with a meshopt extension are written back as plain data."""
     from animtool.io.accessors import AccessorReader
 
     reader: AccessorReader | None = None
     for i, view in enumerate(doc.get("bufferViews", [])):
         ext = view.get("extensions", {})
-        if isinstance(ext, dict) and "EXT_meshopt_compression" in ext:
+        name = next((n for n in mo.EXTENSIONS if n in ext), None) if isinstance(ext, dict) \
+            else None
+        if name is not None:
             reader = reader or AccessorReader(src.document, src.buffers)
             blobs[i] = _Blob(reader.meshopt_view(i), 0)
-            del ext["EXT_meshopt_compression"]
+            del ext[name]
             if not ext:
                 del view["extensions"]
 
 
-def _declare_meshopt(doc: dict[str, Any], views_compressed: bool, required: bool) -> None:
-    """List EXT_meshopt_compression in extensionsUsed/Required exactly when views use it."""
-    name = "EXT_meshopt_compression"
+def _declare_meshopt(doc: dict[str, Any], extension: str, views_compressed: bool,
+                     required: bool) -> None:
+    """List the meshopt ``extension`` in extensionsUsed/Required exactly when views use it
+    (every source view was decoded, so neither meshopt extension is listed otherwise)."""
     for key in ("extensionsUsed", "extensionsRequired"):
-        names = [e for e in doc.get(key, []) if e != name]
+        names = [e for e in doc.get(key, []) if e not in mo.EXTENSIONS]
         if views_compressed and (key == "extensionsUsed" or required):
-            names.append(name)
+            names.append(extension)
         if names:
             doc[key] = names
         else:

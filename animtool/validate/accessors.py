@@ -18,7 +18,7 @@ from animtool.io.accessors import (
     AccessorReader,
     element_layout,
 )
-from animtool.validate.common import MESHOPT, is_int, show
+from animtool.validate.common import MESHOPT_EXTENSIONS, is_int, meshopt_ext, show
 from animtool.validate.state import State, int_prop, ref
 
 
@@ -186,7 +186,7 @@ def _decode_within_budget(st: State, index: int, acc: dict[str, Any],
     fresh = {v for v in views if is_int(v) and 0 <= v < len(st.view_compressed)
              and st.view_compressed[v] and v not in st.meshopt_views}
     for v in fresh:  # decoded once per view, count x byteStride bytes
-        ext = st.col["bufferViews"][v]["extensions"][MESHOPT]
+        ext = _meshopt_json(st, v)
         size += ext["count"] * ext["byteStride"]
     budget = st.limits.decode_budget + st.limits.decode_factor * st.total_read
     if st.decoded + size > budget:
@@ -201,7 +201,7 @@ def _decode_within_budget(st: State, index: int, acc: dict[str, Any],
     try:
         values = st.reader.read(index)
     except InputError as exc:
-        if MESHOPT in exc.pointer or MESHOPT in exc.message:
+        if any(n in exc.pointer or n in exc.message for n in MESHOPT_EXTENSIONS):
             code = "MESHOPT_DECODE_FAILED"
         elif "/sparse" in exc.pointer:
             code = "ACCESSOR_SPARSE_INVALID"
@@ -211,5 +211,10 @@ def _decode_within_budget(st: State, index: int, acc: dict[str, Any],
         return None
     st.decoded += values.nbytes + sum(
         ext["count"] * ext["byteStride"] for ext in
-        (st.col["bufferViews"][v]["extensions"][MESHOPT] for v in fresh))
+        (_meshopt_json(st, v) for v in fresh))
     return values
+
+
+def _meshopt_json(st: State, view: int) -> Any:
+    """The meshopt extension JSON of compressed buffer view ``view``."""
+    return meshopt_ext(st.col["bufferViews"][view]["extensions"])[1]

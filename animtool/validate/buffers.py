@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from animtool.io import container
-from animtool.validate.common import MESHOPT, is_int, show
+from animtool.validate.common import is_int, meshopt_ext, show
 from animtool.validate.container import read_regular
 from animtool.validate.state import State, int_prop, ref
 
@@ -53,8 +53,7 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
             continue
         lengths[i] = length
         uri = buf.get("uri")
-        ext = buf.get("extensions")
-        ext = ext.get(MESHOPT) if isinstance(ext, dict) else None
+        ext = (meshopt_ext(buf.get("extensions")) or ("", None))[1]
         fallback = isinstance(ext, dict) and bool(ext.get("fallback"))
         if uri is None:
             if st.kind == "glb" and i == 0:
@@ -149,11 +148,10 @@ def _check_buffer_views(st: State) -> tuple[list[bool], list[bool]]:
         if view is None:
             continue
         ptr = f"/bufferViews/{i}"
-        ext = view.get("extensions")
-        ext = ext.get(MESHOPT) if isinstance(ext, dict) else None
+        name, ext = meshopt_ext(view.get("extensions")) or ("", None)
         if ext is not None:
             compressed[i] = True
-            if not _meshopt_view_ok(st, ext, f"{ptr}/extensions/{MESHOPT}"):
+            if not _meshopt_view_ok(st, ext, f"{ptr}/extensions/{name}"):
                 continue
         bi = ref(st, view.get("buffer"), "buffers", f"{ptr}/buffer")
         offset = int_prop(st, view, "byteOffset", ptr, "TYPE_MISMATCH", default=0)

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from animtool.core import codec
 from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
 
 
@@ -55,7 +56,12 @@ ALLOWED_OUTPUT = {
                  (UNSIGNED_SHORT, True)}, "SCALAR"),
 }
 TRS_LEN = {"translation": 3, "rotation": 4, "scale": 3, "matrix": 16}
-MESHOPT = "EXT_meshopt_compression"  # the extension the loader decodes
+MESHOPT_EXTENSIONS = codec.EXTENSIONS  # the extensions the loader decodes
+
+
+def meshopt_ext(extensions: Any) -> tuple[str, Any] | None:
+    """``(name, JSON)`` of the meshopt extension in an ``extensions`` object, or ``None``."""
+    return codec.extension_of(extensions)
 SINGULAR = {"accessors": "accessor", "animations": "animation", "buffers": "buffer",
              "bufferViews": "bufferView", "cameras": "camera", "images": "image",
              "materials": "material", "meshes": "mesh", "nodes": "node", "samplers": "sampler",

@@ -124,7 +124,8 @@ _RULE_LIST = (
     _r("ACCESSOR_SPARSE_INVALID", ERROR, "An accessor's sparse storage is invalid.",
        "Give sparse indices that are increasing, in range and backed by data."),
     _r("MESHOPT_DECODE_FAILED", ERROR,
-       "An EXT_meshopt_compression bufferView cannot be decoded (malformed, or no decoder).",
+       "An EXT_ or KHR_meshopt_compression bufferView cannot be decoded (malformed, or no "
+       "decoder).",
        "Re-encode the view, or install the meshopt extra: pip install 'animtool[meshopt]'."),
     # -- animation structure
     _r("ANIMATION_EMPTY", ERROR, "An animation has no channels or no samplers.",

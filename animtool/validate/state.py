@@ -70,7 +70,7 @@ class State:
     # buffers stage
     buffers: list[Any] = field(default_factory=list)  # bytes per buffer, None when unusable
     view_ok: list[bool] = field(default_factory=list)
-    view_compressed: list[bool] = field(default_factory=list)  # EXT_meshopt_compression
+    view_compressed: list[bool] = field(default_factory=list)  # EXT_/KHR_meshopt_compression
     # accessors stage
     acc_ok: list[bool] = field(default_factory=list)
     reader: AccessorReader | None = None

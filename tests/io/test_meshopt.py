@@ -1,11 +1,14 @@
-"""EXT_meshopt_compression: reading peers' files, writing our own, and the filters' fixed points."""
+"""EXT_ and KHR_meshopt_compression: reading peers' files, writing our own, and the filters'
+fixed points."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 from pathlib import Path
 
+import khronos
 import numpy as np
 import pytest
 
@@ -45,17 +48,31 @@ def _same_up_to_sign(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.all(np.all(a == b, axis=1) | np.all(a == -b, axis=1)))
 
 
-@pytest.mark.parametrize("mode", ["required", "fallback"])
+def _gltf_json(path: Path) -> dict:
+    """The JSON chunk of a GLB, read here with nothing but the container layout."""
+    data = path.read_bytes()
+    length = int.from_bytes(data[12:16], "little")
+    return json.loads(data[20:20 + length])
+
+
+@pytest.mark.parametrize("mode", ["required", "fallback", "khr-required", "khr-fallback"])
 @pytest.mark.parametrize("qbits", [6, 12, 16])
 def test_filtered_tracks_decode_to_their_values(tmp_path: Path, mode: str, qbits: int) -> None:
     asset = _filtered(_fox(), qbits, 14)
     out = tmp_path / "fox.glb"
     animtool.save(asset, out, meshopt=mode)
     back = animtool.load(out)
-    doc = back.source.document
-    assert "EXT_meshopt_compression" in doc["extensionsUsed"]
-    assert ("EXT_meshopt_compression" in doc.get("extensionsRequired", [])) == (
-        mode == "required")
+    doc = _gltf_json(out)
+    name, other = "EXT_meshopt_compression", "KHR_meshopt_compression"
+    if mode.startswith("khr-"):
+        name, other = other, name
+    assert name in doc["extensionsUsed"] and other not in doc["extensionsUsed"]
+    assert (name in doc.get("extensionsRequired", [])) == mode.endswith("required")
+    views = [v["extensions"] for v in doc["bufferViews"] if "extensions" in v]
+    assert views and all(list(ext) == [name] for ext in views)
+    fallback = [b for b in doc["buffers"] if "extensions" in b]
+    assert [b["extensions"] for b in fallback] == (
+        [{name: {"fallback": True}}] if mode.endswith("required") else [])
     for c0, c1 in zip(asset.clips, back.clips, strict=True):
         for t0, t1 in zip(c0.tracks, c1.tracks, strict=True):
             if t0.path == "rotation":
@@ -96,19 +113,55 @@ def test_quaternion_rows_for_breaks_two_cycles() -> None:
         assert quat.angle(values, q).max() < 8.0 * step  # a few grid steps, radians
 
 
-def test_gltfpack_cc_output_loads_and_converts(tmp_path: Path) -> None:
+def test_khr_streams_use_bitstream_version_1(tmp_path: Path) -> None:
+    """KHR output carries version-1 streams (header byte 0xa1), EXT output version 0 (0xa0),
+    as each extension allows; the same values, fewer bytes."""
+    asset = _filtered(_fox(), 12, 14)
+    sizes = {}
+    for mode, header in (("required", 0xA0), ("khr-required", 0xA1)):
+        out = tmp_path / f"{mode}.glb"
+        animtool.save(asset, out, meshopt=mode)
+        doc = _gltf_json(out)
+        data = out.read_bytes()
+        start = 20 + int.from_bytes(data[12:16], "little") + 8  # the BIN chunk's data
+        streams = [next(iter(v["extensions"].values())) for v in doc["bufferViews"]
+                   if "extensions" in v]
+        assert streams and {data[start + e.get("byteOffset", 0)] for e in streams} == {header}
+        sizes[mode] = sum(e["byteLength"] for e in streams)
+    assert sizes["khr-required"] < sizes["required"]
+
+
+@pytest.mark.parametrize("flags", [["-cc"], ["-cz"]], ids=["cc-EXT", "cz-KHR"])
+def test_gltfpack_output_loads_and_converts(tmp_path: Path, flags: list[str]) -> None:
     gltfpack = shutil.which("gltfpack") or "/opt/peers/bin/gltfpack"
     if not Path(gltfpack).exists():
         pytest.skip("gltfpack not installed (../shared/tools/install-peers.sh)")
     src = _fox()
     packed = tmp_path / "fox_cc.glb"
-    subprocess.run([gltfpack, "-i", str(src.source.path), "-o", str(packed), "-cc", "-af", "0"],
+    subprocess.run([gltfpack, "-i", str(src.source.path), "-o", str(packed), *flags, "-af", "0"],
                    check=True, capture_output=True, timeout=120)
+    name = "KHR_meshopt_compression" if flags == ["-cz"] else "EXT_meshopt_compression"
+    assert name in _gltf_json(packed)["extensionsRequired"]
     asset = animtool.load(packed)
     assert [c.name for c in asset.clips] == [c.name for c in src.clips]
     animtool.save(asset, tmp_path / "plain.glb")
     plain = animtool.load(tmp_path / "plain.glb")
-    assert "EXT_meshopt_compression" not in plain.source.document.get("extensionsUsed", [])
+    used = _gltf_json(tmp_path / "plain.glb").get("extensionsUsed", [])
+    assert "EXT_meshopt_compression" not in used and "KHR_meshopt_compression" not in used
     for c0, c1 in zip(asset.clips, plain.clips, strict=True):
         for t0, t1 in zip(c0.tracks, c1.tracks, strict=True):
             assert np.array_equal(t0.values, t1.values)
+
+
+@khronos.requires_validator
+@pytest.mark.parametrize("mode", ["required", "fallback", "khr-required", "khr-fallback"])
+def test_written_meshopt_files_have_no_new_validator_problems(tmp_path: Path, mode: str) -> None:
+    """The Khronos validator finds nothing new in either extension's output: the fallback
+    buffer, the views' byte lengths and the accessors' bounds as the spec asks."""
+    src = _fox()
+    out = tmp_path / "fox.glb"
+    animtool.save(_filtered(src, 12, 14), out, meshopt=mode)
+    before = khronos.validate(src.source.path)
+    after = khronos.validate(out)
+    new = khronos.new_problems(before, after)
+    assert not new, khronos.format_issues(after, new)

@@ -1,8 +1,9 @@
 """compress's error bound as three.js plays the files (issue 23: "the bound holds ... as
 three.js renders it").
 
-Each shared glTF asset is compressed with the CLI at its defaults, in core glTF and with
-``--meshopt``; three.js (``../shared/tools/peers/threejs_sample.mjs``: GLTFLoader, an
+Each shared glTF asset is compressed with the CLI at its defaults, in core glTF, with
+``--meshopt`` and with ``--meshopt --meshopt-extension khr`` (KHR_meshopt_compression, version-1
+bitstream); three.js (``../shared/tools/peers/threejs_sample.mjs``: GLTFLoader, an
 AnimationMixer, every node's ``matrixWorld``) plays the source and the output at the same times
 (each clip's ends and 240 uniform times inside). The error is computed here from three.js's
 matrices alone: per joint, three virtual vertices at the shell distance along its world axes
@@ -66,7 +67,11 @@ def _vertices(world: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return world[..., None, :3, 3] + np.swapaxes(world[..., :3, :3], -1, -2) * offsets[..., None]
 
 
-@pytest.mark.parametrize("mode", ["core", "meshopt"])
+MODES = {"core": [], "meshopt": ["--meshopt"],
+         "meshopt-khr": ["--meshopt", "--meshopt-extension", "khr"]}
+
+
+@pytest.mark.parametrize("mode", list(MODES))
 @pytest.mark.parametrize("name", FILES)
 def test_the_bound_holds_as_three_js_plays_it(name: str, mode: str, tmp_path: Path) -> None:
     src = GLTF / name
@@ -74,8 +79,7 @@ def test_the_bound_holds_as_three_js_plays_it(name: str, mode: str, tmp_path: Pa
         pytest.skip(f"asset not found: {src}")
     out = tmp_path / "out.glb"
     with pytest.raises(SystemExit) as done:
-        main(["compress", str(src), "-o", str(out), *(["--meshopt"] if mode == "meshopt"
-                                                         else [])])
+        main(["compress", str(src), "-o", str(out), *MODES[mode]])
     assert not done.value.code
     asset = animtool.load(src)
     height = _height(asset)

@@ -55,7 +55,8 @@ def test_registry_has_the_passes_with_cli_names_and_module_aliases() -> None:
     spec = reg.get("compress")
     assert spec.options_class is cp.CompressOptions and spec.run is cp.run
     assert spec.keys == ["max_error", "shell", "weights_tolerance", "rotation_bits",
-                         "keep_constant", "meshopt", "meshopt_fallback", "jobs"]
+                         "keep_constant", "meshopt", "meshopt_fallback", "meshopt_extension",
+                         "jobs"]
     assert reg.get("root-motion").keys == ["clip", "root", "position", "rotation", "reference",
                                            "output", "loop"]
     assert reg.get("nope") is None
@@ -219,6 +220,10 @@ def test_the_issue_message_for_a_bad_length() -> None:
      ["pass[0].max_error: expected a positive length, got -1"]),
     ('[[pass]]\nname = "compress"\nmeshopt_fallback = true\n',
      ["pass[0].meshopt_fallback: needs meshopt = true"]),
+    ('[[pass]]\nname = "compress"\nmeshopt_extension = "khr"\n',
+     ["pass[0].meshopt_extension: khr needs meshopt = true"]),
+    ('[[pass]]\nname = "compress"\nmeshopt = true\nmeshopt_extension = "KHR_"\n',
+     ["pass[0].meshopt_extension: expected one of ext, khr, got 'KHR_'"]),
     ('[[pass]]\nname = "compress"\nmeshopt = true\n[[pass]]\nname = "root-motion"\n',
      ["pass[0]: writes compress output in 'required' meshopt mode, which only the last pass "
       "decides (pass[1] root-motion follows)"]),
@@ -368,16 +373,20 @@ def test_unreadable_input_and_overwriting_the_input_are_refused(tmp_path: Path) 
         pl.run_file(p, copy, tmp_path / "out.fbx")
 
 
-def test_meshopt_on_the_last_pass_writes_the_extension(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("extension", "name"), [("ext", "EXT_meshopt_compression"),
+                                               ("khr", "KHR_meshopt_compression")])
+def test_meshopt_on_the_last_pass_writes_the_extension(tmp_path: Path, extension: str,
+                                                        name: str) -> None:
     pytest.importorskip("meshopt", reason="meshopt extra not installed")
     src = _shared("SimpleSkin.gltf")
-    p = pl.from_passes([("compress", {"meshopt": True, "meshopt_fallback": True})])
-    assert p.write_mode == "fallback"
+    p = pl.from_passes([("compress", {"meshopt": True, "meshopt_fallback": True,
+                                      "meshopt_extension": extension})])
+    assert p.write_mode == ("fallback" if extension == "ext" else "khr-fallback")
     out = tmp_path / "m.glb"
     pl.run_file(p, src, out)
     doc = animtool.load(out).source.document
-    assert "EXT_meshopt_compression" in doc.get("extensionsUsed", [])
-    assert "EXT_meshopt_compression" not in doc.get("extensionsRequired", [])
+    assert doc.get("extensionsUsed", []) == [name]
+    assert name not in doc.get("extensionsRequired", [])
 
 
 def test_the_passes_being_written_run_in_a_pipeline_too(tmp_path: Path) -> None:

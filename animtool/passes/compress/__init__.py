@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core import parallel, quat, transform
+from animtool.core import codec, parallel, quat, transform
 from animtool.core.asset import Asset
 from animtool.core.rig import rig_height as _rig_height
 from animtool.core.storage import clip_bytes
@@ -80,6 +80,7 @@ DEFAULT_MAX_ERROR = Length(1e-4, relative=True)  # 0.01% of rig height: 0.18 mm 
 DEFAULT_SHELL_MIN = 0.03  # scene units: ACL's 3 cm shell distance
 DEFAULT_SHELL_FRACTION = 0.0167  # of rig height, for rigs authored in centimetres
 DEFAULT_WEIGHTS_TOLERANCE = 1e-3  # absolute, morph weights are unitless
+MESHOPT_EXTENSIONS = ("ext", "khr")  # EXT_meshopt_compression, KHR_meshopt_compression
 
 @dataclass(frozen=True)
 class CompressOptions:
@@ -95,12 +96,16 @@ class CompressOptions:
         keep_constant: keep tracks that equal the rest pose (as one key) instead of dropping.
         rate: Hz of the dense grid the error is measured on, besides every key.
         max_attempts: rebuilds with tighter budgets before a clip is kept as it came.
-        meshopt: choose values for EXT_meshopt_compression filters (QUATERNION for rotations,
+        meshopt: choose values for the meshopt filters (QUATERNION for rotations,
             bits per track from the budget; EXPONENTIAL for translation, scale and morph
             weights, a key's weights sharing an exponent); the writer
             must then be asked for meshopt output. ``rotation_bits`` (4-16) fixes the bits.
         meshopt_fallback: with ``meshopt``: the writer keeps plain data beside the compressed
             streams (the extension is then optional); used by :func:`write_mode` only.
+        meshopt_extension: with ``meshopt``: ``"ext"`` writes EXT_meshopt_compression (its
+            bitstream version 0, which every meshopt reader decodes), ``"khr"``
+            KHR_meshopt_compression in its version-1 bitstream (smaller; for readers that
+            support the KHR extension). Sizes are estimated in the chosen bitstream.
         jobs: processes that compress clips at once (``None``: every usable core when the
             search is big enough to repay forking, see :data:`PARALLEL_MIN_WORK`); clips are
             independent, so the output is byte-identical for any value.
@@ -126,18 +131,29 @@ class CompressOptions:
     rate: float = DEFAULT_RATE
     max_attempts: int = 12
     meshopt: bool = option(
-        False, help="Write EXT_meshopt_compression buffer views: quaternion filter with bits "
+        False, help="Write meshopt-compressed buffer views (EXT_meshopt_compression, or KHR_ "
+        "with --meshopt-extension khr): quaternion filter with bits "
         "per track from the budget, exponential filter for translation, scale and morph "
         "weights, times unfiltered (needs animtool[meshopt]; the extension is required). "
         "Only on the last pass.")
     meshopt_fallback: bool = option(
         False, help="With meshopt: keep plain data beside the compressed streams, so readers "
         "without the extension still load the file (the extension is then optional).")
+    meshopt_extension: str = option(
+        "ext", choices=MESHOPT_EXTENSIONS, help="With meshopt: ext writes "
+        "EXT_meshopt_compression (bitstream version 0, read by every meshopt reader); khr "
+        "writes KHR_meshopt_compression in bitstream version 1, about 10% smaller, for readers "
+        "that support it (three.js's GLTFLoader, gltfpack -cz files).")
     jobs: int | None = option(
         None, minimum=1, default_text="every core, when the file has several clips and "
         "enough work", example=2,
         help="Processes that compress clips at once (forked; the output is the same for any "
         "number). Inside a batch worker or a threaded program, 1.")
+
+    @property
+    def meshopt_flavour(self) -> codec.Flavour:
+        """The meshopt extension and bitstream version the output will use."""
+        return codec.KHR if self.meshopt_extension == "khr" else codec.EXT
 
     def problems(self) -> list[str]:
         """Every reason these options cannot be used (empty when they are fine)."""
@@ -151,6 +167,8 @@ class CompressOptions:
                        f"normalized BYTE, SHORT or FLOAT), got {self.rotation_bits}")
         if self.meshopt_fallback and not self.meshopt:
             out.append("meshopt_fallback: needs meshopt = true")
+        if self.meshopt_extension != "ext" and not self.meshopt:
+            out.append(f"meshopt_extension: {self.meshopt_extension} needs meshopt = true")
         if not (self.weights_tolerance > 0 and np.isfinite(self.weights_tolerance)):
             out.append(f"weights_tolerance: expected a positive number, got "
                        f"{self.weights_tolerance}")
@@ -308,10 +326,12 @@ PLOT = "animtool.before_after:compress_draw"
 
 
 def write_mode(options: CompressOptions) -> str | None:
-    """The writer's meshopt mode: ``None`` (plain glTF), ``"required"`` or ``"fallback"``."""
+    """The writer's meshopt mode: ``None`` (plain glTF), ``"required"`` or ``"fallback"``,
+    ``khr-`` before it for KHR_meshopt_compression."""
     if not options.meshopt:
         return None
-    return "fallback" if options.meshopt_fallback else "required"
+    mode = "fallback" if options.meshopt_fallback else "required"
+    return f"khr-{mode}" if options.meshopt_extension == "khr" else mode
 
 
 def finish(before: Asset, after: Asset, report: CompressReport,

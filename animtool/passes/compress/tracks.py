@@ -370,6 +370,7 @@ class TrackPlanner:
         plain_values = keys * per_value * (3 if tr.interpolation == "CUBICSPLINE" else 1)
         plain_times = 4 * keys
         if self.options.meshopt and keys > 1 and tr.interpolation != "CUBICSPLINE":
+            flavour = self.options.meshopt_flavour
             kept_values = values[kept]
             if fmt.filter == "QUATERNION":
                 rows = codec.quaternion_rows_for(kept_values, fmt.bits)
@@ -383,9 +384,9 @@ class TrackPlanner:
             # the writer packs every track into a few streams: a track costs its encoded size
             # less the stream overhead it shares
             if rows is not None:
-                plain_values = min(plain_values, codec.packed_bytes(rows))
+                plain_values = min(plain_values, codec.packed_bytes(rows, flavour))
             times = tr.times[kept].astype("<f4").view(np.uint8).reshape(keys, 4)
-            plain_times = min(plain_times, codec.packed_bytes(times))
+            plain_times = min(plain_times, codec.packed_bytes(times, flavour))
         return plain_values, plain_times
 
     def _rest_value(self, tr: Track) -> FloatArray | None:
