@@ -151,7 +151,7 @@ def _check_buffer_views(st: State) -> tuple[list[bool], list[bool]]:
         name, ext = meshopt_ext(view.get("extensions")) or ("", None)
         if ext is not None:
             compressed[i] = True
-            if not _meshopt_view_ok(st, ext, f"{ptr}/extensions/{name}"):
+            if not _meshopt_view_ok(st, ext, f"{ptr}/extensions/{name}", name):
                 continue
         bi = ref(st, view.get("buffer"), "buffers", f"{ptr}/buffer")
         offset = int_prop(st, view, "byteOffset", ptr, "TYPE_MISMATCH", default=0)
@@ -187,7 +187,11 @@ def _check_buffer_views(st: State) -> tuple[list[bool], list[bool]]:
     return ok, compressed
 
 
-def _meshopt_view_ok(st: State, ext: Any, ptr: str) -> bool:
+# the attribute bitstream versions each extension allows (the stream's first byte)
+_MESHOPT_HEADERS = {"EXT_meshopt_compression": (0xA0,), "KHR_meshopt_compression": (0xA0, 0xA1)}
+
+
+def _meshopt_view_ok(st: State, ext: Any, ptr: str, name: str) -> bool:
     if not isinstance(ext, dict):
         st.add("TYPE_MISMATCH", f"Expected an extension object, got {show(ext)}", ptr)
         return False
@@ -207,5 +211,13 @@ def _meshopt_view_ok(st: State, ext: Any, ptr: str) -> bool:
         st.add("MESHOPT_DECODE_FAILED", f"Expected the compressed data to fit in buffer "
                                         f"{bi} ({len(data)} bytes), got {offset} + "
                                         f"{length}", ptr)
+        return False
+    allowed = _MESHOPT_HEADERS[name]
+    if ext.get("mode") == "ATTRIBUTES" and data[offset] not in allowed:
+        st.add("MESHOPT_BITSTREAM_VERSION",
+               f"Expected an ATTRIBUTES stream of bitstream version "
+               f"{' or '.join(str(h - 0xA0) for h in allowed)} (header byte "
+               f"{' or '.join(f'0x{h:02x}' for h in allowed)}) in {name}, got header byte "
+               f"0x{data[offset]:02x}", f"{ptr}/byteOffset")
         return False
     return True

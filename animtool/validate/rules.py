@@ -123,6 +123,11 @@ _RULE_LIST = (
        "Pad the bufferView/accessor offset to the component size."),
     _r("ACCESSOR_SPARSE_INVALID", ERROR, "An accessor's sparse storage is invalid.",
        "Give sparse indices that are increasing, in range and backed by data."),
+    _r("MESHOPT_BITSTREAM_VERSION", ERROR,
+       "An EXT_meshopt_compression ATTRIBUTES stream is not bitstream version 0 (header byte "
+       "0xa0), or a KHR_meshopt_compression one neither version 0 nor 1 (0xa1): readers of "
+       "the extension need not decode it.",
+       "Re-encode the view in version 0, or declare KHR_meshopt_compression for version 1."),
     _r("MESHOPT_DECODE_FAILED", ERROR,
        "An EXT_ or KHR_meshopt_compression bufferView cannot be decoded (malformed, or no "
        "decoder).",

@@ -385,28 +385,30 @@ def _loop(rig: Rig) -> None:
     rig.doc["nodes"][2]["children"] = [0]
 
 
-def _meshopt(corrupt: bool) -> Callable[[Rig], None]:
-    """Move the Hop scale data into an EXT_meshopt_compression view (fallback buffer 1)."""
+def _meshopt(corrupt: bool, name: str = "EXT_meshopt_compression",
+             version: int = 0) -> Callable[[Rig], None]:
+    """Move the Hop scale data into a meshopt view of extension ``name`` (fallback buffer 1),
+    its stream in bitstream ``version``."""
     def fn(rig: Rig) -> None:
         meshopt = pytest.importorskip("meshopt")
         view = rig.view_of("hop_scale")
         start = view["byteOffset"]
         rows = np.frombuffer(bytes(rig.bin[start:start + 24]), dtype=np.uint8).reshape(2, 12)
-        packed = bytes(meshopt.encode_gltf_buffer(np.ascontiguousarray(rows), "ATTRIBUTES"))
+        packed = bytes(meshopt.encode_gltf_buffer(np.ascontiguousarray(rows), "ATTRIBUTES",
+                                                  version))
         if corrupt:
             packed = packed[:1] + b"\xff" * (len(packed) - 1)
         rig.bin += b"\0" * (-len(rig.bin) % 4)
         offset = len(rig.bin)
         rig.bin += packed
         rig.doc["buffers"][0]["byteLength"] = len(rig.bin) + (-len(rig.bin) % 4)
-        rig.doc["buffers"].append({"byteLength": 24, "extensions": {
-            "EXT_meshopt_compression": {"fallback": True}}})
+        rig.doc["buffers"].append({"byteLength": 24, "extensions": {name: {"fallback": True}}})
         view.update(buffer=1, byteOffset=0, byteLength=24)
-        view["extensions"] = {"EXT_meshopt_compression": {
+        view["extensions"] = {name: {
             "buffer": 0, "byteOffset": offset, "byteLength": len(packed), "byteStride": 12,
             "count": 2, "mode": "ATTRIBUTES"}}
-        rig.doc["extensionsUsed"] = ["EXT_meshopt_compression"]
-        rig.doc["extensionsRequired"] = ["EXT_meshopt_compression"]
+        rig.doc["extensionsUsed"] = [name]
+        rig.doc["extensionsRequired"] = [name]
     return fn
 
 
@@ -498,6 +500,8 @@ CASES: list[Case] = [
          _edit(_ibm_values(lambda m: m.__setitem__(slice(None), m @ np.diag([100, 100, 100, 1])))),
          broken=False),
     Case("meshopt_view", "valid", None, _edit(_meshopt(corrupt=False)), broken=False),
+    Case("meshopt_khr_version_1", "valid", None,
+         _edit(_meshopt(False, "KHR_meshopt_compression", 1)), broken=False),
     # -- issue 21 item 4: verdicts that follow the spec and the Khronos validator
     Case("accessor_unused_count_2_31", "valid", "UNUSED_OBJECT", _edit(_unused_huge_accessor),
          broken=False),
@@ -537,6 +541,9 @@ CASES: list[Case] = [
     Case("sparse_index_out_of_range", "buffers", "ACCESSOR_SPARSE_INVALID", _edit(_sparse_bad)),
     Case("meshopt_corrupt", "buffers", "MESHOPT_DECODE_FAILED", _edit(_meshopt(corrupt=True)),
          khronos_differs="Khronos does not decode EXT_meshopt_compression streams"),
+    Case("meshopt_ext_version_1", "buffers", "MESHOPT_BITSTREAM_VERSION",
+         _edit(_meshopt(False, "EXT_meshopt_compression", 1)),
+         khronos_differs="Khronos does not read EXT_meshopt_compression streams"),
     Case("bufferview_too_long", "buffers", "BUFFER_VIEW_TOO_LONG",
          _edit(lambda r: r.view_of("swing_move").__setitem__("byteLength", 1 << 20))),
     Case("bufferview_bad_stride", "buffers", "BUFFER_VIEW_INVALID_BYTE_STRIDE",
