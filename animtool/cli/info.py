@@ -59,6 +59,10 @@ def _text(data: dict[str, Any]) -> list[str]:
         + (f", generator: {data['generator']}" if data["generator"] else "")
         + f")  {data['nodes']} nodes"
     ]
+    if data["extensions_used"]:
+        required = set(data["extensions_required"])
+        lines.append("Extensions: " + ", ".join(
+            f"{e} (required)" if e in required else e for e in data["extensions_used"]))
     lines.append("")
     lines.append(f"Skeletons: {len(data['skeletons'])}")
     for sk in data["skeletons"]:

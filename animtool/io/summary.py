@@ -127,6 +127,9 @@ def summarize(asset: Asset) -> dict[str, Any]:
         "container": src.container if src is not None else None,
         "generator": info.get("generator"),
         "version": info.get("version"),
+        "extensions_used": [e for e in doc.get("extensionsUsed", []) if isinstance(e, str)],
+        "extensions_required": [e for e in doc.get("extensionsRequired", [])
+                                if isinstance(e, str)],
         "nodes": len(asset.node_names),
         "skeletons": [skeleton_summary(asset, i) for i in range(len(asset.skeletons))],
         "clips": [clip_summary(asset, c) for c in asset.clips],

@@ -34,6 +34,24 @@ def test_info_text_and_tree(run, shared_gltf: Path) -> None:
     assert "Cesium_Man" in res.out and "skinned" in res.out
 
 
+def test_info_lists_the_extensions(run, shared_gltf: Path, tmp_path: Path) -> None:
+    """A file's extensions, the required ones marked: here KHR_meshopt_compression, which
+    compress writes with --meshopt-extension khr."""
+    pytest.importorskip("meshopt", reason="meshopt extra not installed")
+    out = tmp_path / "fox.glb"
+    res = run("compress", shared_gltf / "Fox.glb", "-o", out, "--meshopt",
+              "--meshopt-extension", "khr")
+    assert res.code == 0, res.err
+    res = run("info", out)
+    assert res.code == 0, res.err
+    assert res.out.splitlines()[1] == "Extensions: KHR_meshopt_compression (required)"
+    data = json.loads(run("info", out, "--format", "json").out)
+    assert data["extensions_used"] == data["extensions_required"] == ["KHR_meshopt_compression"]
+    plain = run("info", shared_gltf / "Fox.glb", "--format", "json")
+    assert json.loads(plain.out)["extensions_used"] == []
+    assert "Extensions:" not in run("info", shared_gltf / "Fox.glb").out
+
+
 def test_info_morph_targets(run, shared_gltf: Path) -> None:
     res = run("info", shared_gltf / "AnimatedMorphCube.glb", "--format", "json")
     data = json.loads(res.out)
