@@ -59,6 +59,19 @@ def extension_of(extensions: Any) -> tuple[str, Any] | None:
     return None
 
 
+def placeholder_buffers(document: dict[str, Any]) -> set[int]:
+    """Indices of the buffers that only meshopt-compressed buffer views reference: the
+    extensions' placeholder buffers, which may have no ``uri`` and no data whether or not they
+    are flagged ``fallback`` (readers of the extension never read them)."""
+    plain: set[int] = set()
+    compressed: set[int] = set()
+    for view in document.get("bufferViews") or []:
+        index = view.get("buffer") if isinstance(view, dict) else None
+        if isinstance(index, int) and not isinstance(index, bool):
+            (compressed if extension_of(view.get("extensions")) else plain).add(index)
+    return compressed - plain
+
+
 def require(for_reading: bool = False) -> Any:
     """The ``meshopt`` module, or a one-line error saying which extra to install."""
     if AVAILABLE:

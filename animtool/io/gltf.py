@@ -117,6 +117,7 @@ def _load_buffers(document: dict[str, Any], bin_chunk: bytes | None, base_dir: P
                   kind: str) -> tuple[list[bytes | None], list[Path]]:
     out: list[bytes | None] = []
     files: list[Path] = []
+    placeholders = codec.placeholder_buffers(document)
     for i, buf in enumerate(document.get("buffers", [])):
         ptr = f"/buffers/{i}"
         length = buf.get("byteLength")
@@ -125,7 +126,8 @@ def _load_buffers(document: dict[str, Any], bin_chunk: bytes | None, base_dir: P
                              f"{ptr}/byteLength")
         uri = buf.get("uri")
         fallback = (codec.extension_of(buf.get("extensions")) or ("", {}))[1]
-        if uri is None and isinstance(fallback, dict) and fallback.get("fallback"):
+        flagged = isinstance(fallback, dict) and bool(fallback.get("fallback"))
+        if uri is None and (flagged or (i in placeholders and (kind != "glb" or i != 0))):
             out.append(None)  # a meshopt fallback buffer: no data, views decode instead
             continue
         if uri is None:

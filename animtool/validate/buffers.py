@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from animtool.core import codec
 from animtool.io import container
 from animtool.validate.common import is_int, meshopt_ext, show
 from animtool.validate.container import read_regular
@@ -42,6 +43,7 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
     wanted: dict[Path, int] = {}
     targets: dict[int, Path] = {}
     lengths: dict[int, int] = {}
+    placeholders = codec.placeholder_buffers({"bufferViews": st.col["bufferViews"]})
     for i, buf in enumerate(buffers):
         if buf is None:
             continue
@@ -62,9 +64,10 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
                                                   "the file has none", ptr)
                 else:
                     out[i] = bin_chunk
-            elif not fallback:
+            elif not fallback and i not in placeholders:
                 st.add("BUFFER_MISSING_DATA", "Expected a 'uri' (only the first buffer of "
-                                              "a GLB may omit it)", ptr)
+                                              "a GLB, or a placeholder only meshopt-compressed "
+                                              "views use, may omit it)", ptr)
             continue
         if not isinstance(uri, str):
             st.add("TYPE_MISMATCH", f"Expected uri to be a string, got {show(uri)}",

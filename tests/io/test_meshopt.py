@@ -165,3 +165,42 @@ def test_written_meshopt_files_have_no_new_validator_problems(tmp_path: Path, mo
     after = khronos.validate(out)
     new = khronos.new_problems(before, after)
     assert not new, khronos.format_issues(after, new)
+
+
+def _with_json(path: Path, doc: dict, out: Path) -> Path:
+    """A copy of GLB ``path`` at ``out`` with its JSON chunk replaced by ``doc``."""
+    data = path.read_bytes()
+    length = int.from_bytes(data[12:16], "little")
+    text = json.dumps(doc).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + length:]
+    head = b"glTF" + (2).to_bytes(4, "little") + (20 + len(text) + len(rest)).to_bytes(4, "little")
+    out.write_bytes(head + len(text).to_bytes(4, "little") + b"JSON" + text + rest)
+    return out
+
+
+@pytest.mark.parametrize("mode", ["required", "khr-required"])
+def test_an_unflagged_placeholder_buffer_is_read_as_the_spec_allows(tmp_path: Path,
+                                                                    mode: str) -> None:
+    """Both extensions let a placeholder buffer be only ``{"byteLength": N}`` (no uri, no
+    ``fallback`` flag) when meshopt views alone use it: it loads and validates; a plain view on
+    such a buffer is still an error."""
+    from animtool.validate import validate_file
+
+    asset = _filtered(_fox(), 12, 14)
+    out = tmp_path / "fox.glb"
+    animtool.save(asset, out, meshopt=mode)
+    doc = _gltf_json(out)
+    assert doc["buffers"][1].pop("extensions")
+    bare = _with_json(out, doc, tmp_path / "bare.glb")
+    back, ref = animtool.load(bare), animtool.load(out)
+    for c0, c1 in zip(ref.clips, back.clips, strict=True):
+        for t0, t1 in zip(c0.tracks, c1.tracks, strict=True):
+            assert np.array_equal(t0.values, t1.values)
+    assert "BUFFER_MISSING_DATA" not in {i.code for i in validate_file(bare)}
+    plain = next(v for v in doc["bufferViews"] if "extensions" not in v)
+    plain["buffer"] = 1
+    broken = _with_json(out, doc, tmp_path / "broken.glb")
+    assert "BUFFER_MISSING_DATA" in {i.code for i in validate_file(broken)}
+    with pytest.raises(animtool.InputError, match="buffers/1"):
+        animtool.load(broken)
