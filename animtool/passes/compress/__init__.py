@@ -142,8 +142,8 @@ class CompressOptions:
     meshopt_extension: str = option(
         "ext", choices=MESHOPT_EXTENSIONS, help="With meshopt: ext writes "
         "EXT_meshopt_compression (bitstream version 0, read by every meshopt reader); khr "
-        "writes KHR_meshopt_compression in bitstream version 1, about 10% smaller, for readers "
-        "that support it (three.js's GLTFLoader, gltfpack -cz files).")
+        "writes KHR_meshopt_compression in bitstream version 1, 8-10% smaller, for readers that "
+        "support it (three.js's GLTFLoader does; gltfpack -cz writes the same extension).")
     jobs: int | None = option(
         None, minimum=1, default_text="every core, when the file has several clips and "
         "enough work", example=2,
