@@ -20,8 +20,10 @@ from animtool.core.skeleton import Skeleton
 from animtool.metrics import (
     DEFAULT_RATE,
     ShellReference,
+    _distance_kernel,
     clip_error,
     measure_times,
+    transform_points,
     weights_error,
 )
 from animtool.synth import chain_rig
@@ -216,3 +218,51 @@ def test_trial_measurements_of_candidates_sharing_tracks() -> None:
         trial = shell.error(clip, exact=False)
         np.testing.assert_allclose(trial.vertex, clip_error(skel, ref, clip, times=times).vertex,
                                    atol=1e-6)
+
+
+needs_numba = pytest.mark.skipif(not _distance_kernel.AVAILABLE, reason="numba not installed")
+
+
+@needs_numba
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), frames=st.integers(1, 5), bones=st.integers(1, 6),
+       single=st.booleans())
+def test_compiled_distance_equals_numpy_bit_for_bit(seed: int, frames: int, bones: int,
+                                                    single: bool) -> None:
+    """The fused kernel gives the numpy form's values exactly, with float64 references and
+    with the float32 ones a trial cache keeps; a NaN anywhere in a bone's vertices stays NaN."""
+    rng = np.random.default_rng(seed)
+    world = rng.normal(size=(frames, bones, 4, 4)) * 10.0 ** rng.integers(-3, 3)
+    offsets = rng.normal(size=(frames, bones, 3))
+    ref = rng.normal(size=(frames, bones, 3, 3))
+    if single:
+        offsets, ref = offsets.astype(np.float32), ref.astype(np.float32)
+    if rng.random() < 0.3:
+        world[rng.integers(frames), rng.integers(bones), rng.integers(3), 3] = np.nan
+    expected = np.linalg.norm(transform_points(world, offsets) - ref, axis=-1).max(axis=-1)
+    np.testing.assert_array_equal(_distance_kernel.largest_distance(world, offsets, ref),
+                                  expected)
+    some = np.flatnonzero(rng.random(bones) < 0.5)
+    out = np.full((frames, bones), -1.0)
+    _distance_kernel.largest_distance(world, offsets, ref, some, out=out)
+    np.testing.assert_array_equal(out[:, some], expected[:, some])
+    assert (np.delete(out, some, axis=1) == -1.0).all()
+
+
+@needs_numba
+def test_compiled_incremental_trials_equal_fresh_ones() -> None:
+    """On the compiled kernels, a trial after others (only the changed bones recomputed in
+    place) measures bit for bit what a fresh reference's first trial does; and the compiled
+    measure agrees with the numpy one to rounding."""
+    skel, ref = chain_rig(6, 30, seed=9)
+    _, cand = chain_rig(6, 30, seed=10)
+    mixed = cand.with_tracks([*ref.tracks[:3], *cand.tracks[3:]])
+    times = measure_times(ref, cand)
+    fast = ShellReference(skel, ref, 0.03, times, compiled=True)
+    for clip in (cand, mixed, cand, ref, mixed):
+        fresh = ShellReference(skel, ref, 0.03, times, compiled=True)
+        fresh._cache = dict(fast._cache)  # the float32 reference later trials measure against
+        np.testing.assert_array_equal(fast.error(clip, exact=False).vertex,
+                                      fresh.error(clip, exact=False).vertex)
+        plain = clip_error(skel, ref, clip, times=times)
+        np.testing.assert_allclose(fast.error(clip).vertex, plain.vertex, rtol=0, atol=1e-12)

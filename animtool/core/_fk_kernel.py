@@ -9,27 +9,28 @@ when numba cannot be imported, and callers then use the numpy path.
 
 from __future__ import annotations
 
-import importlib.util
-from typing import Any
-
 import numpy as np
 
-# numba is imported (and the kernel compiled, or loaded from its cache) on the first FK call,
-# so commands that never run FK (info, convert) start ~0.15 s faster.
-AVAILABLE = importlib.util.find_spec("numba") is not None
-_compiled: Any = None
+from animtool.core import jit
+
+AVAILABLE = jit.AVAILABLE
 
 
-def _fk_trs(parents, t, r, s, root, out):  # type: ignore[no-untyped-def]
+@jit.lazy
+def _fk_trs(parents, t, r, s, root, dirty, out):  # type: ignore[no-untyped-def]
     """World matrices ``out (F, B, 4, 4)`` of local TRS ``t (F,B,3)``, ``r (F,B,4)``, ``s (F,B,3)``.
 
-    ``root`` is ``(R, 4, 4)`` with R = 1 or F: applied above every root bone.
+    ``root`` is ``(R, 4, 4)`` with R = 1 or F: applied above every root bone. Only the bones
+    with ``dirty (B,)`` set are computed; the others' matrices are read from ``out`` as they
+    are (parents before children, as the skeleton orders bones).
     """
     frames, bones = t.shape[0], t.shape[1]
     per_frame_root = root.shape[0] > 1
     for f in range(frames):
         rf = root[f] if per_frame_root else root[0]
         for b in range(bones):
+            if not dirty[b]:
+                continue
             x, y, z, w = r[f, b, 0], r[f, b, 1], r[f, b, 2], r[f, b, 3]
             xx, yy, zz = x * x, y * y, z * z
             xy, xz, yz = x * y, x * z, y * z
@@ -60,25 +61,28 @@ def _fk_trs(parents, t, r, s, root, out):  # type: ignore[no-untyped-def]
             o[3, 3] = 1.0
 
 
-def _kernel() -> Any:
-    global _compiled
-    if _compiled is None:
-        import numba
-
-        _compiled = numba.njit(cache=True, nogil=True)(_fk_trs)
-    return _compiled
-
-
 def forward_kinematics_trs(parents: np.ndarray, t: np.ndarray, r: np.ndarray, s: np.ndarray,
                            root: np.ndarray) -> np.ndarray:
     """Run the compiled kernel; inputs float64 C-contiguous (copied here if not)."""
     out = np.zeros((t.shape[0], t.shape[1], 4, 4))
-    _kernel()(
+    recompute(parents, t, r, s, np.ones(len(parents), dtype=np.bool_), out, root)
+    return out
+
+
+def recompute(parents: np.ndarray, t: np.ndarray, r: np.ndarray, s: np.ndarray,
+              dirty: np.ndarray, out: np.ndarray, root: np.ndarray | None = None) -> None:
+    """World matrices of the ``dirty`` ``(B,)`` bones written into ``out`` ``(F, B, 4, 4)``
+    (float64, C-contiguous), the other bones' read from it: after a pose change on some bones,
+    only they and their descendants need marking. ``root`` ``(R, 4, 4)``: as for
+    :func:`forward_kinematics_trs` (identity when None)."""
+    if out.dtype != np.float64 or not out.flags.c_contiguous or out.shape[-2:] != (4, 4):
+        raise ValueError("Expected out to be C-contiguous float64 (F, B, 4, 4)")
+    _fk_trs(
         np.ascontiguousarray(parents, dtype=np.int64),
         np.ascontiguousarray(t, dtype=np.float64),
         np.ascontiguousarray(r, dtype=np.float64),
         np.ascontiguousarray(s, dtype=np.float64),
-        np.ascontiguousarray(root, dtype=np.float64),
+        np.eye(4)[None] if root is None else np.ascontiguousarray(root, dtype=np.float64),
+        np.ascontiguousarray(dirty, dtype=np.bool_),
         out,
     )
-    return out

@@ -186,6 +186,16 @@ def load_fk_kernel() -> None:
                                np.ones((1, 1, 3)), compiled=True)
 
 
+def recompute_world_compiled(parents: IntArray, t: FloatArray, r: FloatArray, s: FloatArray,
+                             dirty: NDArray[np.bool_], world: FloatArray) -> None:
+    """The compiled kernel's world matrices of the ``dirty`` ``(B,)`` bones, in place in
+    ``world`` ``(F, B, 4, 4)`` (C-contiguous float64, as the kernel's own output): the other
+    bones' matrices are used as they are, so after a change to some bones' local TRS, marking
+    them and their descendants gives exactly what a full compiled FK call would (no root
+    transform). Needs numba (:func:`fk_kernel_available`)."""
+    _fk_kernel.recompute(parents, t, r, s, dirty, world)
+
+
 def forward_kinematics_trs(
     parents: ArrayLike,
     t: ArrayLike,

@@ -20,9 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from animtool.core import quat
+from animtool.core import quat, transform
 from animtool.core.clip import Clip, Pose, Track, rest_channels, sample_tracks, uniform_times
 from animtool.core.skeleton import Skeleton
+from animtool.metrics import _distance_kernel
 
 FloatArray = NDArray[np.float64]
 
@@ -95,6 +96,12 @@ def shell_points(world: FloatArray, shell: float) -> tuple[FloatArray, FloatArra
 def transform_points(world: FloatArray, scale: FloatArray) -> FloatArray:
     """Vertices ``(T, B, 3, 3)`` of candidate matrices with the reference's local offsets."""
     return world[..., None, :3, 3] + np.swapaxes(world[..., :3, :3], -1, -2) * scale[..., None]
+
+
+def load_kernels() -> None:
+    """Compile (or load from numba's cache) the compiled measure's kernels now, when numba is
+    installed: before forking workers that will measure with ``compiled=True``."""
+    _distance_kernel.load()
 
 
 def clip_error(
@@ -199,16 +206,28 @@ class ShellReference:
         if dirty is None or last is None:
             world = sk.world_matrices(pose.translation, pose.rotation, pose.scale,
                                       compiled=self.compiled)
-            err = np.linalg.norm(transform_points(world, scale) - ref_pts, axis=-1).max(axis=-1)
+            err = self._distance(world, scale, ref_pts)
         else:
             world, err = last[1].copy(), last[2].copy()
             moved = np.flatnonzero(dirty)
-            if len(moved):
+            if len(moved) and self.compiled:  # as the compiled FK and distance compute them
+                transform.recompute_world_compiled(sk.parents, pose.translation,
+                                                   pose.rotation, pose.scale, dirty, world)
+                _distance_kernel.largest_distance(world, scale, ref_pts, moved, out=err)
+            elif len(moved):
                 _carry_down(sk, pose, world, dirty)
                 cand = transform_points(world[:, moved], scale[:, moved])
                 err[:, moved] = np.linalg.norm(cand - ref_pts[:, moved], axis=-1).max(axis=-1)
         self._last[start] = (slots, world, err)
         return err
+
+    def _distance(self, world: FloatArray, scale: FloatArray, ref_pts: FloatArray) -> FloatArray:
+        """``(T, B)`` largest vertex distance of candidate matrices ``world`` from the
+        reference vertices: compiled when the measurements run the compiled FK, else numpy
+        (the same values either way)."""
+        if self.compiled:
+            return _distance_kernel.largest_distance(world, scale, ref_pts)
+        return np.linalg.norm(transform_points(world, scale) - ref_pts, axis=-1).max(axis=-1)
 
     def _cached_pose(self, clip: Clip, block: FloatArray, start: int) -> Pose:
         """:meth:`Clip.sample` with each track's samples of this block memoised."""
@@ -230,8 +249,7 @@ class ShellReference:
     def _reference_block(self, start: int, block: FloatArray,
                          exact: bool) -> tuple[FloatArray, FloatArray]:
         if not exact and self._cache is not None and start in self._cache:
-            pts, scale = self._cache[start]
-            return pts.astype(np.float64), scale.astype(np.float64)
+            return self._cache[start]  # float32: arithmetic with float64 converts it exactly
         out = shell_points(self._world(self.reference, block), self.shell)
         if self._cache is not None and start not in self._cache:
             self._cache[start] = (out[0].astype(np.float32), out[1].astype(np.float32))
@@ -252,9 +270,8 @@ class ShellReference:
                 vertex[start:start + len(block)] = self._trial_block(candidate, block, start,
                                                                      ref_pts, scale)
                 continue
-            cand_pts = transform_points(self._world(candidate, block), scale)
-            vertex[start:start + len(block)] = np.linalg.norm(cand_pts - ref_pts,
-                                                              axis=-1).max(axis=-1)
+            vertex[start:start + len(block)] = self._distance(self._world(candidate, block),
+                                                              scale, ref_pts)
         weights = weights_error(self.reference, candidate, times, self.default_weights)
         return ClipError(times, vertex, weights)
 

@@ -271,3 +271,26 @@ def test_fk_does_not_modify_input():
     transform.forward_kinematics(parents, local)
     transform.forward_kinematics_trs(parents, t, r, s)
     np.testing.assert_array_equal(local, before)
+
+
+@pytest.mark.skipif(not _fk_kernel.AVAILABLE, reason="numba not installed")
+@PROP_SLOW
+@given(rig=rigs(), data=st.data())
+def test_recompute_of_changed_bones_equals_a_full_compiled_fk(rig, data):
+    """After new local TRS on some bones, recomputing them and their descendants in place
+    gives exactly (bit for bit) what a full compiled FK call of the new pose gives."""
+    parents, t, r, s = rig
+    world = transform.forward_kinematics_trs(parents, t, r, s, compiled=True)
+    changed = np.array(data.draw(st.lists(st.booleans(), min_size=len(parents),
+                                          max_size=len(parents))))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    t2, r2, s2 = random_trs(rng, t.shape[:2])
+    t2, r2, s2 = (np.where(changed[None, :, None], new, old)
+                  for new, old in ((t2, t), (r2, r), (s2, s)))
+    dirty = changed.copy()
+    for bone in range(len(parents)):  # parents come first
+        if parents[bone] >= 0 and dirty[parents[bone]]:
+            dirty[bone] = True
+    transform.recompute_world_compiled(parents, t2, r2, s2, dirty, world)
+    np.testing.assert_array_equal(world, transform.forward_kinematics_trs(parents, t2, r2, s2,
+                                                                          compiled=True))

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from animtool import metrics
 from animtool.core import codec, parallel, quat, transform
 from animtool.core.asset import Asset
 from animtool.core.rig import rig_height as _rig_height
@@ -213,6 +214,7 @@ def run(asset: Asset, options: CompressOptions | None = None) -> tuple[Asset, Co
     jobs = max(1, min(jobs, len(work))) if parallel.can_fork() else 1  # what runs (report)
     if jobs > 1 and ctx.compiled_fk:
         transform.load_fk_kernel()  # once, before forking, instead of once per worker
+        metrics.load_kernels()
     results = parallel.map_forked(ClipSearch.compress_clip, ctx, asset.clips, jobs, cost=work)
     clips = []
     reports = []
