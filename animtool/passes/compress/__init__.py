@@ -83,6 +83,7 @@ DEFAULT_SHELL_FRACTION = 0.0167  # of rig height, for rigs authored in centimetr
 DEFAULT_WEIGHTS_TOLERANCE = 1e-3  # absolute, morph weights are unitless
 MESHOPT_EXTENSIONS = ("ext", "khr")  # EXT_meshopt_compression, KHR_meshopt_compression
 
+
 @dataclass(frozen=True)
 class CompressOptions:
     """Settings of the compress pass; lengths resolve against the rig height.
