@@ -753,9 +753,9 @@ def _decode_meshopt_views(doc: dict[str, Any], src: Any, blobs: dict[int, _Blob]
     reader: AccessorReader | None = None
     for i, view in enumerate(doc.get("bufferViews", [])):
         ext = view.get("extensions", {})
-        name = next((n for n in mo.EXTENSIONS if n in ext), None) if isinstance(ext, dict) \
-            else None
-        if name is not None:
+        found = mo.extension_of(ext)
+        name = found[0] if found is not None and isinstance(found[1], dict) else None
+        if name is not None:  # as the reader decodes it (a malformed one it reads as plain)
             reader = reader or AccessorReader(src.document, src.buffers)
             blobs[i] = _Blob(reader.meshopt_view(i), 0)
             del ext[name]
