@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from animtool.core import codec
 from animtool.errors import InputError
 from animtool.io.accessors import (
     COMPONENT_DTYPES,
@@ -18,7 +19,7 @@ from animtool.io.accessors import (
     AccessorReader,
     element_layout,
 )
-from animtool.validate.common import MESHOPT_EXTENSIONS, is_int, meshopt_ext, show
+from animtool.validate.common import is_int, show
 from animtool.validate.state import State, int_prop, ref
 
 
@@ -201,7 +202,7 @@ def _decode_within_budget(st: State, index: int, acc: dict[str, Any],
     try:
         values = st.reader.read(index)
     except InputError as exc:
-        if any(n in exc.pointer or n in exc.message for n in MESHOPT_EXTENSIONS):
+        if any(n in exc.pointer or n in exc.message for n in codec.EXTENSIONS):
             code = "MESHOPT_DECODE_FAILED"
         elif "/sparse" in exc.pointer:
             code = "ACCESSOR_SPARSE_INVALID"
@@ -217,4 +218,4 @@ def _decode_within_budget(st: State, index: int, acc: dict[str, Any],
 
 def _meshopt_json(st: State, view: int) -> Any:
     """The meshopt extension JSON of compressed buffer view ``view``."""
-    return meshopt_ext(st.col["bufferViews"][view]["extensions"])[1]
+    return codec.extension_of(st.col["bufferViews"][view]["extensions"])[1]

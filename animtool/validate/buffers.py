@@ -11,7 +11,7 @@ from typing import Any
 
 from animtool.core import codec
 from animtool.io import container
-from animtool.validate.common import is_int, meshopt_ext, show
+from animtool.validate.common import is_int, show
 from animtool.validate.container import read_regular
 from animtool.validate.state import State, int_prop, ref
 
@@ -55,7 +55,7 @@ def _check_buffers(st: State, bin_chunk: memoryview | None) -> list[Any]:
             continue
         lengths[i] = length
         uri = buf.get("uri")
-        ext = (meshopt_ext(buf.get("extensions")) or ("", None))[1]
+        ext = (codec.extension_of(buf.get("extensions")) or ("", None))[1]
         fallback = isinstance(ext, dict) and bool(ext.get("fallback"))
         if uri is None:
             if st.kind == "glb" and i == 0:
@@ -151,7 +151,7 @@ def _check_buffer_views(st: State) -> tuple[list[bool], list[bool]]:
         if view is None:
             continue
         ptr = f"/bufferViews/{i}"
-        name, ext = meshopt_ext(view.get("extensions")) or ("", None)
+        name, ext = codec.extension_of(view.get("extensions")) or ("", None)
         if ext is not None:
             compressed[i] = True
             if not _meshopt_view_ok(st, ext, f"{ptr}/extensions/{name}", name):

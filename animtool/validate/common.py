@@ -7,7 +7,6 @@ from typing import Any
 
 import numpy as np
 
-from animtool.core import codec
 from animtool.io.accessors import BYTE, FLOAT, SHORT, UNSIGNED_BYTE, UNSIGNED_SHORT
 
 
@@ -56,12 +55,6 @@ ALLOWED_OUTPUT = {
                  (UNSIGNED_SHORT, True)}, "SCALAR"),
 }
 TRS_LEN = {"translation": 3, "rotation": 4, "scale": 3, "matrix": 16}
-MESHOPT_EXTENSIONS = codec.EXTENSIONS  # the extensions the loader decodes
-
-
-def meshopt_ext(extensions: Any) -> tuple[str, Any] | None:
-    """``(name, JSON)`` of the meshopt extension in an ``extensions`` object, or ``None``."""
-    return codec.extension_of(extensions)
 SINGULAR = {"accessors": "accessor", "animations": "animation", "buffers": "buffer",
              "bufferViews": "bufferView", "cameras": "camera", "images": "image",
              "materials": "material", "meshes": "mesh", "nodes": "node", "samplers": "sampler",

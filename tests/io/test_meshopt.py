@@ -3,7 +3,6 @@ fixed points."""
 
 from __future__ import annotations
 
-import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -15,6 +14,7 @@ import pytest
 import animtool
 from animtool.core import codec, quat
 from animtool.core.clip import OutputFormat, Track
+from animtool.io import container
 from animtool.io import meshopt as mo
 
 pytestmark = pytest.mark.skipif(not mo.AVAILABLE, reason="meshopt extra not installed")
@@ -49,10 +49,8 @@ def _same_up_to_sign(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _gltf_json(path: Path) -> dict:
-    """The JSON chunk of a GLB, read here with nothing but the container layout."""
-    data = path.read_bytes()
-    length = int.from_bytes(data[12:16], "little")
-    return json.loads(data[20:20 + length])
+    """The JSON chunk of a GLB, as the container layer splits it."""
+    return container.parse_glb(path.read_bytes(), str(path))[0]
 
 
 @pytest.mark.parametrize("mode", ["required", "fallback", "khr-required", "khr-fallback"])
@@ -121,12 +119,11 @@ def test_khr_streams_use_bitstream_version_1(tmp_path: Path) -> None:
     for mode, header in (("required", 0xA0), ("khr-required", 0xA1)):
         out = tmp_path / f"{mode}.glb"
         animtool.save(asset, out, meshopt=mode)
-        doc = _gltf_json(out)
-        data = out.read_bytes()
-        start = 20 + int.from_bytes(data[12:16], "little") + 8  # the BIN chunk's data
+        doc, binary = container.parse_glb(out.read_bytes(), str(out))
+        assert binary is not None
         streams = [next(iter(v["extensions"].values())) for v in doc["bufferViews"]
                    if "extensions" in v]
-        assert streams and {data[start + e.get("byteOffset", 0)] for e in streams} == {header}
+        assert streams and {binary[e.get("byteOffset", 0)] for e in streams} == {header}
         sizes[mode] = sum(e["byteLength"] for e in streams)
     assert sizes["khr-required"] < sizes["required"]
 
@@ -169,13 +166,7 @@ def test_written_meshopt_files_have_no_new_validator_problems(tmp_path: Path, mo
 
 def _with_json(path: Path, doc: dict, out: Path) -> Path:
     """A copy of GLB ``path`` at ``out`` with its JSON chunk replaced by ``doc``."""
-    data = path.read_bytes()
-    length = int.from_bytes(data[12:16], "little")
-    text = json.dumps(doc).encode()
-    text += b" " * (-len(text) % 4)
-    rest = data[20 + length:]
-    head = b"glTF" + (2).to_bytes(4, "little") + (20 + len(text) + len(rest)).to_bytes(4, "little")
-    out.write_bytes(head + len(text).to_bytes(4, "little") + b"JSON" + text + rest)
+    out.write_bytes(container.glb_bytes(doc, container.parse_glb(path.read_bytes(), str(path))[1]))
     return out
 
 
